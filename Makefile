@@ -1,0 +1,32 @@
+# reflexc: `make demo` runs the rover end to end, `make test` runs lint, types and tests.
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: install demo test lint bench clean
+
+$(STAMP): pyproject.toml
+	@command -v dot >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
+		(apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq graphviz >/dev/null) || \
+		echo "note: Graphviz 'dot' not installed; reflexc will write .dot files and skip SVG"; }
+	@test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev]'
+	@touch $(STAMP)
+
+install: $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/reflexc demo specs/rover.rfx --transitions 3000 --seed 1 -o build/rover
+
+test: $(STAMP)
+	$(VENV)/bin/ruff check reflexc tests
+	$(VENV)/bin/ruff format --check reflexc tests
+	$(VENV)/bin/mypy reflexc
+	$(VENV)/bin/pytest -q
+
+bench: $(STAMP)
+	$(VENV)/bin/pytest -q -m slow
+
+clean:
+	rm -rf build runs $(VENV)

@@ -1,0 +1,229 @@
+"""The shared intermediate representation: symbolic states, patterns, operators, trees, layers, network.
+
+Every stage after the spec speaks in these plain frozen dataclasses. This module imports
+nothing of reflexc, so the learner, the planner and every code emitter can depend on it
+without depending on each other.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence, Union
+
+# A symbolic sensor value: an int for discrete and boolean sensors, a class label
+# ("-", "0", "+", or a bin name) for quantized continuous sensors.
+Value = Union[int, str]
+
+# A quantized state: one value per sensor, in spec order.
+State = tuple[Value, ...]
+
+ANY = "*"  # pattern: any value
+UNCHANGED = "**"  # post pattern: same value as before
+
+# Literal operators.
+EQ = "="
+NE = "!="
+IN = "in"
+OPS = (EQ, NE, IN, ANY, UNCHANGED)
+
+
+@dataclass(frozen=True)
+class Quantization:
+    """How a continuous reading becomes a class label.
+
+    kind "sign": "-" below -deadband, "0" within [-deadband, deadband], "+" above.
+    kind "bins": labels[i] for thresholds[i-1] <= x < thresholds[i]
+    (len(labels) == len(thresholds) + 1, thresholds strictly increasing).
+    """
+
+    kind: str
+    deadband: float = 0.0
+    thresholds: tuple[float, ...] = ()
+    labels: tuple[str, ...] = ()
+
+    @property
+    def classes(self) -> tuple[str, ...]:
+        if self.kind == "sign":
+            return ("-", "0", "+")
+        return self.labels
+
+    def classify(self, x: float) -> str:
+        if self.kind == "sign":
+            if x < -self.deadband:
+                return "-"
+            if x > self.deadband:
+                return "+"
+            return "0"
+        for threshold, label in zip(self.thresholds, self.labels):
+            if x < threshold:
+                return label
+        return self.labels[-1]
+
+
+@dataclass(frozen=True)
+class SensorIR:
+    """What a controller needs to know about one sensor: its name, domain and quantization."""
+
+    name: str
+    domain: tuple[Value, ...]  # symbolic values, in declaration order
+    quantization: Quantization | None = None  # None: the raw reading is an integer in domain
+    goal: bool = False
+    history: bool = False  # records the last movement; never ends an action, never a subgoal
+
+    def quantize(self, raw: float) -> Value:
+        if self.quantization is not None:
+            return self.quantization.classify(float(raw))
+        value = int(raw)
+        if value != raw or value not in self.domain:
+            raise ValueError(f"sensor {self.name!r}: reading {raw!r} is not one of {list(self.domain)}")
+        return value
+
+
+def quantize_readings(sensors: Sequence[SensorIR], readings: Mapping[str, float]) -> State:
+    """Raw readings (sensor name -> number) to a symbolic state; errors name the sensor."""
+    missing = [s.name for s in sensors if s.name not in readings]
+    if missing:
+        raise KeyError(f"missing reading for sensor {missing[0]!r}")
+    known = {s.name for s in sensors}
+    unknown = sorted(k for k in readings if k not in known)
+    if unknown:
+        raise KeyError(f"unknown sensor {unknown[0]!r}")
+    out = []
+    for s in sensors:
+        raw = readings[s.name]
+        if isinstance(raw, bool) or not isinstance(raw, (int, float)) or math.isnan(raw):
+            raise ValueError(f"sensor {s.name!r}: reading {raw!r} is not a number")
+        out.append(s.quantize(raw))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class Literal:
+    """One sensor's condition in a pattern: `s = v`, `s != v`, `s in {..}`, `s = *`, `s = **`."""
+
+    sensor: str
+    op: str
+    values: tuple[Value, ...] = ()
+
+    def holds(self, value: Value, before: Value | None = None) -> bool:
+        if self.op == EQ:
+            return value == self.values[0]
+        if self.op == NE:
+            return value != self.values[0]
+        if self.op == IN:
+            return value in self.values
+        if self.op == UNCHANGED:
+            return before is None or value == before
+        return True
+
+    def __str__(self) -> str:
+        if self.op in (ANY, UNCHANGED):
+            return f"{self.sensor}={self.op}"
+        if self.op == IN:
+            return f"{self.sensor} in {{{', '.join(map(str, self.values))}}}"
+        return f"{self.sensor}{self.op}{self.values[0]}"
+
+
+@dataclass(frozen=True)
+class Pattern:
+    """A conjunction of literals; a sensor that is not named is `*` (pre) or `**` (post)."""
+
+    literals: tuple[Literal, ...] = ()
+
+    def get(self, sensor: str) -> Literal | None:
+        for lit in self.literals:
+            if lit.sensor == sensor:
+                return lit
+        return None
+
+    def holds(self, sensors: Sequence[str], state: State) -> bool:
+        index = {name: i for i, name in enumerate(sensors)}
+        return all(lit.holds(state[index[lit.sensor]]) for lit in self.literals)
+
+    def __str__(self) -> str:
+        return ", ".join(str(lit) for lit in self.literals) or "any state"
+
+
+@dataclass(frozen=True)
+class Operator:
+    """A generalized transition: the movement that makes `effect` true, with its conditions.
+
+    source: "learned" (from logged movements), "known" (a high-level action's known
+    transition), "event" (an exogenous event, never chosen by a controller) or "given"
+    (designer knowledge from the spec).
+    """
+
+    name: str
+    effect: Literal
+    pre: Pattern
+    post: Pattern
+    actions: tuple[str, ...]
+    source: str
+    support: int = 0  # positive records
+    tries: int = 0  # records of these actions from states where the effect did not hold
+    contradictions: int = 0
+    notes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Leaf:
+    """A tree leaf: the action to issue (None: no action needed), with its evidence."""
+
+    node_id: str
+    action: str | None
+    samples: int = 0
+    successes: int = 0
+
+
+@dataclass(frozen=True)
+class Split:
+    """An internal node: test one sensor; a value not listed goes to `default`."""
+
+    node_id: str
+    sensor: str
+    branches: tuple[tuple[Value, Union["Split", Leaf]], ...]
+    default: Union["Split", Leaf]
+    samples: int = 0
+
+
+Node = Union[Split, Leaf]
+
+
+@dataclass(frozen=True)
+class Tree:
+    """One decision tree: which action makes `pattern` happen from the current state."""
+
+    pattern: str  # the operator name it serves, e.g. "target_distance=0"
+    root: Node
+    training_rows: int = 0
+    training_accuracy: float = 0.0
+
+
+@dataclass(frozen=True)
+class Layer:
+    """One reflexion layer: IF condition (and subgoal not yet true) -> achieve subgoal.
+
+    `action` is set when a single high-level action achieves the subgoal (a known
+    transition); otherwise `tree` chooses among learned actions.
+    """
+
+    index: int  # 0 = highest priority (nearest the goal)
+    name: str
+    condition: Pattern
+    subgoal: Literal
+    operator: str
+    tree: Tree | None = None
+    action: str | None = None
+
+
+@dataclass(frozen=True)
+class Network:
+    """The compiled reflexion network, layers in priority order, plus what it was built from."""
+
+    sensors: tuple[SensorIR, ...]
+    actions: tuple[str, ...]
+    goal: Pattern
+    layers: tuple[Layer, ...]
+    fallback: str | None = None  # action when no layer matches and the goal does not hold
+    metadata: Mapping[str, object] = field(default_factory=dict)

@@ -1,0 +1,159 @@
+"""The immutable spec model: what a `.rfx` file says, as plain frozen dataclasses."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping, Union
+
+from reflexc.errors import Position
+from reflexc.ir import Literal, Pattern, Quantization, SensorIR, Value
+
+DISCRETE = "discrete"
+BOOL = "bool"
+CONTINUOUS = "continuous"
+
+LOW = "low"  # effects learned from logged movements
+HIGH = "high"  # effects known a priori (a known transition)
+
+ParamValue = Union[int, float, str, bool]
+
+
+@dataclass(frozen=True)
+class Sensor:
+    name: str
+    kind: str  # DISCRETE, BOOL or CONTINUOUS
+    domain: tuple[Value, ...]  # symbolic values: ints, or the quantization's class labels
+    index: int | None = None  # the paper's "#k"
+    quantization: Quantization | None = None
+    unit: str = ""
+    goal: bool = False
+    history: bool = False
+    description: str = ""
+    value_names: Mapping[int, str] = field(default_factory=dict)  # e.g. {1: "TL"}
+    position: Position | None = None
+
+    def to_ir(self) -> SensorIR:
+        return SensorIR(self.name, self.domain, self.quantization, self.goal, self.history)
+
+
+@dataclass(frozen=True)
+class KnownTransition:
+    """pre -> post; unnamed sensors are `*` in pre and `**` (unchanged) in post."""
+
+    pre: Pattern
+    post: Pattern
+    position: Position | None = None
+
+
+@dataclass(frozen=True)
+class Action:
+    name: str
+    level: str  # LOW or HIGH
+    description: str = ""
+    transition: KnownTransition | None = None  # required for HIGH
+    position: Position | None = None
+
+
+@dataclass(frozen=True)
+class Event:
+    """An exogenous event with a known transition (e.g. a collision); never chosen by a controller."""
+
+    name: str
+    transition: KnownTransition
+    description: str = ""
+    position: Position | None = None
+
+
+@dataclass(frozen=True)
+class Given:
+    """Designer knowledge that one-step random data cannot show; reports say what it contributed.
+
+    kind "achieves": low-level `action` makes `effect` true only when `condition` holds.
+    kind "invariant": whenever `condition` holds, `effect` holds.
+    kind "selector": `selector` only says which target `targets` refer to, so it is never a
+    learned precondition of a change of any of `targets`.
+    """
+
+    kind: str
+    condition: Pattern = Pattern()
+    effect: Literal | None = None
+    action: str | None = None
+    selector: str | None = None
+    targets: tuple[str, ...] = ()
+    position: Position | None = None
+
+
+# Every learning parameter, its default and what it means; the spec's `learning` block
+# may set any of them and nothing else. Documented in docs/spec-language.md.
+PARAMETERS: Mapping[str, tuple[ParamValue, str]] = {
+    "generalizer": ("contrast", "'contrast' (positives against failed tries) or 'dropping' (the paper's rule)"),
+    "min_support": (10, "fewest positive records for a learned transition group to be used"),
+    "precondition_share": (0.9, "a literal must hold in at least this share of a group's positives"),
+    "rate_ratio": (2.0, "...and make the change at least this many times likelier than its absence"),
+    "tree_max_depth": (6, "deepest decision tree"),
+    "tree_min_samples": (15, "fewest rows a tree node needs before it is split"),
+    "relearn_on_discrepancy": (True, "re-run generalization, trees and compilation on a contradicted movement"),
+    "restart_fraction": (0.3, "share of contradicted movements past which the data are discarded"),
+    "fallback": ("", "action when no layer matches and the goal does not hold ('' = none)"),
+}
+
+
+@dataclass(frozen=True)
+class Parameters:
+    values: Mapping[str, ParamValue] = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> ParamValue:
+        if name in self.values:
+            return self.values[name]
+        return PARAMETERS[name][0]
+
+    def resolved(self) -> dict[str, ParamValue]:
+        """Every parameter with the value in force (spec value or default)."""
+        return {name: self[name] for name in PARAMETERS}
+
+
+@dataclass(frozen=True)
+class SimulatorBinding:
+    """Which bundled simulator gathers data for this spec, and its world settings."""
+
+    name: str
+    settings: Mapping[str, ParamValue] = field(default_factory=dict)
+    position: Position | None = None
+
+
+@dataclass(frozen=True)
+class Spec:
+    name: str
+    description: str
+    sensors: tuple[Sensor, ...]
+    actions: tuple[Action, ...]
+    events: tuple[Event, ...]
+    goal: Pattern
+    givens: tuple[Given, ...] = ()
+    parameters: Parameters = Parameters()
+    simulator: SimulatorBinding | None = None
+    source_path: str = "<spec>"
+    source_sha256: str = ""
+
+    @property
+    def sensor_names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.sensors)
+
+    @property
+    def action_names(self) -> tuple[str, ...]:
+        return tuple(a.name for a in self.actions)
+
+    def sensor(self, name: str) -> Sensor:
+        for s in self.sensors:
+            if s.name == name:
+                return s
+        raise KeyError(name)
+
+    def action(self, name: str) -> Action:
+        for a in self.actions:
+            if a.name == name:
+                return a
+        raise KeyError(name)
+
+    def sensors_ir(self) -> tuple[SensorIR, ...]:
+        return tuple(s.to_ir() for s in self.sensors)
