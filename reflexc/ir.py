@@ -227,3 +227,15 @@ class Network:
     layers: tuple[Layer, ...]
     fallback: str | None = None  # action when no layer matches and the goal does not hold
     metadata: Mapping[str, object] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Record:
+    """One logged movement, quantized: the state before, the action, the state after."""
+
+    before: State
+    action: str
+    after: State
+    episode: int = 0
+    step: int = 0
+    line: int = 0  # line in the log it came from (0: not from a file)
