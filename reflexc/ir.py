@@ -182,8 +182,8 @@ class Split:
 
     node_id: str
     sensor: str
-    branches: tuple[tuple[Value, Union["Split", Leaf]], ...]
-    default: Union["Split", Leaf]
+    branches: tuple[tuple[Value, Union[Split, Leaf]], ...]
+    default: Union[Split, Leaf]
     samples: int = 0
 
 

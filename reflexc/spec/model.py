@@ -86,13 +86,19 @@ class Given:
 # Every learning parameter, its default and what it means; the spec's `learning` block
 # may set any of them and nothing else. Documented in docs/spec-language.md.
 PARAMETERS: Mapping[str, tuple[ParamValue, str]] = {
-    "generalizer": ("contrast", "'contrast' (positives against failed tries) or 'dropping' (the paper's rule)"),
+    "generalizer": (
+        "contrast",
+        "'contrast' (positives against failed tries) or 'dropping' (the paper's rule)",
+    ),
     "min_support": (10, "fewest positive records for a learned transition group to be used"),
     "precondition_share": (0.9, "a literal must hold in at least this share of a group's positives"),
     "rate_ratio": (2.0, "...and make the change at least this many times likelier than its absence"),
     "tree_max_depth": (6, "deepest decision tree"),
     "tree_min_samples": (15, "fewest rows a tree node needs before it is split"),
-    "relearn_on_discrepancy": (True, "re-run generalization, trees and compilation on a contradicted movement"),
+    "relearn_on_discrepancy": (
+        True,
+        "re-run generalization, trees and compilation on a contradicted movement",
+    ),
     "restart_fraction": (0.3, "share of contradicted movements past which the data are discarded"),
     "fallback": ("", "action when no layer matches and the goal does not hold ('' = none)"),
 }

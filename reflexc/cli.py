@@ -1,0 +1,298 @@
+"""The `reflexc` command line: check, collect, compile, evaluate, and the end-to-end demo."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from reflexc import __version__
+from reflexc.errors import ReflexcError
+
+console = Console(stderr=True)
+out = Console()
+
+
+def _load_spec(path: str):  # type: ignore[no-untyped-def]
+    from reflexc.spec import load_spec
+
+    return load_spec(path)
+
+
+def _progress() -> Progress:
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=False,
+        disable=not console.is_terminal,
+    )
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from reflexc.spec.summary import summary_renderables
+
+    spec = _load_spec(args.spec)
+    for renderable in summary_renderables(spec):
+        out.print(renderable)
+    out.print(f"[green]{args.spec}: ok[/green]")
+    return 0
+
+
+def _collect_to(spec, path: Path, transitions: int, seed: int) -> None:  # type: ignore[no-untyped-def]
+    from reflexc.logs.jsonl import AtomicWriter, header, transition_line
+    from reflexc.runs.collect import CollectStats, collect
+
+    stats = CollectStats()
+    start = time.perf_counter()
+    with _progress() as progress:
+        task = progress.add_task("collecting", total=transitions, info="")
+
+        def on_step(s: CollectStats) -> None:
+            if s.transitions % 50 == 0 or s.transitions == transitions:
+                rate = s.transitions / max(time.perf_counter() - start, 1e-9)
+                progress.update(
+                    task,
+                    completed=s.transitions,
+                    info=f"{rate:.0f}/s, {s.problems} problems, {s.solved} solved",
+                )
+
+        try:
+            with AtomicWriter(path) as handle:
+                handle.write(json.dumps(header(spec)) + "\n")
+                for t in collect(spec, transitions, seed, on_step, stats):
+                    handle.write(transition_line(t) + "\n")
+        except KeyboardInterrupt:
+            console.print(
+                f"[yellow]interrupted: nothing written to {path} ({stats.transitions} collected)[/yellow]"
+            )
+            raise SystemExit(130) from None
+    elapsed = time.perf_counter() - start
+    console.print(
+        f"wrote {path}: {stats.transitions} transitions over {stats.problems} problems "
+        f"({stats.solved} solved at random) in {elapsed:.1f} s"
+    )
+    table = Table(title="transitions that changed each goal sensor, by value reached")
+    table.add_column("goal sensor")
+    table.add_column("values reached")
+    for s in spec.sensors:
+        if s.goal:
+            per = stats.goal_values.get(s.name, {})
+            table.add_row(s.name, ", ".join(f"{v}: {n}" for v, n in sorted(per.items())) or "none")
+    console.print(table)
+
+
+def cmd_collect(args: argparse.Namespace) -> int:
+    spec = _load_spec(args.spec)
+    _collect_to(spec, Path(args.output), args.transitions, args.seed)
+    return 0
+
+
+def _compile(spec, logs: Sequence[str], out_dir: Path, allow_partial: bool) -> object:  # type: ignore[no-untyped-def]
+    from reflexc.emit import emit_python
+    from reflexc.logs.jsonl import load_records, write_text_atomic
+    from reflexc.plan.network import compile_knowledge
+    from reflexc.plan.report import report_markdown
+    from reflexc.plan.store import knowledge_to_json
+
+    records, stats = load_records(logs, spec)
+    if not records:
+        raise ReflexcError(f"{', '.join(logs)}: no transitions to learn from")
+    knowledge = compile_knowledge(spec, records)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out_dir / "knowledge.json", knowledge_to_json(knowledge))
+    write_text_atomic(out_dir / "report.md", report_markdown(knowledge))
+    write_text_atomic(out_dir / "controller.py", emit_python(knowledge.network))
+    table = Table(title=f"reflexion network of {spec.name} ({len(records)} transitions)")
+    for col in ("#", "layer", "IF", "by"):
+        table.add_column(col)
+    for layer in knowledge.network.layers:
+        table.add_row(str(layer.index), layer.name, str(layer.condition), layer.action or "tree")
+    console.print(table)
+    console.print(f"wrote {out_dir}/knowledge.json, report.md, controller.py")
+    if not knowledge.chain.complete:
+        missing = ", ".join(str(lit) for lit, _ in knowledge.chain.missing)
+        msg = f"no complete chain to the goal: no learned or known transition achieves {missing}"
+        if not allow_partial:
+            raise ReflexcError(msg + " (collect more data, or pass --allow-partial)")
+        console.print(f"[yellow]warning: {msg}[/yellow]")
+    return knowledge
+
+
+def cmd_compile(args: argparse.Namespace) -> int:
+    spec = _load_spec(args.spec)
+    out_dir = Path(args.output)
+    logs = list(args.logs or [])
+    if not logs:
+        if spec.simulator is None:
+            raise ReflexcError(
+                f"{args.spec}: no --logs given and the spec binds no simulator to collect them"
+            )
+        path = out_dir / "transitions.jsonl"
+        _collect_to(spec, path, args.transitions, args.seed)
+        logs = [str(path)]
+    _compile(spec, logs, out_dir, args.allow_partial)
+    return 0
+
+
+def _print_summaries(summaries, as_json: bool) -> None:  # type: ignore[no-untyped-def]
+    if as_json:
+        doc = [
+            {
+                "controller": s.name,
+                "problems": s.problems,
+                "solved": s.solved,
+                "success_rate": s.success_rate,
+                "mean_commands": s.mean_commands,
+                "mean_movements": s.mean_movements,
+                "failures": {
+                    r: sum(1 for e in s.episodes if e.reason == r)
+                    for r in sorted({e.reason for e in s.episodes})
+                },
+            }
+            for s in summaries
+        ]
+        out.print_json(json.dumps(doc))
+        return
+    table = Table(title="evaluation on the same fresh problems")
+    for col in (
+        "controller",
+        "success rate",
+        "mean commands / solved",
+        "mean movements / solved",
+        "failures",
+    ):
+        table.add_column(col)
+    for s in summaries:
+        fails = ", ".join(
+            f"{r}: {sum(1 for e in s.episodes if e.reason == r)}"
+            for r in sorted({e.reason for e in s.episodes} - {"solved"})
+        )
+        table.add_row(
+            s.name,
+            f"{s.success_rate:.1%} ({s.solved}/{s.problems})",
+            f"{s.mean_commands:.1f}",
+            f"{s.mean_movements:.1f}",
+            fails or "-",
+        )
+    out.print(table)
+
+
+def _evaluate(spec, controller_dir: Path, problems: int, seed: int, as_json: bool) -> None:  # type: ignore[no-untyped-def]
+    from reflexc.runs.evaluate import evaluate, load_controller, random_policy
+
+    module = load_controller(controller_dir)
+    policies = {"learned (controller.py)": module.decide, "uniformly random": random_policy(spec, seed)}
+    with _progress() as progress:
+        task = progress.add_task("evaluating", total=problems * len(policies), info="")
+        summaries = evaluate(
+            spec, policies, problems, seed, on_episode=lambda name, ep: progress.advance(task)
+        )
+    _print_summaries(summaries, as_json)
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    spec = _load_spec(args.spec)
+    _evaluate(spec, Path(args.controller), args.problems, args.seed, args.json)
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    spec = _load_spec(args.spec)
+    out_dir = Path(args.output)
+    log = out_dir / "transitions.jsonl"
+    _collect_to(spec, log, args.transitions, args.seed)
+    _compile(spec, [str(log)], out_dir, allow_partial=True)
+    _evaluate(spec, out_dir, args.problems, args.seed, as_json=False)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="reflexc",
+        description=(
+            "Learn a reflexion-based robot controller from logged random movements and compile it "
+            "into one dependency-free Python file (Nakasuka, Yairi and Wajima, 1996)."
+        ),
+        epilog="Start with: reflexc demo specs/rover.rfx  (collect -> compile -> evaluate on the bundled rover)",
+    )
+    parser.add_argument("--version", action="version", version=f"reflexc {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("check", help="parse and check a .rfx spec, print its summary")
+    p.add_argument("spec", help="the .rfx spec file")
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser(
+        "collect",
+        help="make random movements in the spec's simulator and write a transition log",
+        description="Pick actions uniformly at random (the paper's Step 1) and log each transition as JSON Lines.",
+    )
+    p.add_argument("spec")
+    p.add_argument("--transitions", type=int, default=3000, help="how many transitions to log (default 3000)")
+    p.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
+    p.add_argument("-o", "--output", required=True, help="log file to write (.jsonl or .jsonl.gz)")
+    p.set_defaults(func=cmd_collect)
+
+    p = sub.add_parser(
+        "compile",
+        help="learn from logs and write knowledge.json, report.md and controller.py",
+        description="Generalize, learn trees, chain back from the goal and emit the reflexion network.",
+    )
+    p.add_argument("spec")
+    p.add_argument("--logs", nargs="+", help="transition logs; none: collect with the spec's simulator first")
+    p.add_argument("--transitions", type=int, default=3000, help="when collecting: how many (default 3000)")
+    p.add_argument("--seed", type=int, default=1, help="when collecting: random seed (default 1)")
+    p.add_argument(
+        "--allow-partial", action="store_true", help="write the network even without a complete chain"
+    )
+    p.add_argument("-o", "--output", required=True, help="output directory")
+    p.set_defaults(func=cmd_compile)
+
+    p = sub.add_parser(
+        "evaluate",
+        help="run a compiled controller.py and a random controller on the same fresh problems",
+        description="Prints success rate, mean commands and mean movements per solved problem (paper Sec. 4).",
+    )
+    p.add_argument("spec")
+    p.add_argument("--controller", required=True, help="directory holding controller.py (or the file)")
+    p.add_argument("--problems", type=int, default=40, help="fresh random problems (default 40)")
+    p.add_argument("--seed", type=int, default=1, help="evaluation seed (default 1)")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("demo", help="collect -> compile -> evaluate, end to end")
+    p.add_argument("spec")
+    p.add_argument("--transitions", type=int, default=3000)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--problems", type=int, default=40)
+    p.add_argument("-o", "--output", default="build/demo")
+    p.set_defaults(func=cmd_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args))
+    except ReflexcError as exc:
+        console.print(f"[red]error:[/red] {exc.render()}", highlight=False)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

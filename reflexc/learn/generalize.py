@@ -1,0 +1,285 @@
+"""Step 2: group logged movements by the change they made and generalize each group into an operator."""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from reflexc.ir import ANY, EQ, NE, UNCHANGED, Literal, Operator, Pattern, Record, Value
+from reflexc.spec.model import HIGH, LOW, Spec
+
+# A consequence counts as "unchanged" or "always v" when this share of the positives agrees.
+CONSEQUENCE_SHARE = 0.95
+# A literal is only dropped for lack of effect when at least this many tries lacked it;
+# with fewer, nothing in the data can tell whether it matters.
+MIN_CONTRAST_TRIES = 5
+# An action joins a group when it made at least this share of the group's changes.
+MIN_ACTION_SHARE = 0.05
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One literal considered as a precondition, with the evidence for and against it."""
+
+    literal: Literal
+    share: float  # of positives holding it
+    rate_with: float  # success rate of tries holding it
+    rate_without: float  # success rate of tries lacking it
+    tries_without: int
+    kept: bool
+    reason: str
+
+
+@dataclass(frozen=True)
+class GroupReport:
+    """What generalizing one group found: its operator (if supported) and every candidate literal."""
+
+    name: str
+    positives: int
+    tries: int
+    actions: tuple[tuple[str, int], ...]
+    candidates: tuple[Candidate, ...]
+    operator: Operator | None
+    warning: str = ""
+
+
+@dataclass(frozen=True)
+class Generalization:
+    """The operators learned and known, plus per-group reports and the records set aside."""
+
+    operators: tuple[Operator, ...]
+    groups: tuple[GroupReport, ...]
+    explained_by_events: int
+    high_level_records: int
+
+
+def event_explains(spec: Spec, record: Record) -> str | None:
+    """The name of the known event whose transition this record shows, if any."""
+    names = spec.sensor_names
+    for event in spec.events:
+        pre, post = event.transition.pre, event.transition.post
+        if not pre.holds(names, record.before):
+            continue
+        explicit = [lit for lit in post.literals if lit.op not in (ANY, UNCHANGED)]
+        if not explicit:
+            continue
+        index = {n: i for i, n in enumerate(names)}
+        if all(lit.holds(record.after[index[lit.sensor]]) for lit in explicit) and any(
+            record.after[index[lit.sensor]] != record.before[index[lit.sensor]] for lit in explicit
+        ):
+            return event.name
+    return None
+
+
+def group_name(sensor: str, value: Value) -> str:
+    return f"{sensor}={value}"
+
+
+def known_operators(spec: Spec) -> list[Operator]:
+    """Operators from the spec: high-level actions, events and designer-given invariants."""
+    ops: list[Operator] = []
+    for action in spec.actions:
+        if action.level != HIGH or action.transition is None:
+            continue
+        for lit in action.transition.post.literals:
+            if lit.op != EQ:
+                continue
+            pre = Pattern(tuple(p for p in action.transition.pre.literals if p.sensor != lit.sensor))
+            ops.append(
+                Operator(
+                    name=f"{action.name}:{lit}",
+                    effect=lit,
+                    pre=pre,
+                    post=action.transition.post,
+                    actions=(action.name,),
+                    source="known",
+                )
+            )
+    for event in spec.events:
+        for lit in event.transition.post.literals:
+            if lit.op in (ANY, UNCHANGED):
+                continue
+            ops.append(
+                Operator(
+                    name=f"{event.name}:{lit}",
+                    effect=lit,
+                    pre=event.transition.pre,
+                    post=event.transition.post,
+                    actions=(),
+                    source="event",
+                )
+            )
+    for given in spec.givens:
+        if given.kind == "invariant" and given.effect is not None:
+            ops.append(
+                Operator(
+                    name=f"given:{given.effect}",
+                    effect=given.effect,
+                    pre=given.condition,
+                    post=Pattern(),
+                    actions=(),
+                    source="given",
+                    notes=("designer-given invariant: holds whenever its condition holds",),
+                )
+            )
+    return ops
+
+
+def generalize(spec: Spec, records: Sequence[Record]) -> Generalization:
+    """Group low-level movements by each change they made and generalize every group."""
+    level = {a.name: a.level for a in spec.actions}
+    learnable: list[Record] = []
+    explained: list[bool] = []
+    high = 0
+    n_explained = 0
+    for r in records:
+        if level.get(r.action) != LOW:
+            high += 1
+            continue
+        ex = event_explains(spec, r) is not None
+        n_explained += ex
+        learnable.append(r)
+        explained.append(ex)
+
+    excluded: dict[str, set[str]] = {}
+    for given in spec.givens:
+        if given.kind == "selector" and given.selector is not None:
+            for target in given.targets:
+                excluded.setdefault(target, set()).add(given.selector)
+    designer: dict[str, list[Literal]] = {}
+    for given in spec.givens:
+        if given.kind == "achieves" and given.effect is not None:
+            designer.setdefault(str(given.effect), []).extend(given.condition.literals)
+
+    reports: list[GroupReport] = []
+    operators: list[Operator] = []
+    for k, sensor in enumerate(spec.sensors):
+        if sensor.history:
+            continue
+        for v in sensor.domain:
+            report = _generalize_group(
+                spec, k, v, learnable, explained, excluded.get(sensor.name, set()), designer
+            )
+            if report is None:
+                continue
+            reports.append(report)
+            if report.operator is not None:
+                operators.append(report.operator)
+    operators.extend(known_operators(spec))
+    return Generalization(tuple(operators), tuple(reports), n_explained, high)
+
+
+def _generalize_group(
+    spec: Spec,
+    k: int,
+    v: Value,
+    records: Sequence[Record],
+    explained: Sequence[bool],
+    excluded: set[str],
+    designer: dict[str, list[Literal]],
+) -> GroupReport | None:
+    params = spec.parameters
+    sensors = spec.sensors
+    name = group_name(sensors[k].name, v)
+    positives = [r for r, ex in zip(records, explained) if not ex and r.before[k] != v and r.after[k] == v]
+    if not positives:
+        return None
+    counts = Counter(r.action for r in positives)
+    actions = tuple(
+        sorted(
+            (a for a, c in counts.items() if c >= max(2, MIN_ACTION_SHARE * len(positives))),
+            key=lambda a: (-counts[a], a),
+        )
+    )
+    tries = [
+        (r, not ex and r.after[k] == v)
+        for r, ex in zip(records, explained)
+        if r.before[k] != v and r.action in actions
+    ]
+    contrast = params["generalizer"] == "contrast"
+    share_min = float(params["precondition_share"])
+    ratio_min = float(params["rate_ratio"])
+    candidates: list[Candidate] = []
+    pre: list[Literal] = []
+    for j, sj in enumerate(sensors):
+        if j == k or sj.history:
+            continue
+        if sj.name in excluded:
+            continue
+        kept_for_j = False
+        domain_literals: list[tuple[Literal, int]] = [(Literal(sj.name, EQ, (u,)), j) for u in sj.domain]
+        if len(sj.domain) > 2:
+            domain_literals += [(Literal(sj.name, NE, (u,)), j) for u in sj.domain]
+        for lit, _ in domain_literals:
+            if kept_for_j:
+                break
+            share = sum(lit.holds(r.before[j]) for r in positives) / len(positives)
+            if share < share_min:
+                continue
+            with_ = [ok for r, ok in tries if lit.holds(r.before[j])]
+            without = [ok for r, ok in tries if not lit.holds(r.before[j])]
+            rate_with = sum(with_) / len(with_) if with_ else 0.0
+            rate_without = sum(without) / len(without) if without else 0.0
+            if not contrast:
+                kept, reason = True, "held by the positives (dropping rule)"
+            elif len(without) < MIN_CONTRAST_TRIES:
+                kept, reason = False, f"untested: only {len(without)} tries lacked it"
+            elif rate_without == 0.0 or rate_with / rate_without >= ratio_min:
+                kept, reason = True, "the change is much likelier with it"
+            else:
+                kept, reason = False, f"rate ratio {rate_with / max(rate_without, 1e-12):.2f} < {ratio_min}"
+            candidates.append(Candidate(lit, share, rate_with, rate_without, len(without), kept, reason))
+            if kept:
+                pre.append(lit)
+                kept_for_j = True
+    for lit in designer.get(name, []):
+        pre = [p for p in pre if p.sensor != lit.sensor] + [lit]
+    order = {s.name: i for i, s in enumerate(sensors)}
+    pre.sort(key=lambda lit: order[lit.sensor])
+
+    post: list[Literal] = [Literal(sensors[k].name, EQ, (v,))]
+    for j, sj in enumerate(sensors):
+        if j == k or sj.history:
+            continue
+        same = sum(r.after[j] == r.before[j] for r in positives) / len(positives)
+        top, top_count = Counter(r.after[j] for r in positives).most_common(1)[0]
+        if same >= CONSEQUENCE_SHARE:
+            post.append(Literal(sj.name, UNCHANGED))
+        elif top_count / len(positives) >= CONSEQUENCE_SHARE:
+            post.append(Literal(sj.name, EQ, (top,)))
+        else:
+            post.append(Literal(sj.name, ANY))
+
+    # Contradictions: the same quantized state and action that made the change once and not another time.
+    outcome: dict[tuple[object, str], set[bool]] = {}
+    for r, ok in tries:
+        outcome.setdefault((r.before, r.action), set()).add(ok)
+    contradictions = sum(1 for seen in outcome.values() if len(seen) > 1)
+
+    min_support = int(params["min_support"])
+    warning = ""
+    operator: Operator | None = None
+    if len(positives) < min_support:
+        warning = f"only {len(positives)} positives (min_support {min_support}); not used"
+    else:
+        operator = Operator(
+            name=name,
+            effect=Literal(sensors[k].name, EQ, (v,)),
+            pre=Pattern(tuple(pre)),
+            post=Pattern(tuple(post)),
+            actions=actions,
+            source="learned",
+            support=len(positives),
+            tries=len(tries),
+            contradictions=contradictions,
+        )
+    return GroupReport(
+        name,
+        len(positives),
+        len(tries),
+        tuple((a, counts[a]) for a in sorted(counts, key=lambda a: (-counts[a], a))),
+        tuple(candidates),
+        operator,
+        warning,
+    )

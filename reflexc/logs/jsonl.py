@@ -1,0 +1,247 @@
+"""The transition log (INTERFACES.md §1): streaming, validating reader and atomic writer."""
+
+from __future__ import annotations
+
+import gzip
+import io
+import json
+import math
+import os
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from reflexc.errors import LogError, Position
+from reflexc.ir import Record, SensorIR, quantize_readings
+from reflexc.spec.model import Spec
+
+LOG_VERSION = 1
+
+
+@dataclass(frozen=True)
+class RawTransition:
+    """One transition line as logged: raw readings before and after an action."""
+
+    episode: int
+    step: int
+    before: Mapping[str, float]
+    action: str
+    after: Mapping[str, float]
+    ticks: int | None = None
+    solved: bool = False
+    line: int = 0
+
+
+@dataclass
+class ReadStats:
+    """What reading a log kept and skipped, and why."""
+
+    lines: int = 0
+    transitions: int = 0
+    skipped: list[str] = field(default_factory=list)
+
+
+def _open_text(path: Path) -> IO[str]:
+    if path.suffix == ".gz":
+        return io.TextIOWrapper(gzip.open(path, "rb"), encoding="utf-8")
+    return open(path, encoding="utf-8")
+
+
+def _check_readings(
+    where: Position, key: str, value: Any, sensors: Sequence[SensorIR]
+) -> Mapping[str, float]:
+    if not isinstance(value, dict):
+        raise LogError(f"'{key}' must be an object mapping sensor names to numbers", where)
+    names = {s.name for s in sensors}
+    for name in value:
+        if name not in names:
+            raise LogError(
+                f"'{key}' names sensor {name!r}, which the spec does not declare "
+                f"(declared: {', '.join(sorted(names))})",
+                where,
+            )
+    for s in sensors:
+        if s.name not in value:
+            raise LogError(f"'{key}' lacks sensor {s.name!r}, which the spec declares", where)
+        raw = value[s.name]
+        if isinstance(raw, bool) or not isinstance(raw, (int, float)) or math.isnan(raw):
+            raise LogError(f"'{key}': sensor {s.name!r} reading {raw!r} is not a number", where)
+        try:
+            s.quantize(raw)
+        except ValueError as exc:
+            raise LogError(f"'{key}': {exc}", where) from None
+    return value
+
+
+def read_log(
+    path: str | os.PathLike[str], spec: Spec, skip_bad_lines: bool = False, stats: ReadStats | None = None
+) -> Iterator[RawTransition]:
+    """Yield the transitions of a log, validated against the spec; errors name file and line.
+
+    With skip_bad_lines, a bad line is counted in `stats.skipped` (with its reason) instead.
+    """
+    p = Path(path)
+    stats = stats if stats is not None else ReadStats()
+    sensors = spec.sensors_ir()
+    actions = set(spec.action_names)
+    try:
+        handle = _open_text(p)
+    except OSError as exc:
+        raise LogError(f"cannot open log {p}: {exc.strerror}") from None
+    with handle:
+        lineno = 0
+        while True:
+            try:
+                text = handle.readline()
+            except (UnicodeDecodeError, OSError, EOFError, gzip.BadGzipFile) as exc:
+                raise LogError(
+                    f"cannot read line {lineno + 1}: {exc}", Position(str(p), lineno + 1, 1)
+                ) from None
+            if not text:
+                break
+            lineno += 1
+            stats.lines += 1
+            if not text.strip():
+                continue
+            where = Position(str(p), lineno, 1)
+            try:
+                transition = _parse_line(text, where, lineno, sensors, actions, spec)
+            except LogError as exc:
+                if not skip_bad_lines:
+                    raise
+                stats.skipped.append(f"line {lineno}: {exc.message}")
+                continue
+            if transition is None:
+                continue
+            stats.transitions += 1
+            yield transition
+
+
+def _parse_line(
+    text: str, where: Position, lineno: int, sensors: Sequence[SensorIR], actions: set[str], spec: Spec
+) -> RawTransition | None:
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise LogError(f"not valid JSON ({exc.msg})", Position(where.file, lineno, exc.colno)) from None
+    if not isinstance(obj, dict):
+        raise LogError("each line must be a JSON object", where)
+    if "reflexc_log" in obj:
+        if lineno != 1:
+            raise LogError("a header line may only be the first line", where)
+        if obj["reflexc_log"] != LOG_VERSION:
+            raise LogError(
+                f"log version {obj['reflexc_log']!r} is not supported (expected {LOG_VERSION})", where
+            )
+        for name in obj.get("sensors", []):
+            if name not in spec.sensor_names:
+                raise LogError(f"header names sensor {name!r}, which the spec does not declare", where)
+        for name in obj.get("actions", []):
+            if name not in actions:
+                raise LogError(f"header names action {name!r}, which the spec does not declare", where)
+        return None
+    for key in ("episode", "step", "before", "action", "after"):
+        if key not in obj:
+            raise LogError(f"transition lacks the key '{key}'", where)
+    for key in ("episode", "step"):
+        if isinstance(obj[key], bool) or not isinstance(obj[key], int):
+            raise LogError(f"'{key}' must be an integer, not {obj[key]!r}", where)
+    action = obj["action"]
+    if action not in actions:
+        raise LogError(
+            f"action {action!r} is not declared in the spec (declared: {', '.join(sorted(actions))})", where
+        )
+    before = _check_readings(where, "before", obj["before"], sensors)
+    after = _check_readings(where, "after", obj["after"], sensors)
+    ticks = obj.get("ticks")
+    return RawTransition(
+        obj["episode"], obj["step"], before, action, after, ticks, bool(obj.get("solved", False)), lineno
+    )
+
+
+def quantize_transition(sensors: Sequence[SensorIR], t: RawTransition) -> Record:
+    return Record(
+        quantize_readings(sensors, t.before),
+        t.action,
+        quantize_readings(sensors, t.after),
+        t.episode,
+        t.step,
+        t.line,
+    )
+
+
+def load_records(
+    paths: Sequence[str | os.PathLike[str]], spec: Spec, skip_bad_lines: bool = False
+) -> tuple[list[Record], ReadStats]:
+    """Read and quantize every transition of the given logs, in order."""
+    stats = ReadStats()
+    sensors = spec.sensors_ir()
+    records = [
+        quantize_transition(sensors, t) for path in paths for t in read_log(path, spec, skip_bad_lines, stats)
+    ]
+    return records, stats
+
+
+def header(spec: Spec, robot: str | None = None) -> dict[str, Any]:
+    return {
+        "reflexc_log": LOG_VERSION,
+        "robot": robot or spec.name,
+        "sensors": list(spec.sensor_names),
+        "actions": list(spec.action_names),
+    }
+
+
+def transition_line(t: RawTransition) -> str:
+    obj: dict[str, Any] = {
+        "episode": t.episode,
+        "step": t.step,
+        "before": dict(t.before),
+        "action": t.action,
+        "after": dict(t.after),
+    }
+    if t.ticks is not None:
+        obj["ticks"] = t.ticks
+    if t.solved:
+        obj["solved"] = True
+    return json.dumps(obj, separators=(",", ":"))
+
+
+class AtomicWriter:
+    """Write a file whole or not at all: a temp file beside the target, renamed on success."""
+
+    def __init__(self, path: str | os.PathLike[str]):
+        self.path = Path(path)
+        self._tmp: str | None = None
+        self._handle: IO[str] | None = None
+        self._raw: IO[bytes] | None = None
+
+    def __enter__(self) -> IO[str]:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, self._tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".part", dir=self.path.parent)
+        raw = os.fdopen(fd, "wb")
+        if self.path.suffix == ".gz":
+            # mtime=0 keeps gzip output byte-identical across runs.
+            gz = gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0)
+            self._raw = raw
+            self._handle = io.TextIOWrapper(gz, encoding="utf-8", newline="\n")
+        else:
+            self._raw = None
+            self._handle = io.TextIOWrapper(raw, encoding="utf-8", newline="\n")
+        return self._handle
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        assert self._handle is not None and self._tmp is not None
+        self._handle.close()
+        if self._raw is not None:
+            self._raw.close()
+        if exc_type is None:
+            os.replace(self._tmp, self.path)
+        else:
+            os.unlink(self._tmp)
+
+
+def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
+    with AtomicWriter(path) as handle:
+        handle.write(text)

@@ -1,0 +1,96 @@
+"""Step 4b: compile the subgoal chain and per-layer decision trees into a reflexion network."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from reflexc import __version__
+from reflexc.ir import Layer, Network, Operator, Record, Tree
+from reflexc.learn.generalize import Generalization, event_explains, generalize
+from reflexc.learn.trees import Row, learn_tree
+from reflexc.plan.backward import Chain, ChainStep, backward_chain
+from reflexc.spec.model import LOW, Spec
+
+
+@dataclass(frozen=True)
+class Knowledge:
+    """Everything compiling learned: operators, the chain, the network, and the evidence."""
+
+    spec_name: str
+    spec_sha256: str
+    transitions: int
+    generalization: Generalization
+    chain: Chain
+    network: Network
+    tree_notes: tuple[tuple[str, str], ...]  # (layer name, note)
+
+
+def _layer_rows(spec: Spec, records: Sequence[Record], step: ChainStep, in_context: bool) -> list[Row]:
+    names = spec.sensor_names
+    k = names.index(step.literal.sensor)
+    low = {a.name for a in spec.actions if a.level == LOW}
+    rows = []
+    for r in records:
+        if r.action not in low or step.literal.holds(r.before[k]):
+            continue
+        if in_context and not step.condition.holds(names, r.before):
+            continue
+        success = step.literal.holds(r.after[k]) and event_explains(spec, r) is None
+        rows.append(Row(r.before, r.action, success))
+    return rows
+
+
+def _tree_for(spec: Spec, records: Sequence[Record], step: ChainStep) -> tuple[Tree, str]:
+    """The layer's tree, learned in the states where the chain pursues this subgoal (its
+    condition holds); over all states only when that context holds too few successes."""
+    params = spec.parameters
+    min_samples = int(params["tree_min_samples"])
+    features = [(i, s.name) for i, s in enumerate(spec.sensors)]
+    rows = _layer_rows(spec, records, step, in_context=True)
+    note = f"learned from {len(rows)} tries in the layer's context"
+    if sum(r.success for r in rows) < min_samples:
+        rows = _layer_rows(spec, records, step, in_context=False)
+        note = f"too few successes in context; learned from {len(rows)} tries in all states"
+    tree = learn_tree(str(step.literal), features, rows, int(params["tree_max_depth"]), min_samples)
+    return tree, note
+
+
+def compile_knowledge(spec: Spec, records: Sequence[Record]) -> Knowledge:
+    """Generalize, chain back from the goal, learn one tree per learned layer, build the network."""
+    gen = generalize(spec, records)
+    chain = backward_chain(spec, gen.operators)
+    layers: list[Layer] = []
+    notes: list[tuple[str, str]] = []
+    for step in chain.steps:
+        op: Operator = step.operator
+        if op.source == "given":
+            # An invariant achieves its effect through its condition's own layers.
+            continue
+        name = f"achieve {step.literal}"
+        if op.source == "known":
+            layers.append(
+                Layer(len(layers), name, step.condition, step.literal, op.name, action=op.actions[0])
+            )
+            continue
+        tree, note = _tree_for(spec, records, step)
+        notes.append((name, note))
+        layers.append(Layer(len(layers), name, step.condition, step.literal, op.name, tree=tree))
+    fallback = str(spec.parameters["fallback"]) or None
+    metadata: dict[str, object] = {
+        "spec": spec.name,
+        "spec_sha256": spec.source_sha256,
+        "transitions": len(records),
+        "reflexc_version": __version__,
+        "parameters": {k: v for k, v in sorted(spec.parameters.resolved().items())},
+        "complete_chain": chain.complete,
+    }
+    network = Network(
+        sensors=spec.sensors_ir(),
+        actions=spec.action_names,
+        goal=spec.goal,
+        layers=tuple(layers),
+        fallback=fallback,
+        metadata=metadata,
+    )
+    return Knowledge(spec.name, spec.source_sha256, len(records), gen, chain, network, tuple(notes))

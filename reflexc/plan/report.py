@@ -1,0 +1,72 @@
+"""report.md: what compiling learned, in words a designer can review."""
+
+from __future__ import annotations
+
+from reflexc.learn.trees import tree_size
+from reflexc.plan.network import Knowledge
+
+
+def report_markdown(k: Knowledge) -> str:
+    gen, chain, net = k.generalization, k.chain, k.network
+    lines = [
+        f"# Knowledge compiled for `{k.spec_name}`",
+        "",
+        f"- transitions: {k.transitions} ({gen.high_level_records} of high-level actions, whose effects are "
+        f"known; {gen.explained_by_events} low-level ones explained by a known event and used only as failed tries)",
+        f"- complete chain to the goal: {'yes' if chain.complete else 'NO'}",
+        f"- layers: {len(net.layers)}",
+        "",
+        "## Parameters in force",
+        "",
+    ]
+    params = net.metadata.get("parameters", {})
+    assert isinstance(params, dict)
+    lines += [f"- `{key}` = `{value!r}`" for key, value in params.items()]
+    lines += ["", "## Subgoal chain (layer priority order, nearest the goal first)", ""]
+    for i, step in enumerate(chain.steps):
+        lines.append(
+            f"{i}. achieve `{step.literal}` by `{step.operator.name}` ({step.operator.source}); "
+            f"needs: {step.condition}; needed by: {step.needed_by or 'the goal'}"
+        )
+    if chain.missing:
+        lines += ["", "## Missing for a complete chain", ""]
+        lines += [
+            f"- no operator achieves `{lit}` (needed by {by or 'the goal'})" for lit, by in chain.missing
+        ]
+    if chain.problems:
+        lines += ["", "## Chain problems", ""]
+        lines += [f"- {p}" for p in chain.problems]
+    lines += [
+        "",
+        "## Learned transition groups",
+        "",
+        "| group | positives | tries | actions | preconditions kept | contradictions | note |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for g in gen.groups:
+        kept = ", ".join(
+            f"{c.literal} ({c.share:.0%}, {c.rate_with:.2f}/{c.rate_without:.2f})"
+            for c in g.candidates
+            if c.kept
+        )
+        acts = ", ".join(f"{a}:{n}" for a, n in g.actions)
+        contra = g.operator.contradictions if g.operator else ""
+        lines.append(
+            f"| `{g.name}` | {g.positives} | {g.tries} | {acts} | {kept or '-'} | {contra} | {g.warning} |"
+        )
+    lines += [
+        "",
+        "Each kept precondition shows (share of positives holding it, success rate with/without it).",
+        "",
+    ]
+    lines += ["## Layers and trees", ""]
+    notes = dict(k.tree_notes)
+    for layer in net.layers:
+        how = f"action `{layer.action}`" if layer.action else "tree"
+        lines.append(f"- **{layer.index}. {layer.name}** IF {layer.condition} -> {how}")
+        if layer.tree is not None:
+            lines.append(
+                f"  - tree: {tree_size(layer.tree.root)} nodes, {layer.tree.training_rows} rows, "
+                f"training accuracy on successes {layer.tree.training_accuracy:.0%}; {notes.get(layer.name, '')}"
+            )
+    return "\n".join(lines) + "\n"
