@@ -1,0 +1,120 @@
+"""Run controllers on fresh random problems and measure them the paper's way (Sec. 4)."""
+
+from __future__ import annotations
+
+import importlib.util
+import random
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+from reflexc.errors import ReflexcError
+from reflexc.runs.collect import EVAL_STREAM, problem_seed, simulator_settings
+from reflexc.sim import RoverSim
+from reflexc.spec.model import LOW, Spec
+
+Policy = Callable[[Mapping[str, float]], "str | None"]
+
+MAX_COMMANDS = 400  # a problem not solved within this many commands counts as failed
+STUCK_COMMANDS = 30  # ... and so does one whose readings repeat unchanged this many commands in a row
+
+
+@dataclass(frozen=True)
+class Episode:
+    seed: int
+    solved: bool
+    commands: int
+    movements: int
+    reason: str  # "solved", "budget", "stuck", "no action"
+
+
+@dataclass(frozen=True)
+class Summary:
+    name: str
+    problems: int
+    solved: int
+    mean_commands: float  # per solved problem
+    mean_movements: float  # per solved problem
+    episodes: tuple[Episode, ...]
+
+    @property
+    def success_rate(self) -> float:
+        return self.solved / self.problems if self.problems else 0.0
+
+
+def load_controller(path: str | Path) -> ModuleType:
+    """Import an emitted controller.py as a module of its own (not via reflexc)."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "controller.py"
+    if not p.exists():
+        raise ReflexcError(f"{p}: no controller module here; run `reflexc compile` first")
+    name = f"reflexc_controller_{abs(hash(str(p.resolve())))}"
+    spec = importlib.util.spec_from_file_location(name, p)
+    if spec is None or spec.loader is None:
+        raise ReflexcError(f"{p}: cannot be imported as a Python module")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def random_policy(spec: Spec, seed: int) -> Policy:
+    rng = random.Random(f"reflexc:random-controller:{seed}")
+    actions = spec.action_names
+    return lambda readings: rng.choice(actions)
+
+
+def run_episode(spec: Spec, sim: RoverSim, policy: Policy, seed: int) -> Episode:
+    low = {a.name for a in spec.actions if a.level == LOW}
+    readings = sim.reset(seed)
+    commands = movements = 0
+    unchanged = 0
+    while commands < MAX_COMMANDS:
+        action = policy(readings)
+        if action is None:
+            return Episode(seed, sim.solved, commands, movements, "solved" if sim.solved else "no action")
+        result = sim.execute(action)
+        commands += 1
+        movements += action in low
+        unchanged = unchanged + 1 if result.after == readings else 0
+        readings = result.after
+        if sim.solved:
+            return Episode(seed, True, commands, movements, "solved")
+        if unchanged >= STUCK_COMMANDS:
+            return Episode(seed, False, commands, movements, "stuck")
+    return Episode(seed, False, commands, movements, "budget")
+
+
+def evaluate(
+    spec: Spec,
+    policies: Mapping[str, Policy],
+    problems: int,
+    seed: int,
+    on_episode: Callable[[str, Episode], None] | None = None,
+) -> list[Summary]:
+    """Every policy on the same `problems` fresh problems (the evaluation seed stream)."""
+    sim = RoverSim(spec, simulator_settings(spec))
+    seeds = [problem_seed(EVAL_STREAM, seed, i) for i in range(problems)]
+    out = []
+    for name, policy in policies.items():
+        episodes = []
+        for s in seeds:
+            ep = run_episode(spec, sim, policy, s)
+            episodes.append(ep)
+            if on_episode is not None:
+                on_episode(name, ep)
+        solved = [e for e in episodes if e.solved]
+        out.append(
+            Summary(
+                name,
+                problems,
+                len(solved),
+                sum(e.commands for e in solved) / len(solved) if solved else 0.0,
+                sum(e.movements for e in solved) / len(solved) if solved else 0.0,
+                tuple(episodes),
+            )
+        )
+    return out
