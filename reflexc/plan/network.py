@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 from reflexc import __version__
-from reflexc.ir import Layer, Network, Operator, Record, Tree
+from reflexc.ir import Layer, Network, Operator, Record, Tree, Value
 from reflexc.learn.generalize import Generalization, event_explains, generalize
 from reflexc.learn.trees import Row, learn_tree
 from reflexc.plan.backward import Chain, ChainStep, backward_chain
@@ -56,6 +57,39 @@ def _tree_for(spec: Spec, records: Sequence[Record], step: ChainStep) -> tuple[T
     return tree, note
 
 
+# An outcome enters the knowledge-check table once seen this often (and in this share of
+# the tries from that value); rarer outcomes are treated as noise, not as knowledge.
+PREDICTION_MIN_TRIES = 20
+PREDICTION_MIN_SHARE = 0.02
+
+
+def outcome_table(spec: Spec, records: Sequence[Record]) -> dict[str, list[Value]]:
+    """Per (low-level action, sensor, value before): the values seen after it.
+
+    The emitted Controller checks each movement against this table; a value outside it is a
+    contradicted movement (LEARNING-LESSONS: such a table flagged a swapped-turn fault best).
+    """
+    low = {a.name for a in spec.actions if a.level == LOW}
+    counts: dict[tuple[str, int, Value], Counter[Value]] = {}
+    for r in records:
+        if r.action not in low:
+            continue
+        for j, s in enumerate(spec.sensors):
+            if s.history:
+                continue
+            counts.setdefault((r.action, j, r.before[j]), Counter())[r.after[j]] += 1
+    table: dict[str, list[Value]] = {}
+    for (action, j, before), seen in sorted(
+        counts.items(), key=lambda kv: (kv[0][0], kv[0][1], str(kv[0][2]))
+    ):
+        total = sum(seen.values())
+        if total < PREDICTION_MIN_TRIES:
+            continue
+        allowed = [v for v, c in seen.items() if c >= 2 and c / total >= PREDICTION_MIN_SHARE]
+        table[f"{action}|{spec.sensors[j].name}|{before}"] = sorted(allowed, key=str)
+    return table
+
+
 def compile_knowledge(spec: Spec, records: Sequence[Record]) -> Knowledge:
     """Generalize, chain back from the goal, learn one tree per learned layer, build the network."""
     gen = generalize(spec, records)
@@ -84,6 +118,8 @@ def compile_knowledge(spec: Spec, records: Sequence[Record]) -> Knowledge:
         "reflexc_version": __version__,
         "parameters": {k: v for k, v in sorted(spec.parameters.resolved().items())},
         "complete_chain": chain.complete,
+        "restart_fraction": spec.parameters["restart_fraction"],
+        "predictions": outcome_table(spec, records),
     }
     network = Network(
         sensors=spec.sensors_ir(),
