@@ -1,0 +1,115 @@
+"""What a loaded spec says, as rich renderables (tables and text); building them prints nothing."""
+
+from __future__ import annotations
+
+from rich.table import Table
+from rich.text import Text
+
+from reflexc.ir import Pattern
+from reflexc.spec.model import CONTINUOUS, HIGH, PARAMETERS, Sensor, Spec
+
+
+def summary_renderables(spec: Spec) -> list[object]:
+    """Tables of the spec's sensors, actions, events and parameters, plus its goal and givens."""
+    title = Text.assemble((spec.name, "bold"), f"  {spec.description}" if spec.description else "")
+    out: list[object] = [title, Text(f"{spec.source_path}  sha256 {spec.source_sha256[:12]}", style="dim")]
+    out.append(_sensors(spec))
+    out.append(_actions(spec))
+    if spec.events:
+        out.append(_events(spec))
+    out.append(Text.assemble(("goal: ", "bold"), str(spec.goal)))
+    if spec.givens:
+        out.append(_givens(spec))
+    out.append(_parameters(spec))
+    if spec.simulator is not None:
+        settings = ", ".join(f"{k} = {v}" for k, v in spec.simulator.settings.items())
+        out.append(Text.assemble(("simulator: ", "bold"), spec.simulator.name, f"  {settings}"))
+    return out
+
+
+def _domain(sensor: Sensor) -> str:
+    if sensor.kind == CONTINUOUS:
+        return f"continuous: {', '.join(map(str, sensor.domain))}"
+    if sensor.value_names:
+        return f"{sensor.kind}: " + ", ".join(f"{v}={n}" for v, n in sensor.value_names.items())
+    if len(sensor.domain) > 2:
+        return f"{sensor.kind}: {sensor.domain[0]}..{sensor.domain[-1]}"
+    return f"{sensor.kind}: {', '.join(map(str, sensor.domain))}"
+
+
+def _quantization(sensor: Sensor) -> str:
+    q = sensor.quantization
+    if q is None:
+        return ""
+    if q.kind == "sign":
+        return f"sign, dead band {q.deadband:g}"
+    edges = [f"{label} below {t:g}" for label, t in zip(q.labels, q.thresholds)]
+    return "bins: " + ", ".join(edges + [f"{q.labels[-1]} otherwise"])
+
+
+def _sensors(spec: Spec) -> Table:
+    table = Table(title="sensors (g = goal sensor, h = history sensor)", title_justify="left")
+    for column in ("", "#", "name", "kind / domain", "quantization", "unit", "description"):
+        table.add_column(column)
+    for s in spec.sensors:
+        marks = ("g" if s.goal else "") + ("h" if s.history else "")
+        index = "" if s.index is None else str(s.index)
+        table.add_row(marks, index, s.name, _domain(s), _quantization(s), s.unit, s.description)
+    return table
+
+
+def _transition(pre: Pattern, post: Pattern) -> str:
+    return f"{pre}  ->  {post if post.literals else 'nothing changes'}"
+
+
+def _actions(spec: Spec) -> Table:
+    table = Table(title="actions", title_justify="left")
+    for column in ("name", "level", "known transition (pre -> post)", "description"):
+        table.add_column(column)
+    for a in spec.actions:
+        known = _transition(a.transition.pre, a.transition.post) if a.transition else "learned from logs"
+        table.add_row(a.name, "high" if a.level == HIGH else "low", known, a.description)
+    return table
+
+
+def _events(spec: Spec) -> Table:
+    table = Table(title="events", title_justify="left")
+    for column in ("name", "transition (pre -> post)", "description"):
+        table.add_column(column)
+    for e in spec.events:
+        table.add_row(e.name, _transition(e.transition.pre, e.transition.post), e.description)
+    return table
+
+
+def _givens(spec: Spec) -> Table:
+    table = Table(title="givens (designer knowledge)", title_justify="left")
+    table.add_column("kind")
+    table.add_column("statement")
+    for g in spec.givens:
+        if g.kind == "selector":
+            text = f"{g.selector} selects {', '.join(g.targets)}"
+        elif g.kind == "invariant":
+            text = f"{g.effect} whenever {g.condition}"
+        else:
+            text = f"{g.action} achieves {g.effect} only when {g.condition}"
+        table.add_row(g.kind, text)
+    return table
+
+
+def _parameters(spec: Spec) -> Table:
+    table = Table(title="learning parameters in force", title_justify="left")
+    for column in ("parameter", "value", "", "meaning"):
+        table.add_column(column)
+    for name, value in spec.parameters.resolved().items():
+        source = "spec" if name in spec.parameters.values else "default"
+        table.add_row(name, _spelled(value), source, PARAMETERS[name][1])
+    return table
+
+
+def _spelled(value: object) -> str:
+    """A parameter value as a spec would spell it."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f'"{value}"'
+    return str(value)
