@@ -1,0 +1,476 @@
+"""Map geometry and path planning: obstacle shapes, straight-line clearance, tangent graph, potential step.
+
+The rover's map is a list of `Obstacle` shapes (known obstacles plus the touch marks WO wrote).
+Everything here is pure geometry on that list: it knows nothing of pymunk or of sensors, so the
+simulator's `target_reachable` reading and PP's choice of subgoal use the very same clearance
+test (`segment_clear`), which is what makes "PP makes target_reachable 0" hold by construction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import networkx as nx
+import numpy as np
+
+Point = tuple[float, float]
+
+CIRCLE = "circle"
+POLYGON = "polygon"
+
+# Graph edges must clear the test by this much more than the scalar test asks for, so that an
+# edge the vectorized build accepts is never refused by `segment_clear` through rounding.
+_EDGE_SLACK = 1e-7
+# A segment that starts too near an obstacle may still leave it: it is clear when it comes no
+# nearer than it starts (up to this tolerance; the vectorized test uses the tighter one).
+_AWAY_TOL = 1e-9
+_AWAY_TOL_GRAPH = 1e-10
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A circle (points = (centre,), radius) or a convex polygon (points = vertices, counter-clockwise)."""
+
+    kind: str
+    points: tuple[Point, ...]
+    radius: float = 0.0
+    # Derived once: segment_clear runs every tick and starts with a bounding-circle test.
+    centre: Point = field(init=False, compare=False, repr=False)
+    bound: float = field(init=False, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.kind == CIRCLE:
+            centre, bound = self.points[0], self.radius
+        elif self.kind == POLYGON:
+            n = len(self.points)
+            centre = (sum(p[0] for p in self.points) / n, sum(p[1] for p in self.points) / n)
+            bound = max(math.hypot(x - centre[0], y - centre[1]) for x, y in self.points)
+        else:
+            raise ValueError(f"unknown obstacle kind {self.kind!r}")
+        object.__setattr__(self, "centre", centre)
+        object.__setattr__(self, "bound", bound)
+
+    @staticmethod
+    def circle(x: float, y: float, r: float) -> Obstacle:
+        return Obstacle(CIRCLE, ((float(x), float(y)),), float(r))
+
+    @staticmethod
+    def polygon(vertices: Sequence[Point]) -> Obstacle:
+        pts = [(float(x), float(y)) for x, y in vertices]
+        if len(pts) < 3:
+            raise ValueError("a polygon needs at least three vertices")
+        area2 = sum(
+            pts[i][0] * pts[(i + 1) % len(pts)][1] - pts[(i + 1) % len(pts)][0] * pts[i][1]
+            for i in range(len(pts))
+        )
+        if area2 < 0:  # the clearance tests assume counter-clockwise order
+            pts.reverse()
+        return Obstacle(POLYGON, tuple(pts), 0.0)
+
+    def point_distance(self, p: Point) -> float:
+        """Distance from p to the shape; 0 inside."""
+        if self.kind == CIRCLE:
+            c = self.points[0]
+            return max(0.0, math.hypot(p[0] - c[0], p[1] - c[1]) - self.radius)
+        if _inside_convex(self.points, p):
+            return 0.0
+        return min(_point_segment(p, a, b) for a, b in _edges(self.points))
+
+    def segment_distance(self, a: Point, b: Point) -> float:
+        """Distance from the segment ab to the shape; 0 when they meet."""
+        if self.kind == CIRCLE:
+            return max(0.0, _point_segment(self.points[0], a, b) - self.radius)
+        if _inside_convex(self.points, a) or _inside_convex(self.points, b):
+            return 0.0
+        best = math.inf
+        for c, d in _edges(self.points):
+            if _segments_cross(a, b, c, d):
+                return 0.0
+            best = min(best, _point_segment(c, a, b), _point_segment(a, c, d), _point_segment(b, c, d))
+        return best
+
+    def nearest_point(self, p: Point) -> Point:
+        """The point of the shape's boundary nearest to p (p itself when p is inside a polygon)."""
+        if self.kind == CIRCLE:
+            (cx, cy), r = self.points[0], self.radius
+            dx, dy = p[0] - cx, p[1] - cy
+            n = math.hypot(dx, dy) or 1.0
+            return (cx + dx / n * r, cy + dy / n * r)
+        if _inside_convex(self.points, p):
+            return p
+        best, best_d = p, math.inf
+        for a, b in _edges(self.points):
+            q = _project(p, a, b)
+            d = math.hypot(p[0] - q[0], p[1] - q[1])
+            if d < best_d:
+                best, best_d = q, d
+        return best
+
+
+def _edges(pts: Sequence[Point]) -> list[tuple[Point, Point]]:
+    return [(pts[i], pts[(i + 1) % len(pts)]) for i in range(len(pts))]
+
+
+def _inside_convex(pts: Sequence[Point], p: Point) -> bool:
+    for (ax, ay), (bx, by) in _edges(pts):
+        if (bx - ax) * (p[1] - ay) - (by - ay) * (p[0] - ax) < 0:
+            return False
+    return True
+
+
+def _project(p: Point, a: Point, b: Point) -> Point:
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    n2 = dx * dx + dy * dy
+    t = 0.0 if n2 == 0 else max(0.0, min(1.0, ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / n2))
+    return (a[0] + t * dx, a[1] + t * dy)
+
+
+def _point_segment(p: Point, a: Point, b: Point) -> float:
+    q = _project(p, a, b)
+    return math.hypot(p[0] - q[0], p[1] - q[1])
+
+
+def _segments_cross(a: Point, b: Point, c: Point, d: Point) -> bool:
+    def orient(p: Point, q: Point, r: Point) -> float:
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+
+    o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
+    return (o1 * o2 <= 0) and (o3 * o4 <= 0) and not (o1 == o2 == 0)
+
+
+def segment_clear(
+    obstacles: Sequence[Obstacle], a: Point, b: Point, clearance: float, slack: float = 0.0
+) -> bool:
+    """True when a body of radius `clearance` can move straight from a to b past every obstacle.
+
+    The segment must keep more than `clearance` from each obstacle, except that from a start
+    already nearer than that it may move away: it then must come no nearer than it starts.
+    Without that exception a rover that has just touched an obstacle (and marked it) could
+    never have a reachable target at all. `slack` loosens both conditions by that much; the
+    simulator uses it as hysteresis while the rover drives toward a target it already judged
+    reachable, since a real heading misses the exact segment by up to the angle dead band.
+    """
+    for obs in obstacles:
+        cx, cy = obs.centre
+        # Cheap rejection by the bounding circle before the exact test.
+        if _point_segment((cx, cy), a, b) > obs.bound + clearance:
+            continue
+        d_seg = obs.segment_distance(a, b)
+        if d_seg > clearance - slack:
+            continue
+        d_start = obs.point_distance(a)
+        if d_start <= clearance and d_seg >= d_start - slack - _AWAY_TOL:
+            continue
+        return False
+    return True
+
+
+def point_clearance(obstacles: Sequence[Obstacle], p: Point) -> float:
+    """Distance from p to the nearest obstacle (inf when there is none)."""
+    return min((obs.point_distance(p) for obs in obstacles), default=math.inf)
+
+
+# ---- vectorized distances, for building the visibility graph in one go ------------------------
+
+
+# Arguments are arrays or scalars (numpy broadcasts them); Any keeps mypy out of that.
+def _np_point_segment(px: Any, py: Any, ax: Any, ay: Any, bx: Any, by: Any) -> np.ndarray:
+    dx, dy = bx - ax, by - ay
+    n2 = dx * dx + dy * dy
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(n2 > 0, ((px - ax) * dx + (py - ay) * dy) / np.where(n2 > 0, n2, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.hypot(px - (ax + t * dx), py - (ay + t * dy))
+
+
+def _np_orient(px: Any, py: Any, qx: Any, qy: Any, rx: Any, ry: Any) -> Any:
+    return (qx - px) * (ry - py) - (qy - py) * (rx - px)
+
+
+def segments_distances(obstacles: Sequence[Obstacle], a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance of each segment a[i]-b[i] (arrays of shape (K, 2)) to each obstacle: shape (K, M)."""
+    k = a.shape[0]
+    out = np.empty((k, len(obstacles)))
+    ax, ay, bx, by = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
+    for j, obs in enumerate(obstacles):
+        if obs.kind == CIRCLE:
+            (cx, cy), r = obs.points[0], obs.radius
+            out[:, j] = np.maximum(0.0, _np_point_segment(np.float64(cx), np.float64(cy), ax, ay, bx, by) - r)
+            continue
+        best = np.full(k, np.inf)
+        crossed = np.zeros(k, dtype=bool)
+        inside_a = np.ones(k, dtype=bool)
+        inside_b = np.ones(k, dtype=bool)
+        for (cx, cy), (dx, dy) in _edges(obs.points):
+            o1 = _np_orient(ax, ay, bx, by, cx, cy)
+            o2 = _np_orient(ax, ay, bx, by, dx, dy)
+            o3 = _np_orient(cx, cy, dx, dy, ax, ay)
+            o4 = _np_orient(cx, cy, dx, dy, bx, by)
+            crossed |= (o1 * o2 <= 0) & (o3 * o4 <= 0) & ~((o1 == 0) & (o2 == 0))
+            inside_a &= o3 >= 0
+            inside_b &= o4 >= 0
+            best = np.minimum(best, _np_point_segment(np.float64(cx), np.float64(cy), ax, ay, bx, by))
+            best = np.minimum(best, _np_point_segment(ax, ay, cx, cy, dx, dy))
+            best = np.minimum(best, _np_point_segment(bx, by, cx, cy, dx, dy))
+        out[:, j] = np.where(crossed | inside_a | inside_b, 0.0, best)
+    return out
+
+
+def points_distances(obstacles: Sequence[Obstacle], p: np.ndarray) -> np.ndarray:
+    """Distance of each point p[i] (shape (K, 2)) to each obstacle: shape (K, M)."""
+    return segments_distances(obstacles, p, p)
+
+
+# ---- the tangent (visibility) graph ------------------------------------------------------------
+
+
+def inflated_vertices(obs: Obstacle, offset: float, max_step: float = math.pi / 4) -> list[Point]:
+    """Vertices of a polygon that encloses the obstacle grown by `offset` (its edges stay outside).
+
+    A corner is rounded by a fan of points at offset / cos(step / 2) (steps of at most
+    `max_step`), so each chord between neighbouring points keeps at least `offset` from it.
+    """
+    if obs.kind == CIRCLE:
+        n = 8
+        (cx, cy), r = obs.points[0], obs.radius
+        big = (r + offset) / math.cos(math.pi / n)
+        return [
+            (cx + big * math.cos(2 * math.pi * i / n), cy + big * math.sin(2 * math.pi * i / n))
+            for i in range(n)
+        ]
+    pts = obs.points
+    n = len(pts)
+    out: list[Point] = []
+    for i in range(n):
+        prev, cur, nxt = pts[i - 1], pts[i], pts[(i + 1) % n]
+        # Outward normals of the edges meeting at `cur` (polygon is counter-clockwise).
+        a0 = math.atan2(-(cur[0] - prev[0]), cur[1] - prev[1])
+        a1 = math.atan2(-(nxt[0] - cur[0]), nxt[1] - cur[1])
+        turn = (a1 - a0) % (2 * math.pi)
+        steps = max(1, math.ceil(turn / max_step))
+        step = turn / steps
+        big = offset / math.cos(step / 2)
+        # Every fan point at `big`, the end ones too: the line joining two corners' fans is then
+        # parallel to the edge at distance `big`, and every chord within a fan keeps `offset`.
+        for s in range(steps + 1):
+            ang = a0 + s * step
+            out.append((cur[0] + big * math.cos(ang), cur[1] + big * math.sin(ang)))
+    return out
+
+
+@dataclass
+class TangentGraph:
+    """The visibility graph over the inflated vertices of one map version (built once, reused)."""
+
+    nodes: np.ndarray  # (N, 2) vertex positions
+    graph: nx.Graph
+
+
+def build_graph(
+    obstacles: Sequence[Obstacle], clearance: float, margin: float, bounds: tuple[float, float, float, float]
+) -> TangentGraph:
+    """Graph nodes: obstacle vertices inflated by clearance + margin, free and inside bounds; edges: clear sight."""
+    cand = [v for obs in obstacles for v in inflated_vertices(obs, clearance + margin)]
+    x0, y0, x1, y1 = bounds
+    cand = [v for v in cand if x0 <= v[0] <= x1 and y0 <= v[1] <= y1]
+    nodes = np.array(cand, dtype=float).reshape(-1, 2)
+    if len(nodes) and obstacles:
+        free = points_distances(obstacles, nodes).min(axis=1) > clearance + _EDGE_SLACK
+        nodes = nodes[free]
+    g: nx.Graph = nx.Graph()
+    g.add_nodes_from(range(len(nodes)))
+    if len(nodes) > 1:
+        ii, jj = np.triu_indices(len(nodes), k=1)
+        a, b = nodes[ii], nodes[jj]
+        ok = np.ones(len(ii), dtype=bool)
+        if obstacles:
+            ok = segments_distances(obstacles, a, b).min(axis=1) > clearance + _EDGE_SLACK
+        lengths = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
+        g.add_weighted_edges_from((int(i), int(j), float(w)) for i, j, w in zip(ii[ok], jj[ok], lengths[ok]))
+    return TangentGraph(nodes, g)
+
+
+def _visible_from(
+    obstacles: Sequence[Obstacle], nodes: np.ndarray, p: Point, clearance: float, relaxed: bool
+) -> np.ndarray:
+    """Mask of the nodes a straight move from p reaches (the vectorized `segment_clear`)."""
+    if not len(nodes):
+        return np.zeros(0, dtype=bool)
+    if not obstacles:
+        return np.ones(len(nodes), dtype=bool)
+    start = np.repeat(np.array([p], dtype=float), len(nodes), axis=0)
+    d_seg = segments_distances(obstacles, start, nodes)
+    ok = d_seg > clearance + _EDGE_SLACK
+    if relaxed:
+        d_start = points_distances(obstacles, start[:1])[0]
+        ok |= (d_start <= clearance) & (d_seg >= d_start - _AWAY_TOL_GRAPH)
+    return np.asarray(ok.all(axis=1))
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What PP decided: the subgoal (None: no path), the path planned, and which method gave it."""
+
+    subgoal: Point | None
+    path: tuple[Point, ...] = ()
+    method: str = "none"  # "direct", "tangent", "potential" or "none"
+
+
+@dataclass
+class Planner:
+    """Plans on one map version; caches its tangent graph until the map changes."""
+
+    obstacles: tuple[Obstacle, ...]
+    clearance: float  # half the rover's diagonal: what a straight move must keep from obstacles
+    margin: float  # extra room for graph vertices and potential-field subgoals
+    bounds: tuple[float, float, float, float]  # where the rover's centre may go (the field, shrunk)
+    arrival: float  # a subgoal nearer than this counts as reached, so PP never picks one
+    _graph: TangentGraph | None = field(default=None, repr=False)
+
+    @property
+    def graph(self) -> TangentGraph:
+        if self._graph is None:
+            self._graph = build_graph(self.obstacles, self.clearance, self.margin, self.bounds)
+        return self._graph
+
+    def clear(self, a: Point, b: Point, slack: float = 0.0) -> bool:
+        return segment_clear(self.obstacles, a, b, self.clearance, slack)
+
+    def _inside(self, p: Point) -> bool:
+        x0, y0, x1, y1 = self.bounds
+        return x0 <= p[0] <= x1 and y0 <= p[1] <= y1
+
+    def shortest_path(
+        self, start: Point, target: Point, first_at_least: float | None = None
+    ) -> list[Point] | None:
+        """Shortest tangent-graph path start -> target (both included), or None.
+
+        The first vertex must lie `first_at_least` (default: the arrival radius) from start, so
+        that it does not count as reached the moment it is set.
+        """
+        if self.clear(start, target):
+            return [start, target]
+        tg = self.graph
+        nodes = tg.nodes
+        from_start = _visible_from(self.obstacles, nodes, start, self.clearance, relaxed=True)
+        if len(nodes):
+            least = self.arrival if first_at_least is None else first_at_least
+            far = np.hypot(nodes[:, 0] - start[0], nodes[:, 1] - start[1]) >= least
+            from_start &= far
+        # Strict at the target: the last leg runs toward it, so "moving away" does not apply.
+        to_target = _visible_from(self.obstacles, nodes, target, self.clearance, relaxed=False)
+        g = tg.graph
+        s, t = -1, -2
+        g.add_node(s)
+        g.add_node(t)
+        try:
+            for i in np.flatnonzero(from_start):
+                g.add_edge(s, int(i), weight=math.dist(start, nodes[i]))
+            for i in np.flatnonzero(to_target):
+                g.add_edge(t, int(i), weight=math.dist(target, nodes[i]))
+            try:
+                ids = nx.astar_path(
+                    g, s, t, heuristic=lambda u, v: self._heuristic(u, v, start, target), weight="weight"
+                )
+            except nx.NetworkXNoPath:
+                return None
+        finally:
+            g.remove_node(s)
+            g.remove_node(t)
+        return [start] + [(float(nodes[i][0]), float(nodes[i][1])) for i in ids[1:-1]] + [target]
+
+    def _heuristic(self, u: int, v: int, start: Point, target: Point) -> float:
+        nodes = self.graph.nodes
+        pu = start if u == -1 else target if u == -2 else (float(nodes[u][0]), float(nodes[u][1]))
+        pv = start if v == -1 else target if v == -2 else (float(nodes[v][0]), float(nodes[v][1]))
+        return math.dist(pu, pv)
+
+    def potential_step(self, p: Point, target: Point, step: float) -> Point | None:
+        """A subgoal pushed away from the obstacles around p and pulled toward the target.
+
+        Repulsion from each obstacle nearer than clearance + margin + step, growing as it
+        nears; attraction toward the target, weaker. The first direction (the resultant,
+        then turning away from it in 20-degree steps) whose point `step` away is free,
+        inside the bounds and straight-line reachable is the subgoal.
+        """
+        reach = self.clearance + self.margin + step
+        fx, fy = 0.0, 0.0
+        for obs in self.obstacles:
+            d = obs.point_distance(p)
+            if d >= reach:
+                continue
+            q = obs.nearest_point(p)
+            dx, dy = p[0] - q[0], p[1] - q[1]
+            n = math.hypot(dx, dy)
+            if n < 1e-9:  # inside the shape: push away from its centre
+                cx, cy = obs.centre
+                dx, dy = p[0] - cx, p[1] - cy
+                n = math.hypot(dx, dy) or 1.0
+            w = (reach - d) / reach
+            fx += w * dx / n
+            fy += w * dy / n
+        tx, ty = target[0] - p[0], target[1] - p[1]
+        tn = math.hypot(tx, ty) or 1.0
+        fx += 0.5 * tx / tn
+        fy += 0.5 * ty / tn
+        base = math.atan2(fy, fx)
+        for k in range(19):
+            turn = math.radians(20 * ((k + 1) // 2)) * (1 if k % 2 else -1)
+            for length in (step, 1.5 * step):
+                ang = base + turn
+                cand = (p[0] + length * math.cos(ang), p[1] + length * math.sin(ang))
+                if not self._inside(cand):
+                    continue
+                if point_clearance(self.obstacles, cand) <= self.clearance + self.margin / 2:
+                    continue
+                if self.clear(p, cand):
+                    return cand
+        return None
+
+    def farthest_reachable(self, p: Point, path: Sequence[Point]) -> Point | None:
+        """The vertex farthest along `path` that p reaches in a straight line, not within arrival of p.
+
+        The first vertex qualifies by construction (the graph search only starts along clear
+        segments to vertices beyond the arrival radius); a later one shortcuts the path.
+        Points between vertices were tried as subgoals and measured worse (docs/simulator.md).
+        """
+        for q in reversed(path[1:]):
+            if math.dist(p, q) >= self.arrival and self.clear(p, q):
+                return q
+        return None
+
+    def plan(self, p: Point, target: Point, step: float = 0.3) -> Plan:
+        """PP: the final target when it is straight-line reachable, else a reachable subgoal toward it.
+
+        Otherwise the tangent graph gives the path, and the subgoal is the point farthest along it
+        that the rover reaches in a straight line. Near an obstacle (within clearance + margin,
+        where graph edges start badly or, inside the clearance, only by moving away) a
+        potential-field step comes first; it is also the fallback when the graph gives nothing.
+        """
+        if self.clear(p, target):
+            return Plan(target, (p, target), "direct")
+        if self.shortest_path(p, target, first_at_least=0.0) is None and self._sees_a_vertex(p):
+            return Plan(None, (), "none")  # no path on the map at all: PP changes nothing
+        near = point_clearance(self.obstacles, p) <= self.clearance + self.margin
+        if near:
+            sub = self.potential_step(p, target, step)
+            if sub is not None:
+                return Plan(sub, (p, sub), "potential")
+        path = self.shortest_path(p, target)
+        if path is not None:
+            sub = self.farthest_reachable(p, path)
+            if sub is not None:
+                return Plan(sub, tuple(path), "tangent")
+        if not near:
+            # Graph edges could not leave from here (e.g. every visible vertex is too close to
+            # count as a subgoal): a potential-field step gets the rover somewhere they can.
+            sub = self.potential_step(p, target, step)
+            if sub is not None:
+                return Plan(sub, (p, sub), "potential")
+        return Plan(None, tuple(path or ()), "none")
+
+    def _sees_a_vertex(self, p: Point) -> bool:
+        nodes = self.graph.nodes
+        return bool(_visible_from(self.obstacles, nodes, p, self.clearance, relaxed=True).any())

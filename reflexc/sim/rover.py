@@ -1,0 +1,519 @@
+"""The rover simulator's sensors and actions: `RoverSim`, which turns a world into readings and moves."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+from reflexc.errors import SimulatorError
+from reflexc.ir import Quantization, quantize_readings
+from reflexc.sim.planner import Obstacle, Plan, Planner, Point
+from reflexc.sim.world import (
+    HALF_DIAGONAL,
+    Contact,
+    GenerationParams,
+    Physics,
+    Problem,
+    generate_problem,
+    rover_bounds,
+)
+from reflexc.spec.model import Spec
+
+# Every setting the simulator takes: name -> (default, description). Documented in docs/simulator.md.
+SETTINGS: Mapping[str, tuple[object, str]] = {
+    "field": (3.0, "side of the square walled field, m"),
+    "known_obstacles": (2, "obstacles on the rover's map"),
+    "unknown_obstacles": (2, "obstacles not on the map (the walls are not on it either)"),
+    "tick_cap": (300, "most ticks one low-level action runs when no quantized state changes"),
+    "step_budget": (
+        200,
+        "actions a collector spends on one problem before drawing the next (not used by RoverSim)",
+    ),
+    "dt": (0.02, "physics tick, s"),
+    "speed": (0.3, "forward and backward speed, m/s"),
+    "turn_rate": (90.0, "turning speed in place, deg/s"),
+    "mark_radius": (0.1, "radius of a touch mark WO writes onto the map, m"),
+    "plan_margin": (
+        0.05,
+        "room beyond the rover's half-diagonal that planned subgoals keep from map obstacles, m",
+    ),
+    "potential_step": (0.3, "length of a potential-field step near obstacles, m"),
+    "reach_hysteresis": (
+        0.05,
+        "how much nearer to map obstacles a target judged reachable may come before it reads unreachable, m",
+    ),
+    "rotate_margin": (0.02, "room beyond the half-diagonal that rotate_free asks for, m"),
+    "touch_range": (0.005, "how near an obstacle a touch sensor fires, m"),
+    "stall_ticks": (10, "ticks of (almost) no progress after which a movement counts as impossible"),
+    "on_route": (0.8, "probability that a generated obstacle is centred near a straight leg of the route"),
+    "min_leg": (1.2, "least straight distance start -> ball and ball -> goal in generated problems, m"),
+}
+_INT_SETTINGS = ("known_obstacles", "unknown_obstacles", "tick_cap", "step_budget", "stall_ticks")
+
+# The sensors this simulator provides (specs/rover.rfx), and the values each discrete one can take.
+SENSOR_VALUES: Mapping[str, tuple[int, ...] | None] = {
+    "prev_move": (0, 1, 2, 3, 4),
+    "tactile": tuple(range(-1, 9)),
+    "ball_carried": (0, 1),
+    "target_reachable": (0, 1),
+    "map_updated": (0, 1),
+    "target_angle": None,
+    "target_distance": None,
+    "rotate_free": (0, 1),
+    "at_goal": (0, 1),
+}
+LOW_LEVEL = ("TL", "TR", "MF", "MB")
+ACTIONS = LOW_LEVEL + ("WO", "PP", "PB")
+_MOVE_CODE = {"TL": 1, "TR": 2, "MF": 3, "MB": 4}
+
+# A movement stalls when over `stall_ticks` it makes less than this share of the commanded progress,
+# and a stall ends with the first tick that makes at least _UNSTALL of it.
+_STALL = 0.25
+_UNSTALL = 0.5
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """One executed action: raw readings before and after, how many ticks it ran, what happened."""
+
+    before: dict[str, float]
+    after: dict[str, float]
+    action: str
+    ticks: int
+    collided: bool
+    solved: bool
+
+
+@dataclass(frozen=True)
+class MapMark:
+    """Something drawn on the rover's map, for pictures.
+
+    kind "touch": a touch mark WO wrote (the obstacle circle at `point`, `radius`; `touch` is
+    where the rover touched). kind "subgoal": a subgoal PP set (`point`), the path it planned
+    and the method ("direct", "tangent", "potential").
+    """
+
+    kind: str
+    point: Point
+    radius: float = 0.0
+    touch: Point | None = None
+    path: tuple[Point, ...] = ()
+    method: str = ""
+
+
+def contact_code(lx: float, ly: float, nx: float, ny: float) -> int:
+    """The touch code of a contact at (lx, ly) with normal (nx, ny) toward the obstacle, rover frame.
+
+    The rover frame has x forward and y to the left. Four corner sensors each feel their end
+    face and their side: the normal says which face is pressed (end face when it points more
+    along x than y, else side), the point says which half of that face, hence which corner.
+    Numbered clockwise seen from above, starting front-left:
+    1 front face/left half, 2 front face/right half, 3 right side/front half, 4 right side/rear
+    half, 5 rear face/right half, 6 rear face/left half, 7 left side/rear half, 8 left side/front half.
+    """
+    if abs(nx) >= abs(ny):
+        if nx > 0:
+            return 1 if ly >= 0 else 2
+        return 5 if ly < 0 else 6
+    if ny < 0:
+        return 3 if lx >= 0 else 4
+    return 7 if lx < 0 else 8
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _zero_radius(q: Quantization | None) -> float:
+    """The distance below which the spec's target_distance reads "0": the arrival radius."""
+    if q is not None and q.kind == "bins" and q.labels and q.labels[0] == "0" and q.thresholds:
+        return q.thresholds[0]
+    if q is not None and q.kind == "sign":
+        return q.deadband
+    raise SimulatorError("sensor 'target_distance' needs a quantization whose lowest class is '0'")
+
+
+def resolve_settings(spec: Spec, settings: Mapping[str, object] | None) -> dict[str, object]:
+    """Defaults, then the spec's `simulator rover` block, then `settings`; unknown names are errors."""
+    out: dict[str, object] = {name: default for name, (default, _) in SETTINGS.items()}
+    layers: list[Mapping[str, object]] = []
+    if spec.simulator is not None and spec.simulator.name == "rover":
+        layers.append(spec.simulator.settings)
+    if settings is not None:
+        layers.append(settings)
+    for layer in layers:
+        for name, value in layer.items():
+            if name not in SETTINGS:
+                raise SimulatorError(
+                    f"unknown simulator setting {name!r}; the rover simulator takes: {', '.join(SETTINGS)}"
+                )
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise SimulatorError(f"simulator setting {name!r} must be a number, not {value!r}")
+            if name in _INT_SETTINGS and (not isinstance(value, int) or value < 0):
+                raise SimulatorError(f"simulator setting {name!r} must be a whole number >= 0, not {value!r}")
+            if name not in _INT_SETTINGS and not value > 0 and name != "on_route":
+                raise SimulatorError(f"simulator setting {name!r} must be positive, not {value!r}")
+            out[name] = value
+    if not 0.0 <= float(out["on_route"]) <= 1.0:  # type: ignore[arg-type]
+        raise SimulatorError(f"simulator setting 'on_route' must lie in [0, 1], not {out['on_route']!r}")
+    if int(out["tick_cap"]) < 1 or int(out["stall_ticks"]) < 1:  # type: ignore[call-overload]
+        raise SimulatorError("simulator settings 'tick_cap' and 'stall_ticks' must be at least 1")
+    return out
+
+
+def check_spec(spec: Spec) -> None:
+    """The spec's sensors must be exactly this simulator's, with domains holding every value it reads."""
+    names = set(spec.sensor_names)
+    missing = [n for n in SENSOR_VALUES if n not in names]
+    extra = [n for n in spec.sensor_names if n not in SENSOR_VALUES]
+    if missing or extra:
+        parts = []
+        if missing:
+            parts.append(f"the spec lacks sensor(s) {', '.join(missing)}")
+        if extra:
+            parts.append(f"the rover simulator cannot provide sensor(s) {', '.join(extra)}")
+        raise SimulatorError("; ".join(parts))
+    for s in spec.sensors:
+        values = SENSOR_VALUES[s.name]
+        if values is None:
+            if s.quantization is None:
+                raise SimulatorError(
+                    f"sensor {s.name!r} is continuous in the rover simulator; give it a quantization"
+                )
+            continue
+        if s.quantization is not None:
+            raise SimulatorError(
+                f"sensor {s.name!r} is discrete in the rover simulator; it takes no quantization"
+            )
+        lacking = [v for v in values if v not in s.domain]
+        if lacking:
+            raise SimulatorError(f"sensor {s.name!r}: the simulator reads {lacking}, which its domain lacks")
+    unsupported = [a for a in spec.action_names if a not in ACTIONS]
+    if unsupported:
+        raise SimulatorError(f"the rover simulator has no action(s) {', '.join(unsupported)}")
+
+
+class RoverSim:
+    """The bundled rover simulator (Sec. 3.1 of the paper); see docs/simulator.md for every decision.
+
+    `reset(seed)` draws a problem, `execute(action)` runs one action, `readings()` gives the
+    raw sensor readings. Everything random comes from the seed, so the same spec, settings,
+    seed and action sequence give the same readings.
+    """
+
+    def __init__(self, spec: Spec, settings: Mapping[str, object] | None = None):
+        check_spec(spec)
+        self.spec = spec
+        self.settings = resolve_settings(spec, settings)
+        self._sensors = spec.sensors_ir()
+        self._names = spec.sensor_names
+        # prev_move (history=True) changes the moment an action starts, so it never ends one.
+        self._watched = tuple(i for i, s in enumerate(self._sensors) if not s.history)
+        self._dist_q = spec.sensor("target_distance").quantization
+        self.arrival = _zero_radius(self._dist_q)
+        st = self.settings
+        self._dt = float(st["dt"])  # type: ignore[arg-type]
+        self._speed = float(st["speed"])  # type: ignore[arg-type]
+        self._turn = math.radians(float(st["turn_rate"]))  # type: ignore[arg-type]
+        self._tick_cap = int(st["tick_cap"])  # type: ignore[call-overload]
+        self._stall_ticks = int(st["stall_ticks"])  # type: ignore[call-overload]
+        self._mark_radius = float(st["mark_radius"])  # type: ignore[arg-type]
+        self._margin = float(st["plan_margin"])  # type: ignore[arg-type]
+        self._pf_step = float(st["potential_step"])  # type: ignore[arg-type]
+        self._hysteresis = float(st["reach_hysteresis"])  # type: ignore[arg-type]
+        self._problem: Problem | None = None
+
+    # ---- problems ----------------------------------------------------------------------------
+
+    @classmethod
+    def from_problem(
+        cls, spec: Spec, problem: Problem, settings: Mapping[str, object] | None = None
+    ) -> RoverSim:
+        """A simulator set up on a given (e.g. hand-built) problem."""
+        sim = cls(spec, settings)
+        sim.load(problem)
+        return sim
+
+    def generation_params(self) -> GenerationParams:
+        st = self.settings
+        return GenerationParams(
+            field=float(st["field"]),  # type: ignore[arg-type]
+            known_obstacles=int(st["known_obstacles"]),  # type: ignore[call-overload]
+            unknown_obstacles=int(st["unknown_obstacles"]),  # type: ignore[call-overload]
+            on_route=float(st["on_route"]),  # type: ignore[arg-type]
+            min_leg=float(st["min_leg"]),  # type: ignore[arg-type]
+            plan_margin=self._margin,
+            arrival=self.arrival,
+        )
+
+    def reset(self, seed: int) -> dict[str, float]:
+        """A new random problem from this seed; returns the raw readings at the start."""
+        self.load(generate_problem(seed, self.generation_params()))
+        return self.readings()
+
+    def load(self, problem: Problem) -> dict[str, float]:
+        """Start `problem` afresh: rover at its start, ball not carried, map = known obstacles."""
+        self._problem = problem
+        self._physics = Physics(
+            problem,
+            float(self.settings["touch_range"]),  # type: ignore[arg-type]
+            float(self.settings["rotate_margin"]),  # type: ignore[arg-type]
+        )
+        self._carried = False
+        self._subgoal: Point | None = None
+        self._prev_move = 0
+        self._code = 0
+        self._stuck = False
+        self._written: list[Point] = []  # touch points already on the map
+        self._pending: list[tuple[Point, Point]] = []  # (touch point, normal) not yet written
+        self._mark_shapes: list[Obstacle] = []
+        self._planner: Planner | None = None
+        # Hysteresis of target_reachable: the target last judged reachable by the full test, and
+        # the map it was judged on. Any change of target or map needs the full test again.
+        self._reach_memo: tuple[Point, int] | None = None
+        self._map_version = 0
+        self.trajectory: list[tuple[float, float, float]] = [self._physics.pose]
+        self.marks: list[MapMark] = []
+        self.last_plan: Plan | None = None
+        self._update_contacts(collide=False)
+        return self.readings()
+
+    @property
+    def problem(self) -> Problem:
+        if self._problem is None:
+            raise SimulatorError("no problem loaded: call reset(seed) or from_problem(spec, problem) first")
+        return self._problem
+
+    # ---- what the rover knows ----------------------------------------------------------------
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        return self._physics.pose
+
+    @property
+    def map_obstacles(self) -> tuple[Obstacle, ...]:
+        """The rover's map: the known obstacles and the touch marks WO wrote."""
+        return self.problem.known + tuple(self._mark_shapes)
+
+    @property
+    def planner(self) -> Planner:
+        if self._planner is None:
+            self._planner = Planner(
+                self.map_obstacles,
+                HALF_DIAGONAL,
+                self._margin,
+                rover_bounds(self.problem.field),
+                self.arrival,
+            )
+        return self._planner
+
+    @property
+    def final_target(self) -> Point:
+        return self.problem.goal if self._carried else self.problem.ball
+
+    @property
+    def current_target(self) -> Point:
+        """The subgoal PP set, else the final target (the ball before pickup, the goal after)."""
+        return self._subgoal if self._subgoal is not None else self.final_target
+
+    @property
+    def subgoal(self) -> Point | None:
+        return self._subgoal
+
+    @property
+    def ball_position(self) -> Point:
+        if self._carried:
+            x, y, _ = self.pose
+            return (x, y)
+        return self.problem.ball
+
+    @property
+    def solved(self) -> bool:
+        """The goal state: the ball carried and the rover at the goal."""
+        x, y, _ = self.pose
+        return self._carried and self._arrived((x, y), self.problem.goal)
+
+    def _arrived(self, p: Point, q: Point) -> bool:
+        d = math.dist(p, q)
+        return self._dist_q.classify(d) == "0" if self._dist_q is not None else d < self.arrival
+
+    def readings(self) -> dict[str, float]:
+        """Raw readings now: ints for discrete sensors, floats (metres) for continuous ones."""
+        problem = self.problem
+        x, y, h = self._physics.pose
+        p = (x, y)
+        tx, ty = self.current_target
+        d = math.hypot(tx - x, ty - y)
+        theta = _wrap(math.atan2(ty - y, tx - x) - h) if d > 0 else 0.0
+        # Cross-track miss of the heading line; a forward move keeps it constant (docs/simulator.md).
+        angle = d * math.sin(theta) if abs(theta) < math.pi / 2 else math.copysign(d, theta)
+        tactile = -1 if self._stuck else self._code
+        pending = 1 if self._pending else 0
+        if pending or tactile != 0:
+            reachable, self._reach_memo = 1, None
+        else:
+            reachable = 0 if self._clear_to((tx, ty), p) else 1
+        values: dict[str, float] = {
+            "prev_move": self._prev_move,
+            "tactile": tactile,
+            "ball_carried": 0 if self._carried else 1,
+            "target_reachable": reachable,
+            "map_updated": pending,
+            "target_angle": float(angle),
+            "target_distance": float(d),
+            "rotate_free": 0 if self._physics.rotate_free() else 1,
+            "at_goal": 0 if self._arrived(p, problem.goal) else 1,
+        }
+        return {name: values[name] for name in self._names}
+
+    def _clear_to(self, target: Point, p: Point) -> bool:
+        """The map test of target_reachable, with hysteresis for a target already judged reachable."""
+        memo = (target, self._map_version)
+        slack = self._hysteresis if self._reach_memo == memo else 0.0
+        clear = self.planner.clear(p, target, slack)
+        self._reach_memo = memo if clear else None
+        return clear
+
+    def state(self) -> tuple[object, ...]:
+        """The quantized state now, in spec order."""
+        return quantize_readings(self._sensors, self.readings())
+
+    # ---- actions -----------------------------------------------------------------------------
+
+    def execute(self, action: str) -> StepResult:
+        """Run one action and report it (see docs/simulator.md for what each action does)."""
+        if action not in ACTIONS:
+            raise SimulatorError(f"unknown action {action!r}; the rover simulator has {', '.join(ACTIONS)}")
+        before = self.readings()
+        ticks, collided = 0, False
+        if action in LOW_LEVEL:
+            ticks, collided = self._move(action, before)
+        elif action == "WO":
+            self._write_obstacles()
+        elif action == "PP":
+            self._plan_path()
+        else:
+            self._pick_ball()
+        after = self.readings()
+        return StepResult(before, after, action, ticks, collided, self.solved)
+
+    def _watch(self, readings: Mapping[str, float]) -> tuple[object, ...]:
+        state = quantize_readings(self._sensors, readings)
+        return tuple(state[i] for i in self._watched)
+
+    def _move(self, action: str, before: Mapping[str, float]) -> tuple[int, bool]:
+        """Tick until a quantized state (other than prev_move) changes, a subgoal is reached, or the cap."""
+        speed = {"MF": self._speed, "MB": -self._speed}.get(action, 0.0)
+        turn = {"TL": self._turn, "TR": -self._turn}.get(action, 0.0)
+        commanded = abs(speed) * self._dt if speed else abs(turn) * self._dt
+        direction = 1.0 if (speed > 0 or turn > 0) else -1.0
+        self._prev_move = _MOVE_CODE[action]
+        start = self._watch(before)
+        window: list[float] = []
+        collided = False
+        physics = self._physics
+        ticks = 0
+        while ticks < self._tick_cap:
+            ticks += 1
+            x0, y0, h0 = physics.pose
+            physics.step(speed, turn, self._dt)
+            x1, y1, h1 = physics.pose
+            if speed:
+                done = ((x1 - x0) * math.cos(h0) + (y1 - y0) * math.sin(h0)) * direction
+            else:
+                done = _wrap(h1 - h0) * direction
+            stalled = self._track_progress(window, done, commanded)
+            collided |= self._update_contacts(collide=True)
+            handed_over = False
+            if self._subgoal is not None and self._arrived((x1, y1), self._subgoal):
+                # Reaching a subgoal hands the target back to the final target; that is an event
+                # the record must show, so it ends the action even if no class changed.
+                self._subgoal = None
+                handed_over = True
+            if handed_over or stalled or self._watch(self.readings()) != start:
+                break
+        physics.stop()
+        self.trajectory.append(physics.pose)
+        return ticks, collided
+
+    def _track_progress(self, window: list[float], done: float, commanded: float) -> bool:
+        """Update the stall detector; True when this movement has stalled (it cannot be made)."""
+        if self._stuck and done >= _UNSTALL * commanded:
+            self._stuck = False
+        window.append(done)
+        if len(window) > self._stall_ticks:
+            window.pop(0)
+        if len(window) == self._stall_ticks and sum(window) < _STALL * commanded * self._stall_ticks:
+            self._stuck = True
+            return True
+        return False
+
+    def _update_contacts(self, collide: bool) -> bool:
+        """Read the touch sensors; note touches of unmapped things. True when a new one was noted."""
+        contacts = self._physics.contacts()
+        body = self._physics.rover
+        codes: list[int] = []
+        new_touch = False
+        h = body.angle
+        cos_h, sin_h = math.cos(h), math.sin(h)
+        for c in contacts:
+            local = body.world_to_local(c.point)
+            nx_, ny_ = c.normal
+            codes.append(
+                contact_code(
+                    float(local.x), float(local.y), nx_ * cos_h + ny_ * sin_h, -nx_ * sin_h + ny_ * cos_h
+                )
+            )
+            if c.what != "known" and not self._on_map(c):
+                self._pending.append((c.point, c.normal))
+                new_touch = True
+        if not codes:
+            self._code = 0
+        elif self._code not in codes:
+            if self._code == 0 and collide:
+                # A new contact means the straight route to the subgoal was not free after all.
+                self._subgoal = None
+            self._code = min(codes)
+        return new_touch
+
+    def _on_map(self, c: Contact) -> bool:
+        """A touch point within one mark radius of a written or pending touch point is already noted."""
+        r = self._mark_radius
+        if any(math.dist(c.point, q) < r for q in self._written):
+            return True
+        return any(math.dist(c.point, q) < r for q, _ in self._pending)
+
+    def _write_obstacles(self) -> None:
+        """WO: a circular mark for each touch not yet on the map; the map changes (new planner)."""
+        if not self._pending:
+            return
+        r = self._mark_radius
+        for (qx, qy), (nx_, ny_) in self._pending:
+            # The circle lies beyond the touch point (along the contact normal, away from the rover),
+            # so the mark stands for the obstacle and never covers the rover that touched it.
+            centre = (qx + nx_ * r, qy + ny_ * r)
+            self._mark_shapes.append(Obstacle.circle(centre[0], centre[1], r))
+            self._written.append((qx, qy))
+            self.marks.append(MapMark("touch", centre, r, touch=(qx, qy)))
+        self._pending.clear()
+        self._planner = None
+        self._map_version += 1
+
+    def _plan_path(self) -> None:
+        """PP: the final target when straight-line reachable on the map, else a reachable subgoal."""
+        x, y, _ = self.pose
+        plan = self.planner.plan((x, y), self.final_target, self._pf_step)
+        self.last_plan = plan
+        if plan.subgoal is None:
+            return
+        self._subgoal = None if plan.method == "direct" else plan.subgoal
+        self.marks.append(MapMark("subgoal", plan.subgoal, path=plan.path, method=plan.method))
+
+    def _pick_ball(self) -> None:
+        """PB: only with the ball as current target and its distance reading "0"."""
+        if self._carried or self._subgoal is not None:
+            return
+        x, y, _ = self.pose
+        if self._arrived((x, y), self.problem.ball):
+            self._carried = True

@@ -1,0 +1,331 @@
+"""The rover's world: the `Problem` description, random problem generation, and its pymunk physics."""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import pymunk
+
+from reflexc.errors import SimulatorError
+from reflexc.sim.planner import Obstacle, Planner, Point, segment_clear
+
+# The rover body (Sec. 3.1, Fig. 4): a 0.30 m x 0.20 m rectangle, x forward, y to the left.
+ROVER_LENGTH = 0.30
+ROVER_WIDTH = 0.20
+HALF_LENGTH = ROVER_LENGTH / 2
+HALF_WIDTH = ROVER_WIDTH / 2
+HALF_DIAGONAL = math.hypot(HALF_LENGTH, HALF_WIDTH)  # what a straight move must keep clear on the map
+
+_ROVER_GROUP = 1  # pymunk filter group: the rover's own shapes never query each other
+_WALL_THICKNESS = 0.1
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One problem (the paper's "setting"): the field, the rover's start, the ball, the goal, the obstacles.
+
+    `known` obstacles are on the rover's map; `unknown` ones (and the walls) are not.
+    """
+
+    field: float
+    start: tuple[float, float, float]  # x, y, heading (radians, 0 = +x, counter-clockwise)
+    ball: Point
+    goal: Point
+    known: tuple[Obstacle, ...] = ()
+    unknown: tuple[Obstacle, ...] = ()
+    seed: int | None = None
+
+    @property
+    def obstacles(self) -> tuple[Obstacle, ...]:
+        return self.known + self.unknown
+
+
+def rover_bounds(field_size: float, extra: float = 0.0) -> tuple[float, float, float, float]:
+    """Where the rover's centre may be so that it can turn in place without touching a wall."""
+    r = HALF_DIAGONAL + extra
+    return (r, r, field_size - r, field_size - r)
+
+
+# ---- random problems ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class GenerationParams:
+    field: float = 3.0
+    known_obstacles: int = 2
+    unknown_obstacles: int = 2
+    on_route: float = 0.8  # probability an obstacle is centred near the straight route
+    min_leg: float = 1.2  # least straight distance start -> ball and ball -> goal
+    plan_margin: float = 0.05
+    arrival: float = 0.15
+
+
+def _random_obstacle(rng: random.Random, cx: float, cy: float) -> Obstacle:
+    """A circle or a convex polygon a few tenths of a metre across, centred at (cx, cy)."""
+    if rng.random() < 0.4:
+        return Obstacle.circle(cx, cy, rng.uniform(0.12, 0.25))
+    # A cyclic polygon (all vertices on one circle) is convex whatever the angles are.
+    n = rng.randint(3, 6)
+    r = rng.uniform(0.15, 0.32)
+    gaps = [rng.uniform(0.5, 1.0) for _ in range(n)]
+    total = sum(gaps)
+    a = rng.uniform(0, 2 * math.pi)
+    pts = []
+    for g in gaps:
+        pts.append((cx + r * math.cos(a), cy + r * math.sin(a)))
+        a += 2 * math.pi * g / total
+    return Obstacle.polygon(pts)
+
+
+def _gap(a: Obstacle, b: Obstacle) -> float:
+    """A lower bound of the distance between two shapes (exact enough for spacing them)."""
+    if a.kind == "circle" and b.kind == "circle":
+        return math.dist(a.centre, b.centre) - a.radius - b.radius
+    pts = b.points if b.kind != "circle" else ()
+    d = min((a.point_distance(p) for p in pts), default=math.inf)
+    pa = a.points if a.kind != "circle" else ()
+    d = min(d, min((b.point_distance(p) for p in pa), default=math.inf))
+    if a.kind == "circle":
+        d = min(d, b.point_distance(a.centre) - a.radius)
+    if b.kind == "circle":
+        d = min(d, a.point_distance(b.centre) - b.radius)
+    return d
+
+
+def solvable(problem: Problem, margin: float = 0.05, arrival: float = 0.15) -> bool:
+    """True when a planner that sees every obstacle and the walls finds start -> ball -> goal."""
+    planner = Planner(problem.obstacles, HALF_DIAGONAL, margin, rover_bounds(problem.field), arrival)
+    start = (problem.start[0], problem.start[1])
+    return (
+        planner.shortest_path(start, problem.ball) is not None
+        and planner.shortest_path(problem.ball, problem.goal) is not None
+    )
+
+
+def generate_problem(seed: int, params: GenerationParams = GenerationParams()) -> Problem:
+    """A random, solvable problem from `seed`, biased to be hard.
+
+    Rover, ball and goal are placed with legs of at least `min_leg`; each obstacle is, with
+    probability `on_route`, centred near a random point of a straight leg (the first unknown
+    obstacle on the start -> ball leg, the second on ball -> goal, known ones on either), so
+    neither the ball nor the goal is usually reachable in a straight line. Drafts that are not
+    solvable by a planner seeing everything are drawn again from the same generator.
+    """
+    rng = random.Random(seed)
+    f = params.field
+    lo, hi = HALF_DIAGONAL + 0.15, f - HALF_DIAGONAL - 0.15
+    if hi - lo < params.min_leg:
+        raise SimulatorError(
+            f"field {f} m is too small for the rover (need more than {2 * lo + params.min_leg} m)"
+        )
+    for _ in range(2000):
+        start = (rng.uniform(lo, hi), rng.uniform(lo, hi), rng.uniform(-math.pi, math.pi))
+        s = (start[0], start[1])
+        ball = (rng.uniform(lo, hi), rng.uniform(lo, hi))
+        goal = (rng.uniform(lo, hi), rng.uniform(lo, hi))
+        if math.dist(s, ball) < params.min_leg or math.dist(ball, goal) < params.min_leg:
+            continue
+        legs = [(s, ball), (ball, goal)]
+        placed: list[Obstacle] = []
+        ok = True
+        n_known, n_unknown = params.known_obstacles, params.unknown_obstacles
+        for i in range(n_known + n_unknown):
+            obs = _place(rng, params, legs, i - n_known if i >= n_known else None, placed, (s, ball, goal))
+            if obs is None:
+                ok = False
+                break
+            placed.append(obs)
+        if not ok:
+            continue
+        problem = Problem(f, start, ball, goal, tuple(placed[:n_known]), tuple(placed[n_known:]), seed)
+        if solvable(problem, params.plan_margin, params.arrival):
+            return problem
+    raise SimulatorError(
+        f"could not generate a solvable problem for seed {seed} with {params.known_obstacles} known and "
+        f"{params.unknown_obstacles} unknown obstacles in a {f} m field"
+    )
+
+
+def _place(
+    rng: random.Random,
+    params: GenerationParams,
+    legs: Sequence[tuple[Point, Point]],
+    unknown_index: int | None,
+    placed: Sequence[Obstacle],
+    keep_clear: Sequence[Point],
+) -> Obstacle | None:
+    f = params.field
+    for _ in range(50):
+        if rng.random() < params.on_route:
+            if unknown_index is not None and unknown_index < len(legs):
+                a, b = legs[unknown_index]
+            else:
+                a, b = legs[rng.randrange(len(legs))]
+            t = rng.uniform(0.3, 0.7)
+            off = rng.uniform(-0.08, 0.08)
+            dx, dy = b[0] - a[0], b[1] - a[1]
+            n = math.hypot(dx, dy)
+            cx = a[0] + t * dx - dy / n * off
+            cy = a[1] + t * dy + dx / n * off
+        else:
+            cx, cy = rng.uniform(0.3, f - 0.3), rng.uniform(0.3, f - 0.3)
+        obs = _random_obstacle(rng, cx, cy)
+        if obs.bound > min(cx, cy, f - cx, f - cy):
+            continue  # stays inside the walls
+        # Start, ball and goal keep room for the rover to turn there.
+        if any(obs.point_distance(p) <= HALF_DIAGONAL + params.plan_margin + 0.02 for p in keep_clear):
+            continue
+        if any(_gap(obs, other) < 0.05 for other in placed):
+            continue
+        return obs
+    return None
+
+
+def route_blocked(a: Point, b: Point, obstacles: Iterable[Obstacle]) -> bool:
+    """Whether the rover (as its turning circle) cannot drive straight from a to b past these obstacles."""
+    return not segment_clear(tuple(obstacles), a, b, HALF_DIAGONAL)
+
+
+def hardness(problems: Sequence[Problem]) -> dict[str, float]:
+    """Fractions of problems that are hard the paper's way (see docs/simulator.md).
+
+    - ball_blocked: the ball is not straight-line reachable from the start (all obstacles).
+    - goal_blocked: the goal is not straight-line reachable from the ball (all obstacles).
+    - ball_blocked_on_map / goal_blocked_on_map: the same on the rover's map (known only).
+    - unknown_on_route: an unknown obstacle blocks one of the two straight legs.
+    - both_blocked: ball_blocked and goal_blocked.
+    """
+    counts = dict.fromkeys(
+        (
+            "ball_blocked",
+            "goal_blocked",
+            "both_blocked",
+            "ball_blocked_on_map",
+            "goal_blocked_on_map",
+            "unknown_on_route",
+        ),
+        0,
+    )
+    for p in problems:
+        s = (p.start[0], p.start[1])
+        bb = route_blocked(s, p.ball, p.obstacles)
+        gb = route_blocked(p.ball, p.goal, p.obstacles)
+        counts["ball_blocked"] += bb
+        counts["goal_blocked"] += gb
+        counts["both_blocked"] += bb and gb
+        counts["ball_blocked_on_map"] += route_blocked(s, p.ball, p.known)
+        counts["goal_blocked_on_map"] += route_blocked(p.ball, p.goal, p.known)
+        counts["unknown_on_route"] += route_blocked(s, p.ball, p.unknown) or route_blocked(
+            p.ball, p.goal, p.unknown
+        )
+    n = max(len(problems), 1)
+    return {k: v / n for k, v in counts.items()}
+
+
+def measure_hardness(seeds: Iterable[int], params: GenerationParams = GenerationParams()) -> dict[str, float]:
+    """`hardness` over the problems generated from `seeds`."""
+    return hardness([generate_problem(s, params) for s in seeds])
+
+
+# ---- physics -----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One touch: where on the obstacle (world frame), the normal from rover to obstacle, what was touched."""
+
+    point: Point
+    normal: Point
+    what: str  # "known", "unknown" or "wall"
+    index: int  # obstacle index in problem.known / problem.unknown; wall 0-3
+
+
+class Physics:
+    """The pymunk space of one problem: static obstacles and walls, the rover as a dynamic body.
+
+    The rover is driven by setting its velocity and angular velocity before every step
+    (a caterpillar drive does not coast), so the solver's contact impulses are what stop it.
+    Ball and goal are points and have no shape.
+    """
+
+    def __init__(self, problem: Problem, touch_range: float, rotate_margin: float):
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        # pymunk's default slop (0.1) is meant for pixels; in metres it would let the rover sink 10 cm.
+        space.collision_slop = 0.0005
+        space.iterations = 20
+        self.space = space
+        self._what: dict[pymunk.Shape, tuple[str, int]] = {}
+        body = space.static_body
+        for kind, group in (("known", problem.known), ("unknown", problem.unknown)):
+            for i, obs in enumerate(group):
+                shape: pymunk.Shape
+                if obs.kind == "circle":
+                    shape = pymunk.Circle(body, obs.radius, obs.points[0])
+                else:
+                    shape = pymunk.Poly(body, list(obs.points))
+                shape.friction = 0.5
+                space.add(shape)
+                self._what[shape] = (kind, i)
+        f, t = problem.field, _WALL_THICKNESS
+        walls = [
+            [(-t, -t), (f + t, -t), (f + t, 0), (-t, 0)],
+            [(f, -t), (f + t, -t), (f + t, f + t), (f, f + t)],
+            [(-t, f), (f + t, f), (f + t, f + t), (-t, f + t)],
+            [(-t, -t), (0, -t), (0, f + t), (-t, f + t)],
+        ]
+        for i, pts in enumerate(walls):
+            wall = pymunk.Poly(body, pts)
+            wall.friction = 0.5
+            space.add(wall)
+            self._what[wall] = ("wall", i)
+        mass = 5.0
+        self.rover = pymunk.Body(mass, pymunk.moment_for_box(mass, (ROVER_LENGTH, ROVER_WIDTH)))
+        x, y, h = problem.start
+        self.rover.position = (x, y)
+        self.rover.angle = h
+        hull = pymunk.Poly.create_box(self.rover, (ROVER_LENGTH, ROVER_WIDTH))
+        hull.friction = 0.5
+        hull.filter = pymunk.ShapeFilter(group=_ROVER_GROUP)
+        space.add(self.rover, hull)
+        # The touch sensors: the hull grown by `touch_range`, never added to the space, only queried.
+        self._feeler = pymunk.Poly(self.rover, hull.get_vertices(), radius=touch_range)
+        self._feeler.filter = pymunk.ShapeFilter(group=_ROVER_GROUP)
+        self._own = pymunk.ShapeFilter(group=_ROVER_GROUP)
+        self._turn_radius = HALF_DIAGONAL + rotate_margin
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        p = self.rover.position
+        return (float(p.x), float(p.y), float(self.rover.angle))
+
+    def step(self, speed: float, turn: float, dt: float) -> None:
+        """One tick with the tracks commanded to `speed` (m/s, forward +) and `turn` (rad/s, left +)."""
+        h = self.rover.angle
+        self.rover.velocity = (speed * math.cos(h), speed * math.sin(h))
+        self.rover.angular_velocity = turn
+        self.space.step(dt)
+
+    def stop(self) -> None:
+        self.rover.velocity = (0.0, 0.0)
+        self.rover.angular_velocity = 0.0
+
+    def contacts(self) -> list[Contact]:
+        out = []
+        for info in self.space.shape_query(self._feeler):
+            what, index = self._what[info.shape]
+            cps = info.contact_point_set
+            if not cps.points:
+                continue
+            # Face against face gives two points (the ends of the overlap): take their middle.
+            qx = sum(float(pt.point_b.x) for pt in cps.points) / len(cps.points)
+            qy = sum(float(pt.point_b.y) for pt in cps.points) / len(cps.points)
+            out.append(Contact((qx, qy), (float(cps.normal.x), float(cps.normal.y)), what, index))
+        return out
+
+    def rotate_free(self) -> bool:
+        """No obstacle or wall within the rover's half-diagonal (plus margin) of its centre."""
+        return not self.space.point_query(self.rover.position, self._turn_radius, self._own)
