@@ -11,11 +11,11 @@ from reflexc.spec.model import HIGH, LOW, Spec
 
 # A consequence counts as "unchanged" or "always v" when this share of the positives agrees.
 CONSEQUENCE_SHARE = 0.95
-# A literal is only dropped for lack of effect when at least this many tries lacked it;
-# with fewer, nothing in the data can tell whether it matters.
-MIN_CONTRAST_TRIES = 5
 # An action joins a group when it made at least this share of the group's changes.
 MIN_ACTION_SHARE = 0.05
+# A literal is dropped as untested unless the tries lacking it would, at the success rate
+# seen with it, have been expected to succeed at least this often.
+EXPECTED_SUCCESSES = 3.0
 
 
 @dataclass(frozen=True)
@@ -147,10 +147,11 @@ def generalize(spec: Spec, records: Sequence[Record]) -> Generalization:
         if given.kind == "selector" and given.selector is not None:
             for target in given.targets:
                 excluded.setdefault(target, set()).add(given.selector)
-    designer: dict[str, list[Literal]] = {}
+    designer: dict[str, tuple[str | None, list[Literal]]] = {}
     for given in spec.givens:
         if given.kind == "achieves" and given.effect is not None:
-            designer.setdefault(str(given.effect), []).extend(given.condition.literals)
+            _, lits = designer.setdefault(str(given.effect), (given.action, []))
+            lits.extend(given.condition.literals)
 
     reports: list[GroupReport] = []
     operators: list[Operator] = []
@@ -170,6 +171,55 @@ def generalize(spec: Spec, records: Sequence[Record]) -> Generalization:
     return Generalization(tuple(operators), tuple(reports), n_explained, high)
 
 
+def _preconditions(
+    spec: Spec,
+    k: int,
+    positives: Sequence[Record],
+    tries: Sequence[tuple[Record, bool]],
+    excluded: set[str],
+    contrast: bool,
+) -> tuple[list[Literal], list[Candidate]]:
+    """The literals that a change needs, judged from its positives (and, for contrast, its tries).
+
+    Dropping rule (the paper): keep a literal held by `precondition_share` of the positives.
+    Contrast: keep it only if, besides, the change is `rate_ratio` times likelier with it than
+    without it, and enough tries lacked it that a success among them was to be expected had
+    it not mattered (EXPECTED_SUCCESSES); otherwise the data cannot tell, and it is dropped.
+    """
+    params = spec.parameters
+    share_min = float(params["precondition_share"])
+    ratio_min = float(params["rate_ratio"])
+    candidates: list[Candidate] = []
+    pre: list[Literal] = []
+    for j, sj in enumerate(spec.sensors):
+        if j == k or sj.history or sj.name in excluded:
+            continue
+        literals = [Literal(sj.name, EQ, (u,)) for u in sj.domain]
+        if len(sj.domain) > 2:
+            literals += [Literal(sj.name, NE, (u,)) for u in sj.domain]
+        for lit in literals:
+            share = sum(lit.holds(r.before[j]) for r in positives) / len(positives)
+            if share < share_min:
+                continue
+            with_ = [ok for r, ok in tries if lit.holds(r.before[j])]
+            without = [ok for r, ok in tries if not lit.holds(r.before[j])]
+            rate_with = sum(with_) / len(with_) if with_ else 0.0
+            rate_without = sum(without) / len(without) if without else 0.0
+            if not contrast:
+                kept, reason = True, "held by the positives (dropping rule)"
+            elif rate_with * len(without) < EXPECTED_SUCCESSES:
+                kept, reason = False, f"untested: {len(without)} tries lacked it, too few to tell"
+            elif rate_without == 0.0 or rate_with / rate_without >= ratio_min:
+                kept, reason = True, "the change is much likelier with it"
+            else:
+                kept, reason = False, f"rate ratio {rate_with / max(rate_without, 1e-12):.2f} < {ratio_min}"
+            candidates.append(Candidate(lit, share, rate_with, rate_without, len(without), kept, reason))
+            if kept:
+                pre.append(lit)
+                break
+    return pre, candidates
+
+
 def _generalize_group(
     spec: Spec,
     k: int,
@@ -177,7 +227,7 @@ def _generalize_group(
     records: Sequence[Record],
     explained: Sequence[bool],
     excluded: set[str],
-    designer: dict[str, list[Literal]],
+    designer: dict[str, tuple[str | None, list[Literal]]],
 ) -> GroupReport | None:
     params = spec.parameters
     sensors = spec.sensors
@@ -191,49 +241,38 @@ def _generalize_group(
             (a for a, c in counts.items() if c >= max(2, MIN_ACTION_SHARE * len(positives))),
             key=lambda a: (-counts[a], a),
         )
-    )
+    ) or tuple(sorted(counts, key=lambda a: (-counts[a], a)))
     tries = [
         (r, not ex and r.after[k] == v)
         for r, ex in zip(records, explained)
         if r.before[k] != v and r.action in actions
     ]
     contrast = params["generalizer"] == "contrast"
-    share_min = float(params["precondition_share"])
-    ratio_min = float(params["rate_ratio"])
-    candidates: list[Candidate] = []
-    pre: list[Literal] = []
-    for j, sj in enumerate(sensors):
-        if j == k or sj.history:
-            continue
-        if sj.name in excluded:
-            continue
-        kept_for_j = False
-        domain_literals: list[tuple[Literal, int]] = [(Literal(sj.name, EQ, (u,)), j) for u in sj.domain]
-        if len(sj.domain) > 2:
-            domain_literals += [(Literal(sj.name, NE, (u,)), j) for u in sj.domain]
-        for lit, _ in domain_literals:
-            if kept_for_j:
-                break
-            share = sum(lit.holds(r.before[j]) for r in positives) / len(positives)
-            if share < share_min:
-                continue
-            with_ = [ok for r, ok in tries if lit.holds(r.before[j])]
-            without = [ok for r, ok in tries if not lit.holds(r.before[j])]
-            rate_with = sum(with_) / len(with_) if with_ else 0.0
-            rate_without = sum(without) / len(without) if without else 0.0
-            if not contrast:
-                kept, reason = True, "held by the positives (dropping rule)"
-            elif len(without) < MIN_CONTRAST_TRIES:
-                kept, reason = False, f"untested: only {len(without)} tries lacked it"
-            elif rate_without == 0.0 or rate_with / rate_without >= ratio_min:
-                kept, reason = True, "the change is much likelier with it"
-            else:
-                kept, reason = False, f"rate ratio {rate_with / max(rate_without, 1e-12):.2f} < {ratio_min}"
-            candidates.append(Candidate(lit, share, rate_with, rate_without, len(without), kept, reason))
-            if kept:
-                pre.append(lit)
-                kept_for_j = True
-    for lit in designer.get(name, []):
+    notes: list[str] = []
+    if not contrast:
+        pre, candidates = _preconditions(spec, k, positives, tries, excluded, contrast)
+    else:
+        # Different movements make the same change from different states (forward onto a
+        # target ahead, back onto one behind); pooling them hides what each needs. Each
+        # action gets its own conditions, and the chain uses those of the action that,
+        # under its conditions, makes the change most reliably.
+        best: tuple[float, int, str, list[Literal], list[Candidate]] | None = None
+        for action in actions:
+            pos_a = [r for r in positives if r.action == action]
+            tries_a = [(r, ok) for r, ok in tries if r.action == action]
+            pre_a, cand_a = _preconditions(spec, k, pos_a, tries_a, excluded, contrast)
+            held = [ok for r, ok in tries_a if Pattern(tuple(pre_a)).holds(spec.sensor_names, r.before)]
+            rate = sum(held) / len(held) if held else 0.0
+            notes.append(f"{action}: {len(pos_a)} positives, rate {rate:.2f} under {Pattern(tuple(pre_a))}")
+            key = (rate, len(pos_a), action)
+            if designer.get(name, (None, []))[0] == action:
+                key = (2.0, len(pos_a), action)  # the designer named this movement
+            if best is None or (key[0], key[1]) > (best[0], best[1]):
+                best = (rate, len(pos_a), action, pre_a, cand_a)
+        assert best is not None
+        pre, candidates = best[3], best[4]
+        notes.append(f"chain uses the conditions of {best[2]}")
+    for lit in designer.get(name, (None, []))[1]:
         pre = [p for p in pre if p.sensor != lit.sensor] + [lit]
     order = {s.name: i for i, s in enumerate(sensors)}
     pre.sort(key=lambda lit: order[lit.sensor])
@@ -273,6 +312,7 @@ def _generalize_group(
             support=len(positives),
             tries=len(tries),
             contradictions=contradictions,
+            notes=tuple(notes),
         )
     return GroupReport(
         name,

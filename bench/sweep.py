@@ -1,0 +1,92 @@
+"""Success of learned controllers against training size: collect -> compile -> evaluate, per seed.
+
+    .venv/bin/python bench/sweep.py --sizes 1000 3000 10000 --seeds 1 2 3 --problems 40
+
+Each row: transitions, seed, whether the chain is complete, layers, and the emitted
+controller's success rate, mean commands and mean movements per solved problem on fresh
+problems, with a uniformly random controller on the same problems for reference.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from reflexc.emit import emit_python
+from reflexc.logs.jsonl import quantize_transition
+from reflexc.plan.network import compile_knowledge
+from reflexc.runs.collect import collect
+from reflexc.runs.evaluate import evaluate, load_controller, random_policy
+from reflexc.spec import load_spec
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--spec", default="specs/rover.rfx")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 3000, 10000])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
+    ap.add_argument("--problems", type=int, default=40)
+    ap.add_argument("--generalizer", default=None, help="override the spec's generalizer")
+    ap.add_argument("--random", action="store_true", help="also evaluate a uniformly random controller")
+    ap.add_argument("--json", help="write rows to this JSON file")
+    args = ap.parse_args()
+    spec = load_spec(args.spec)
+    if args.generalizer:
+        from dataclasses import replace
+
+        from reflexc.spec.model import Parameters
+
+        values = dict(spec.parameters.values)
+        values["generalizer"] = args.generalizer
+        spec = replace(spec, parameters=Parameters(values))
+    sensors = spec.sensors_ir()
+    rows = []
+    print("transitions seed complete layers success commands movements [random success] seconds")
+    for seed in args.seeds:
+        raw = list(collect(spec, max(args.sizes), seed))
+        for size in args.sizes:
+            start = time.perf_counter()
+            records = [quantize_transition(sensors, t) for t in raw[:size]]
+            knowledge = compile_knowledge(spec, records)
+            with tempfile.TemporaryDirectory() as tmp:
+                path = Path(tmp) / "controller.py"
+                path.write_text(emit_python(knowledge.network))
+                module = load_controller(path)
+                policies = {"learned": module.decide}
+                if args.random:
+                    policies["random"] = random_policy(spec, seed)
+                summaries = evaluate(spec, policies, args.problems, seed)
+            learned = summaries[0]
+            row = {
+                "transitions": size,
+                "seed": seed,
+                "complete": knowledge.chain.complete,
+                "layers": len(knowledge.network.layers),
+                "success": learned.success_rate,
+                "commands": learned.mean_commands,
+                "movements": learned.mean_movements,
+                "failures": {
+                    r: sum(1 for e in learned.episodes if e.reason == r)
+                    for r in ("budget", "stuck", "no action")
+                },
+            }
+            if args.random:
+                row["random_success"] = summaries[1].success_rate
+            rows.append(row)
+            extra = f" {summaries[1].success_rate:.0%}" if args.random else ""
+            print(
+                f"{size:>11} {seed:>4} {str(row['complete']):>8} {row['layers']:>6} {learned.success_rate:>7.0%} "
+                f"{learned.mean_commands:>8.1f} {learned.mean_movements:>9.1f}{extra} {time.perf_counter() - start:.1f}",
+                flush=True,
+            )
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
