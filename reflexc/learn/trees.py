@@ -40,6 +40,11 @@ def _best_action(rows: Sequence[Row], fallback: str | None) -> tuple[str | None,
     return best, wins[best]
 
 
+# A split must gain at least this much information (bits) to be made: smaller gains are
+# what sampling noise alone produces on a few hundred rows.
+MIN_GAIN = 0.01
+
+
 def learn_tree(
     pattern: str,
     features: Sequence[tuple[int, str]],
@@ -49,42 +54,51 @@ def learn_tree(
 ) -> Tree:
     """Grow a tree over `rows`; `features` are (state index, sensor name) pairs it may test.
 
-    Splits are chosen by information gain over the successful tries' actions (ID3, as in the
-    paper: which action made this change from here); each leaf then names the action with the
-    best success rate among all tries that reach it, so failed tries count against an action.
+    ID3 with multiway splits, by information gain over the label (action, outcome) of every
+    try: a split is worth making where which action succeeds depends on the tested value,
+    and failed tries count as much as successful ones. A value seen in fewer than
+    `min_samples` rows gets no branch of its own (it takes the node's default); a split whose
+    branches all name the parent's action is not kept. Each leaf names the action with the
+    best smoothed success rate among the tries that reach it.
     """
     overall, _ = _best_action(rows, None)
+
+    def label(r: Row) -> str:
+        return f"{r.action}:{int(r.success)}"
 
     def grow(
         subset: Sequence[Row], depth: int, node_id: str, used: frozenset[int], parent: str | None
     ) -> Node:
         action, wins = _best_action(subset, parent)
-        positives = [r for r in subset if r.success]
-        labels = Counter(r.action for r in positives)
-        if depth >= max_depth or len(positives) < min_samples or len(labels) <= 1:
-            return Leaf(node_id, action, len(subset), wins)
-        base = _entropy(labels)
+        leaf = Leaf(node_id, action, len(subset), wins)
+        if depth >= max_depth or len(subset) < 2 * min_samples:
+            return leaf
+        base = _entropy(Counter(label(r) for r in subset))
         best: tuple[float, int, str] | None = None
         for index, name in features:
             if index in used:
                 continue
             groups: dict[Value, Counter[str]] = {}
-            for r in positives:
-                groups.setdefault(r.state[index], Counter())[r.action] += 1
-            if len(groups) < 2:
+            for r in subset:
+                groups.setdefault(r.state[index], Counter())[label(r)] += 1
+            if sum(1 for c in groups.values() if sum(c.values()) >= min_samples) < 2:
                 continue
-            remainder = sum(sum(c.values()) / len(positives) * _entropy(c) for c in groups.values())
+            remainder = sum(sum(c.values()) / len(subset) * _entropy(c) for c in groups.values())
             gain = base - remainder
-            if gain > 1e-9 and (best is None or gain > best[0] + 1e-12):
+            if gain >= MIN_GAIN and (best is None or gain > best[0] + 1e-12):
                 best = (gain, index, name)
         if best is None:
-            return Leaf(node_id, action, len(subset), wins)
+            return leaf
         _, index, name = best
         values = sorted({r.state[index] for r in subset}, key=lambda x: (isinstance(x, str), str(x)))
         branches: list[tuple[Value, Node]] = []
         for i, value in enumerate(values, start=1):
             part = [r for r in subset if r.state[index] == value]
+            if len(part) < min_samples:
+                continue
             branches.append((value, grow(part, depth + 1, f"{node_id}.{i}", used | {index}, action)))
+        if all(isinstance(child, Leaf) and child.action == action for _, child in branches):
+            return leaf
         default = Leaf(f"{node_id}.0", action, len(subset), wins)
         return Split(node_id, name, tuple(branches), default, len(subset))
 

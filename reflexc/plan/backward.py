@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import networkx as nx
 
-from reflexc.ir import ANY, EQ, UNCHANGED, Literal, Operator, Pattern
+from reflexc.ir import ANY, EQ, UNCHANGED, Literal, Operator, Pattern, Record
 from reflexc.spec.model import Spec
 
 # Which operator serves a subgoal when several could: designer knowledge first, then known
@@ -51,12 +51,36 @@ def choose_operator(operators: Sequence[Operator], lit: Literal) -> Operator | N
     return min(usable, key=lambda op: (SOURCE_RANK[op.source], -op.support, op.name))
 
 
-def backward_chain(spec: Spec, operators: Sequence[Operator]) -> Chain:
-    """Chain back from the goal: every literal a subgoal needs becomes a subgoal of its own.
+# Sibling subgoals are ordered by how much achieving one disturbs the other; a difference in
+# disturbance rate below this is no evidence, and leaves discovery order in charge.
+CLOBBER_MARGIN = 0.02
 
-    Layer order (docs/semantics.md): a layer comes before every layer that achieves one of its
-    conditions; layers that do not depend on each other keep breadth-first discovery order
-    from the goal.
+
+def clobber_rate(spec: Spec, records: Sequence[Record], actor: ChainStep, victim: Literal) -> float:
+    """How often pursuing `actor` (its operator's actions, from states where its subgoal does
+    not hold yet) undoes `victim`, among the tries where `victim` held before."""
+    names = spec.sensor_names
+    k = names.index(actor.literal.sensor)
+    j = names.index(victim.sensor)
+    actions = set(actor.operator.actions)
+    held = lost = 0
+    for r in records:
+        if r.action not in actions or actor.literal.holds(r.before[k]) or not victim.holds(r.before[j]):
+            continue
+        held += 1
+        lost += not victim.holds(r.after[j])
+    return lost / held if held else 0.0
+
+
+def backward_chain(spec: Spec, operators: Sequence[Operator], records: Sequence[Record] = ()) -> Chain:
+    """Chain back from the goal, order the subgoals into one plan, and regress the goal
+    through it, so each layer's condition holds exactly what the rest of the plan needs.
+
+    docs/semantics.md states the rules: every literal an operator needs becomes a subgoal
+    (breadth first from the goal); a subgoal is achieved after the subgoals it needs; of two
+    subgoals that do not need each other, the one whose pursuit disturbs the other more
+    (measured on `records`) is achieved first; otherwise discovery order decides. Layer i's
+    condition is what its operator needs plus what the layers above it still need.
     """
     queue: list[tuple[Literal, str | None, int]] = [
         (lit, None, 0) for lit in spec.goal.literals if lit.op not in (ANY, UNCHANGED)
@@ -74,32 +98,79 @@ def backward_chain(spec: Spec, operators: Sequence[Operator]) -> Chain:
             missing.append((lit, parent))
             seen_missing.add(key)
             continue
-        condition = Pattern(
+        needs = Pattern(
             tuple(c for c in op.pre.literals if c.sensor != lit.sensor and c.op not in (ANY, UNCHANGED))
         )
-        steps[key] = ChainStep(lit, op, condition, depth, parent, len(steps))
-        queue.extend((c, key, depth + 1) for c in condition.literals)
+        steps[key] = ChainStep(lit, op, needs, depth, parent, len(steps))
+        queue.extend((c, key, depth + 1) for c in needs.literals)
 
     problems: list[str] = []
+    # Achievement order: an edge b -> a means "b is achieved before a".
     graph: nx.DiGraph = nx.DiGraph()
+    graph.add_nodes_from(steps)
     for key, step in steps.items():
-        graph.add_node(key)
         for c in step.condition.literals:
             if str(c) in steps:
-                graph.add_edge(key, str(c))
-    # A cycle (A needs B, B needs A) has no layer order; cut the edge that points back to the
-    # subgoal discovered earlier, and say so.
+                graph.add_edge(str(c), key)
     while True:
         try:
             cycle = nx.find_cycle(graph)
         except nx.NetworkXNoCycle:
             break
-        back = max(cycle, key=lambda edge: steps[edge[0]].discovered)
+        back = max(cycle, key=lambda edge: steps[edge[1]].discovered)
         graph.remove_edge(back[0], back[1])
-        problems.append(f"cycle: {back[0]} needs {back[1]}, which needs it back; the need was ignored")
-    for a in steps.values():
-        for b in steps.values():
-            if a.literal.sensor == b.literal.sensor and str(a.literal) < str(b.literal):
-                problems.append(f"self-defeating subgoals: {a.literal} and {b.literal} are both needed")
-    order = list(nx.lexicographical_topological_sort(graph, key=lambda k: steps[k].discovered))
-    return Chain(tuple(steps[k] for k in order), tuple(missing), tuple(problems))
+        problems.append(f"cycle: {back[1]} needs {back[0]}, which needs it back; the need was ignored")
+    if records:
+        learned_or_known = [k for k, st in steps.items() if st.operator.source != "given"]
+        pairs = []
+        for i, a in enumerate(learned_or_known):
+            for b in learned_or_known[i + 1 :]:
+                ab = clobber_rate(spec, records, steps[a], steps[b].literal)
+                ba = clobber_rate(spec, records, steps[b], steps[a].literal)
+                if abs(ab - ba) > CLOBBER_MARGIN:
+                    first, then = (a, b) if ab > ba else (b, a)
+                    pairs.append((abs(ab - ba), first, then, max(ab, ba), min(ab, ba)))
+        for _, first, then, hi, lo in sorted(pairs, key=lambda p: (-p[0], p[1], p[2])):
+            if nx.has_path(graph, then, first) or graph.has_edge(first, then):
+                continue
+            graph.add_edge(first, then)
+            problems.append(
+                f"order: {first} before {then} (pursuing {first} undoes {then} in {hi:.0%} of tries, "
+                f"the other way round {lo:.0%})"
+            )
+    for sa in steps.values():
+        for sb in steps.values():
+            if sa.literal.sensor == sb.literal.sensor and str(sa.literal) < str(sb.literal):
+                problems.append(f"self-defeating subgoals: {sa.literal} and {sb.literal} are both needed")
+    achieve = list(nx.lexicographical_topological_sort(graph, key=lambda k: -steps[k].discovered))
+    plan = list(reversed(achieve))  # nearest the goal first
+
+    # Regress the goal through the plan: what must hold when each layer acts.
+    needed: list[Literal] = [lit for lit in spec.goal.literals if lit.op not in (ANY, UNCHANGED)]
+    ordered: list[ChainStep] = []
+    sensor_order = {name: i for i, name in enumerate(spec.sensor_names)}
+    for key in plan:
+        step = steps[key]
+        own = step.literal.sensor
+        condition = [c for c in step.condition.literals]
+        for lit in needed:
+            if lit.sensor == own or any(c.sensor == lit.sensor for c in condition):
+                if any(c.sensor == lit.sensor and c != lit for c in condition):
+                    problems.append(
+                        f"{step.literal} needs {[c for c in condition if c.sensor == lit.sensor][0]}, but a layer above needs {lit}"
+                    )
+                continue
+            condition.append(lit)
+        condition.sort(key=lambda c: sensor_order[c.sensor])
+        ordered.append(
+            ChainStep(
+                step.literal,
+                step.operator,
+                Pattern(tuple(condition)),
+                step.depth,
+                step.needed_by,
+                step.discovered,
+            )
+        )
+        needed = condition
+    return Chain(tuple(ordered), tuple(missing), tuple(problems))

@@ -93,7 +93,7 @@ def outcome_table(spec: Spec, records: Sequence[Record]) -> dict[str, list[Value
 def compile_knowledge(spec: Spec, records: Sequence[Record]) -> Knowledge:
     """Generalize, chain back from the goal, learn one tree per learned layer, build the network."""
     gen = generalize(spec, records)
-    chain = backward_chain(spec, gen.operators)
+    chain = backward_chain(spec, gen.operators, records)
     layers: list[Layer] = []
     notes: list[tuple[str, str]] = []
     for step in chain.steps:
