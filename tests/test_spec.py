@@ -86,7 +86,13 @@ def test_rover_actions(rover: Spec) -> None:
     assert all(rover.action(n).transition is None for n in ("TL", "TR", "MF", "MB"))
     pp = rover.action("PP").transition
     assert pp is not None
-    assert pp.pre == Pattern((Literal("target_reachable", EQ, (1,)), Literal("map_updated", EQ, (0,))))
+    assert pp.pre == Pattern(
+        (
+            Literal("target_reachable", EQ, (1,)),
+            Literal("map_updated", EQ, (0,)),
+            Literal("tactile", EQ, (0,)),
+        )
+    )
     assert pp.post == Pattern(
         (
             Literal("target_reachable", EQ, (0,)),
@@ -114,7 +120,10 @@ def test_rover_collision_event(rover: Spec) -> None:
 
 def test_rover_goal_givens_parameters_simulator(rover: Spec) -> None:
     assert rover.goal == Pattern((Literal("ball_carried", EQ, (0,)), Literal("at_goal", EQ, (0,))))
-    selector, invariant = rover.givens
+    selector, invariant, achieves = rover.givens
+    assert achieves.kind == "achieves" and achieves.action == "MF"
+    assert achieves.effect == Literal("target_distance", EQ, ("0",))
+    assert achieves.condition == Pattern((Literal("target_angle", EQ, ("0",)),))
     assert selector.kind == "selector" and selector.selector == "ball_carried"
     assert selector.targets == ("target_angle", "target_distance", "target_reachable")
     assert invariant.kind == "invariant"
@@ -275,7 +284,7 @@ def test_summary_renderables_is_pure_and_complete(rover: Spec, capsys: pytest.Ca
         "target_distance",
         "0 below 0.15",
         "sign, dead band 0.1",
-        "target_reachable=1, map_updated=0  ->  target_reachable=0",
+        "target_reachable=1, map_updated=0, tactile=0  ->  target_reachable=0",
         "collision",
         "ball_carried=0, at_goal=0",
         "ball_carried selects target_angle",
