@@ -21,6 +21,7 @@ from reflexc.logs.jsonl import quantize_transition
 from reflexc.plan.network import compile_knowledge
 from reflexc.runs.collect import collect
 from reflexc.runs.evaluate import evaluate, load_controller, random_policy
+from reflexc.runs.learn import learn
 from reflexc.spec import load_spec
 
 
@@ -33,6 +34,15 @@ def main() -> int:
     ap.add_argument("--generalizer", default=None, help="override the spec's generalizer")
     ap.add_argument("--random", action="store_true", help="also evaluate a uniformly random controller")
     ap.add_argument("--json", help="write rows to this JSON file")
+    ap.add_argument(
+        "--mode",
+        choices=("random", "learn"),
+        default="random",
+        help="random: the paper's random movements only; learn: the loop of reflexc.runs.learn",
+    )
+    ap.add_argument("--explore", type=float, default=0.2, help="learn mode: share of random commands")
+    ap.add_argument("--random-first", type=int, default=1000, help="learn mode: random transitions first")
+    ap.add_argument("--round-size", type=int, default=500, help="learn mode: transitions per round")
     args = ap.parse_args()
     spec = load_spec(args.spec)
     if args.generalizer:
@@ -47,11 +57,16 @@ def main() -> int:
     rows = []
     print("transitions seed complete layers success commands movements [random success] seconds")
     for seed in args.seeds:
-        raw = list(collect(spec, max(args.sizes), seed))
+        raw = list(collect(spec, max(args.sizes), seed)) if args.mode == "random" else []
         for size in args.sizes:
             start = time.perf_counter()
-            records = [quantize_transition(sensors, t) for t in raw[:size]]
-            knowledge = compile_knowledge(spec, records)
+            if args.mode == "random":
+                records = [quantize_transition(sensors, t) for t in raw[:size]]
+                knowledge = compile_knowledge(spec, records)
+            else:
+                _, knowledge, _ = learn(
+                    spec, size, seed, args.random_first, args.round_size, args.explore
+                )
             with tempfile.TemporaryDirectory() as tmp:
                 path = Path(tmp) / "controller.py"
                 path.write_text(emit_python(knowledge.network))

@@ -59,10 +59,18 @@ def test_chain_orders_layers_goal_first_then_what_each_needs():
 
 def test_missing_subgoal_is_named():
     spec = toy_spec()
-    records = [r for r in toy_records(3000, seed=1) if r.action != "MB"]
+    records = [r for r in toy_records(3000, seed=1) if r.action != "MF"]
     chain = backward_chain(spec, generalize(spec, records).operators)
     assert not chain.complete
-    assert [str(lit) for lit, _ in chain.missing] == ["bump=0"]
+    assert [str(lit) for lit, _ in chain.missing] == ["distance=0"]
+
+
+def test_learned_precondition_that_nothing_restores_is_dropped_and_reported():
+    spec = toy_spec()
+    records = [r for r in toy_records(3000, seed=1) if r.action != "MB"]
+    chain = backward_chain(spec, generalize(spec, records).operators)
+    assert chain.complete
+    assert any("dropped bump=0" in p for p in chain.problems)
 
 
 def test_tree_splits_on_the_feature_that_decides_the_action():

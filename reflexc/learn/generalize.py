@@ -16,6 +16,8 @@ MIN_ACTION_SHARE = 0.05
 # A literal is dropped as untested unless the tries lacking it would, at the success rate
 # seen with it, have been expected to succeed at least this often.
 EXPECTED_SUCCESSES = 3.0
+# Fewest positives for learning more conditions of a change whose movement the designer gave.
+DESIGNER_MIN_SUPPORT = 3
 
 
 @dataclass(frozen=True)
@@ -167,6 +169,23 @@ def generalize(spec: Spec, records: Sequence[Record]) -> Generalization:
             reports.append(report)
             if report.operator is not None:
                 operators.append(report.operator)
+    learned = {op.name for op in operators}
+    for effect, (action, lits) in sorted(designer.items()):
+        if effect in learned or action is None:
+            continue
+        given = next(g for g in spec.givens if g.kind == "achieves" and str(g.effect) == effect)
+        assert given.effect is not None
+        operators.append(
+            Operator(
+                name=effect,
+                effect=given.effect,
+                pre=Pattern(tuple(lits)),
+                post=Pattern(),
+                actions=(action,),
+                source="learned",
+                notes=("designer-given: no logged movement made this change yet",),
+            )
+        )
     operators.extend(known_operators(spec))
     return Generalization(tuple(operators), tuple(reports), n_explained, high)
 
@@ -195,7 +214,7 @@ def _preconditions(
         if j == k or sj.history or sj.name in excluded:
             continue
         literals = [Literal(sj.name, EQ, (u,)) for u in sj.domain]
-        if len(sj.domain) > 2:
+        if len(sj.domain) > 2 and params["not_literals"]:
             literals += [Literal(sj.name, NE, (u,)) for u in sj.domain]
         for lit in literals:
             share = sum(lit.holds(r.before[j]) for r in positives) / len(positives)
@@ -272,6 +291,7 @@ def _generalize_group(
         assert best is not None
         pre, candidates = best[3], best[4]
         notes.append(f"chain uses the conditions of {best[2]}")
+        actions = (best[2],) + tuple(a for a in actions if a != best[2])
     for lit in designer.get(name, (None, []))[1]:
         pre = [p for p in pre if p.sensor != lit.sensor] + [lit]
     order = {s.name: i for i, s in enumerate(sensors)}
@@ -299,7 +319,30 @@ def _generalize_group(
     min_support = int(params["min_support"])
     warning = ""
     operator: Operator | None = None
-    if len(positives) < min_support:
+    given_action, given_pre = designer.get(name, (None, []))
+    if given_action is not None:
+        # The designer vouches for the movement, so a few positives suffice to add what
+        # else it needs (the evidence test stays as strict as ever).
+        min_support = min(min_support, DESIGNER_MIN_SUPPORT)
+    if len(positives) < min_support and given_action is not None:
+        # Too little data to learn conditions, but the designer said which movement makes
+        # this change and when: use exactly that until the data catch up.
+        warning = (
+            f"only {len(positives)} positives (min_support {min_support}); designer-given conditions only"
+        )
+        operator = Operator(
+            name=name,
+            effect=Literal(sensors[k].name, EQ, (v,)),
+            pre=Pattern(tuple(sorted(given_pre, key=lambda lit: order[lit.sensor]))),
+            post=Pattern(tuple(post)),
+            actions=(given_action,),
+            source="learned",
+            support=len(positives),
+            tries=len(tries),
+            contradictions=contradictions,
+            notes=("designer-given: " + warning,),
+        )
+    elif len(positives) < min_support:
         warning = f"only {len(positives)} positives (min_support {min_support}); not used"
     else:
         operator = Operator(

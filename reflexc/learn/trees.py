@@ -30,13 +30,21 @@ def _entropy(counts: Counter[str]) -> float:
     return -sum(c / total * math.log2(c / total) for c in counts.values() if c)
 
 
+# Weight (in tries) of the node's overall success rate in each action's smoothed rate: an
+# action tried a handful of times without success must not outrank one that often works.
+PRIOR_TRIES = 3.0
+
+
 def _best_action(rows: Sequence[Row], fallback: str | None) -> tuple[str | None, int]:
     """The action with the best smoothed success rate among these rows (ties: most successes, name)."""
     tries: Counter[str] = Counter(r.action for r in rows)
     wins: Counter[str] = Counter(r.action for r in rows if r.success)
     if not wins:
         return fallback, 0
-    best = min(tries, key=lambda a: (-(wins[a] + 0.5) / (tries[a] + 1.0), -wins[a], a))
+    prior = sum(wins.values()) / len(rows)
+    best = min(
+        tries, key=lambda a: (-(wins[a] + PRIOR_TRIES * prior) / (tries[a] + PRIOR_TRIES), -wins[a], a)
+    )
     return best, wins[best]
 
 
@@ -51,6 +59,7 @@ def learn_tree(
     rows: Sequence[Row],
     max_depth: int,
     min_samples: int,
+    default_action: str | None = None,
 ) -> Tree:
     """Grow a tree over `rows`; `features` are (state index, sensor name) pairs it may test.
 
@@ -61,7 +70,7 @@ def learn_tree(
     branches all name the parent's action is not kept. Each leaf names the action with the
     best smoothed success rate among the tries that reach it.
     """
-    overall, _ = _best_action(rows, None)
+    overall, _ = _best_action(rows, default_action)
 
     def label(r: Row) -> str:
         return f"{r.action}:{int(r.success)}"

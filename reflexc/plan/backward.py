@@ -44,6 +44,12 @@ def achieves(op: Operator, lit: Literal) -> bool:
     return lit.holds(op.effect.values[0])
 
 
+def designer_given(spec: Spec, op: Operator, lit: Literal) -> bool:
+    return any(
+        g.kind == "achieves" and str(g.effect) == op.name and lit in g.condition.literals for g in spec.givens
+    )
+
+
 def choose_operator(operators: Sequence[Operator], lit: Literal) -> Operator | None:
     usable = [op for op in operators if op.source in SOURCE_RANK and achieves(op, lit)]
     if not usable:
@@ -72,6 +78,39 @@ def clobber_rate(spec: Spec, records: Sequence[Record], actor: ChainStep, victim
     return lost / held if held else 0.0
 
 
+# The self-restoring test compares actions only where each was tried this often in context.
+RESTORE_MIN_TRIES = 10
+
+
+def restores_itself(spec: Spec, records: Sequence[Record], op: Operator, lit: Literal) -> tuple[bool, str]:
+    """Whether the operator's own movement restores a lost two-valued precondition at least as
+    often as any other action does, in the operator's context (LEARNING-LESSONS cause 6):
+    then pursuing it separately only undoes the operator's progress (e.g. backing off an
+    obstacle passed while driving to the target, then driving on into it again)."""
+    names = spec.sensor_names
+    if len(spec.sensor(lit.sensor).domain) != 2 or not op.actions:
+        return False, ""
+    j = names.index(lit.sensor)
+    k = names.index(op.effect.sensor)
+    others = Pattern(tuple(c for c in op.pre.literals if c.sensor != lit.sensor))
+    tries: dict[str, list[bool]] = {}
+    for r in records:
+        if lit.holds(r.before[j]) or op.effect.holds(r.before[k]) or not others.holds(names, r.before):
+            continue
+        tries.setdefault(r.action, []).append(lit.holds(r.after[j]))
+    own = op.actions[0]
+    rates = {a: sum(t) / len(t) for a, t in tries.items() if len(t) >= RESTORE_MIN_TRIES}
+    if own not in rates or len(rates) < 2:
+        return False, ""
+    best_other = max((rate, a) for a, rate in rates.items() if a != own)
+    if rates[own] >= best_other[0]:
+        return (
+            True,
+            f"{own} restores it in {rates[own]:.0%} of tries there, {best_other[1]} in {best_other[0]:.0%}",
+        )
+    return False, ""
+
+
 def backward_chain(spec: Spec, operators: Sequence[Operator], records: Sequence[Record] = ()) -> Chain:
     """Chain back from the goal, order the subgoals into one plan, and regress the goal
     through it, so each layer's condition holds exactly what the rest of the plan needs.
@@ -88,6 +127,7 @@ def backward_chain(spec: Spec, operators: Sequence[Operator], records: Sequence[
     steps: dict[str, ChainStep] = {}
     missing: list[tuple[Literal, str | None]] = []
     seen_missing: set[str] = set()
+    problems: list[str] = []
     while queue:
         lit, parent, depth = queue.pop(0)
         key = str(lit)
@@ -98,13 +138,28 @@ def backward_chain(spec: Spec, operators: Sequence[Operator], records: Sequence[
             missing.append((lit, parent))
             seen_missing.add(key)
             continue
-        needs = Pattern(
-            tuple(c for c in op.pre.literals if c.sensor != lit.sensor and c.op not in (ANY, UNCHANGED))
-        )
+        kept = []
+        for c in op.pre.literals:
+            if c.sensor == lit.sensor or c.op in (ANY, UNCHANGED):
+                continue
+            if op.source == "learned" and choose_operator(operators, c) is None:
+                # No operator restores it once lost. Were it truly needed, the goal could not be
+                # reached from where it is lost; what random data suggest here is a skew (a
+                # flag that rarely changes), so it is dropped and reported.
+                problems.append(
+                    f"dropped {c} from {op.name}: a learned precondition that no operator restores"
+                )
+                continue
+            if op.source == "learned" and records and not designer_given(spec, op, c):
+                drop, why = restores_itself(spec, records, op, c)
+                if drop:
+                    problems.append(f"dropped {c} from {op.name}: its own movement restores it ({why})")
+                    continue
+            kept.append(c)
+        needs = Pattern(tuple(kept))
         steps[key] = ChainStep(lit, op, needs, depth, parent, len(steps))
         queue.extend((c, key, depth + 1) for c in needs.literals)
 
-    problems: list[str] = []
     # Achievement order: an edge b -> a means "b is achieved before a".
     graph: nx.DiGraph = nx.DiGraph()
     graph.add_nodes_from(steps)

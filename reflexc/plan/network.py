@@ -53,7 +53,9 @@ def _tree_for(spec: Spec, records: Sequence[Record], step: ChainStep) -> tuple[T
     if sum(r.success for r in rows) < min_samples:
         rows = _layer_rows(spec, records, step, in_context=False)
         note = f"too few successes in context; learned from {len(rows)} tries in all states"
-    tree = learn_tree(str(step.literal), features, rows, int(params["tree_max_depth"]), min_samples)
+    # With no success to go by, a layer falls back on the movement its operator names first.
+    default = step.operator.actions[0] if step.operator.actions else None
+    tree = learn_tree(str(step.literal), features, rows, int(params["tree_max_depth"]), min_samples, default)
     return tree, note
 
 

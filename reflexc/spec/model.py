@@ -93,6 +93,10 @@ PARAMETERS: Mapping[str, tuple[ParamValue, str]] = {
     "min_support": (10, "fewest positive records for a learned transition group to be used"),
     "precondition_share": (0.9, "a literal must hold in at least this share of a group's positives"),
     "rate_ratio": (2.0, "...and make the change at least this many times likelier than its absence"),
+    "not_literals": (
+        False,
+        "let learned preconditions use `s != v` (off: on skewed data they mostly add conflicting subgoals)",
+    ),
     "tree_max_depth": (6, "deepest decision tree"),
     "tree_min_samples": (15, "fewest rows a tree node needs before it is split"),
     "relearn_on_discrepancy": (
