@@ -49,83 +49,97 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
-def _collect_to(spec, path: Path, transitions: int, seed: int) -> None:  # type: ignore[no-untyped-def]
-    from reflexc.logs.jsonl import AtomicWriter, header, transition_line
-    from reflexc.runs.collect import CollectStats, collect
+def _collect_to(spec, path: Path, transitions: int, seed: int, jobs: int = 1) -> None:  # type: ignore[no-untyped-def]
+    from reflexc.runs.commands import write_log
 
-    stats = CollectStats()
     start = time.perf_counter()
     with _progress() as progress:
         task = progress.add_task("collecting", total=transitions, info="")
 
-        def on_step(s: CollectStats) -> None:
-            if s.transitions % 50 == 0 or s.transitions == transitions:
-                rate = s.transitions / max(time.perf_counter() - start, 1e-9)
-                progress.update(
-                    task,
-                    completed=s.transitions,
-                    info=f"{rate:.0f}/s, {s.problems} problems, {s.solved} solved",
-                )
+        def on_progress(done: int, total: int) -> None:
+            rate = done / max(time.perf_counter() - start, 1e-9)
+            progress.update(task, completed=done, info=f"{rate:.0f} transitions/s")
 
         try:
-            with AtomicWriter(path) as handle:
-                handle.write(json.dumps(header(spec)) + "\n")
-                for t in collect(spec, transitions, seed, on_step, stats):
-                    handle.write(transition_line(t) + "\n")
+            stats = write_log(spec, path, transitions, seed, jobs, on_progress)
         except KeyboardInterrupt:
-            console.print(
-                f"[yellow]interrupted: nothing written to {path} ({stats.transitions} collected)[/yellow]"
-            )
+            console.print(f"[yellow]interrupted: nothing written to {path}[/yellow]")
             raise SystemExit(130) from None
     elapsed = time.perf_counter() - start
     console.print(
         f"wrote {path}: {stats.transitions} transitions over {stats.problems} problems "
         f"({stats.solved} solved at random) in {elapsed:.1f} s"
     )
+    _print_goal_values(spec, stats.goal_values)
+
+
+def _print_goal_values(spec, goal_values: dict[str, dict[str, int]]) -> None:  # type: ignore[no-untyped-def]
     table = Table(title="transitions that changed each goal sensor, by value reached")
     table.add_column("goal sensor")
     table.add_column("values reached")
     for s in spec.sensors:
         if s.goal:
-            per = stats.goal_values.get(s.name, {})
+            per = goal_values.get(s.name, {})
             table.add_row(s.name, ", ".join(f"{v}: {n}" for v, n in sorted(per.items())) or "none")
     console.print(table)
 
 
 def cmd_collect(args: argparse.Namespace) -> int:
     spec = _load_spec(args.spec)
-    _collect_to(spec, Path(args.output), args.transitions, args.seed)
+    _collect_to(spec, Path(args.output), args.transitions, args.seed, args.jobs)
     return 0
 
 
-def _compile(spec, logs: Sequence[str], out_dir: Path, allow_partial: bool) -> object:  # type: ignore[no-untyped-def]
+def _write_outputs(spec, knowledge, out_dir: Path) -> None:  # type: ignore[no-untyped-def]
     from reflexc.emit import emit_python
-    from reflexc.logs.jsonl import load_records, write_text_atomic
-    from reflexc.plan.network import compile_knowledge
+    from reflexc.emit.dot import write_diagrams
+    from reflexc.logs.jsonl import write_text_atomic
     from reflexc.plan.report import report_markdown
     from reflexc.plan.store import knowledge_to_json
 
-    records, stats = load_records(logs, spec)
-    if not records:
-        raise ReflexcError(f"{', '.join(logs)}: no transitions to learn from")
-    knowledge = compile_knowledge(spec, records)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out_dir / "knowledge.json", knowledge_to_json(knowledge))
     write_text_atomic(out_dir / "report.md", report_markdown(knowledge))
     write_text_atomic(out_dir / "controller.py", emit_python(knowledge.network))
-    table = Table(title=f"reflexion network of {spec.name} ({len(records)} transitions)")
+    write_diagrams(knowledge, out_dir, warn=lambda msg: console.print(f"[yellow]note:[/yellow] {msg}"))
+    table = Table(title=f"reflexion network of {spec.name} ({knowledge.transitions} transitions)")
     for col in ("#", "layer", "IF", "by"):
         table.add_column(col)
     for layer in knowledge.network.layers:
         table.add_row(str(layer.index), layer.name, str(layer.condition), layer.action or "tree")
     console.print(table)
-    console.print(f"wrote {out_dir}/knowledge.json, report.md, controller.py")
-    if not knowledge.chain.complete:
-        missing = ", ".join(str(lit) for lit, _ in knowledge.chain.missing)
-        msg = f"no complete chain to the goal: no learned or known transition achieves {missing}"
-        if not allow_partial:
-            raise ReflexcError(msg + " (collect more data, or pass --allow-partial)")
-        console.print(f"[yellow]warning: {msg}[/yellow]")
+    console.print(
+        f"wrote {out_dir}/knowledge.json, report.md, controller.py and diagrams (network, plan, trees/)"
+    )
+
+
+def _check_chain(knowledge, allow_partial: bool) -> None:  # type: ignore[no-untyped-def]
+    if knowledge.chain.complete:
+        return
+    missing = ", ".join(f"{lit} (needed by {by or 'the goal'})" for lit, by in knowledge.chain.missing)
+    msg = f"no complete chain to the goal: no learned or known transition achieves {missing}"
+    if not allow_partial:
+        raise ReflexcError(msg + "; collect more data, or pass --allow-partial to write it anyway")
+    console.print(f"[yellow]warning: {msg}[/yellow]")
+
+
+def _compile(
+    spec, logs: Sequence[str], out_dir: Path, allow_partial: bool, skip_bad_lines: bool = False
+) -> object:  # type: ignore[no-untyped-def]
+    from reflexc.logs.jsonl import load_records
+    from reflexc.plan.network import compile_knowledge
+
+    records, stats = load_records(logs, spec, skip_bad_lines)
+    if stats.skipped:
+        console.print(f"[yellow]skipped {len(stats.skipped)} bad lines:[/yellow]")
+        for reason in stats.skipped[:10]:
+            console.print(f"  {reason}", highlight=False, markup=False)
+    if not records:
+        raise ReflexcError(f"{', '.join(logs)}: no transitions to learn from")
+    with console.status(f"learning from {len(records)} transitions"):
+        knowledge = compile_knowledge(spec, records)
+    _write_outputs(spec, knowledge, out_dir)
+    _check_chain(knowledge, allow_partial)
     return knowledge
 
 
@@ -141,7 +155,7 @@ def cmd_compile(args: argparse.Namespace) -> int:
         path = out_dir / "transitions.jsonl"
         _collect_to(spec, path, args.transitions, args.seed)
         logs = [str(path)]
-    _compile(spec, logs, out_dir, args.allow_partial)
+    _compile(spec, logs, out_dir, args.allow_partial, args.skip_bad_lines)
     return 0
 
 
@@ -207,14 +221,71 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _learn(spec, args: argparse.Namespace, out_dir: Path) -> object:  # type: ignore[no-untyped-def]
+    from reflexc.logs.jsonl import AtomicWriter, header, transition_line
+    from reflexc.runs.learn import Round, learn
+
+    with _progress() as progress:
+        task = progress.add_task("learning", total=args.transitions, info="")
+
+        def on_round(r: Round) -> None:
+            how = "knowledge-oriented" if r.complete else "random (no complete chain yet)"
+            progress.update(task, completed=r.transitions, info=f"last round {how}, {r.solved} solved")
+
+        raw, knowledge, rounds = learn(
+            spec, args.transitions, args.seed, args.random_first, args.round_size, args.explore, on_round
+        )
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with AtomicWriter(out_dir / "transitions.jsonl") as handle:
+        handle.write(json.dumps(header(spec)) + "\n")
+        for t in raw:
+            handle.write(transition_line(t) + "\n")
+    knowledge_rounds = sum(r.complete for r in rounds)
+    console.print(
+        f"learned from {len(raw)} transitions: {min(args.random_first, args.transitions)} random, then "
+        f"{len(rounds)} rounds ({knowledge_rounds} knowledge-oriented, explore {args.explore:.0%}); "
+        f"log in {out_dir}/transitions.jsonl"
+    )
+    _write_outputs(spec, knowledge, out_dir)
+    _check_chain(knowledge, args.allow_partial)
+    return knowledge
+
+
+def cmd_learn(args: argparse.Namespace) -> int:
+    spec = _load_spec(args.spec)
+    _learn(spec, args, Path(args.output))
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     spec = _load_spec(args.spec)
     out_dir = Path(args.output)
-    log = out_dir / "transitions.jsonl"
-    _collect_to(spec, log, args.transitions, args.seed)
-    _compile(spec, [str(log)], out_dir, allow_partial=True)
+    args.allow_partial = True
+    _learn(spec, args, out_dir)
     _evaluate(spec, out_dir, args.problems, args.seed, as_json=False)
     return 0
+
+
+def _add_learning_options(p: argparse.ArgumentParser, transitions: int) -> None:
+    p.add_argument(
+        "--transitions", type=int, default=transitions, help=f"transitions in all (default {transitions})"
+    )
+    p.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
+    p.add_argument(
+        "--random-first",
+        type=int,
+        default=1000,
+        help="random movements before the knowledge is used (default 1000)",
+    )
+    p.add_argument(
+        "--round-size", type=int, default=500, help="transitions between re-learnings (default 500)"
+    )
+    p.add_argument(
+        "--explore",
+        type=float,
+        default=0.2,
+        help="share of random commands while moving by the knowledge (default 0.2; 1.0 = random only)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -241,6 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("spec")
     p.add_argument("--transitions", type=int, default=3000, help="how many transitions to log (default 3000)")
     p.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1; output depends on it)")
     p.add_argument("-o", "--output", required=True, help="log file to write (.jsonl or .jsonl.gz)")
     p.set_defaults(func=cmd_collect)
 
@@ -256,8 +328,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--allow-partial", action="store_true", help="write the network even without a complete chain"
     )
+    p.add_argument("--skip-bad-lines", action="store_true", help="skip (and count) malformed log lines")
     p.add_argument("-o", "--output", required=True, help="output directory")
     p.set_defaults(func=cmd_compile)
+
+    p = sub.add_parser(
+        "learn",
+        help="the loop of the paper's Fig. 9 in the simulator: move, learn, compile, repeat",
+        description=(
+            "Random movements until a complete chain to the goal exists, then movements chosen by the "
+            "knowledge (with a share of random ones), re-learning from all data after every round. "
+            "Writes the log, knowledge.json, report.md, controller.py and diagrams."
+        ),
+    )
+    p.add_argument("spec")
+    _add_learning_options(p, 3000)
+    p.add_argument(
+        "--allow-partial", action="store_true", help="write the network even without a complete chain"
+    )
+    p.add_argument("-o", "--output", required=True, help="output directory")
+    p.set_defaults(func=cmd_learn)
 
     p = sub.add_parser(
         "evaluate",
@@ -271,13 +361,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.set_defaults(func=cmd_evaluate)
 
-    p = sub.add_parser("demo", help="collect -> compile -> evaluate, end to end")
+    p = sub.add_parser(
+        "demo",
+        help="learn (collect -> compile, repeated) then evaluate, end to end",
+        description="`reflexc learn`, then `reflexc evaluate` of the emitted controller.py against a random one.",
+    )
     p.add_argument("spec")
-    p.add_argument("--transitions", type=int, default=3000)
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--problems", type=int, default=40)
-    p.add_argument("-o", "--output", default="build/demo")
+    _add_learning_options(p, 3000)
+    p.add_argument("--problems", type=int, default=40, help="fresh problems to evaluate on (default 40)")
+    p.add_argument("-o", "--output", default="build/demo", help="output directory (default build/demo)")
     p.set_defaults(func=cmd_demo)
+
+    from reflexc.emit.commands import add_commands as add_review_commands
+    from reflexc.runs.commands import add_commands as add_run_commands
+
+    add_review_commands(sub)
+    add_run_commands(sub)
     return parser
 
 
@@ -290,7 +389,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except ReflexcError as exc:
-        console.print(f"[red]error:[/red] {exc.render()}", highlight=False)
+        console.print("[red]error:[/red] ", end="")
+        console.print(exc.render(), highlight=False, markup=False)
         return 1
 
 
