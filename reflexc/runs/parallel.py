@@ -1,0 +1,148 @@
+"""Random collection (Step 1) split over worker processes, merged into one deterministic log."""
+
+from __future__ import annotations
+
+import multiprocessing
+import queue
+import random
+import signal
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+from reflexc.errors import ReflexcError
+from reflexc.logs.jsonl import RawTransition
+from reflexc.runs.collect import CollectStats, collect
+from reflexc.spec.model import Spec
+
+# Workers report progress this often (transitions); more often costs pickling, less makes a jumpy bar.
+PROGRESS_EVERY = 100
+
+Progress = Callable[[int, int], None]  # (transitions collected so far, transitions asked for)
+
+
+@dataclass(frozen=True)
+class Share:
+    """What one worker collects: `transitions` of them with collection seed `seed`."""
+
+    worker: int
+    transitions: int
+    seed: int
+
+
+def worker_seed(seed: int, worker: int, jobs: int) -> int:
+    """The collection seed of `worker` out of `jobs`; with one job it is `seed` itself.
+
+    Derived from all three, so 2 jobs and 3 jobs give different (but each reproducible) logs,
+    and no worker repeats another's problems or action sequence.
+    """
+    if jobs == 1:
+        return seed
+    return random.Random(f"reflexc:parallel:{seed}:{worker}:{jobs}").getrandbits(63)
+
+
+def plan_shares(transitions: int, seed: int, jobs: int) -> list[Share]:
+    """Split `transitions` over `jobs` workers: the first `transitions % jobs` take one more."""
+    if jobs < 1:
+        raise ReflexcError(f"--jobs must be at least 1, not {jobs}")
+    if transitions < 0:
+        raise ReflexcError(f"cannot collect a negative number of transitions ({transitions})")
+    base, extra = divmod(transitions, jobs)
+    return [Share(w, base + (1 if w < extra else 0), worker_seed(seed, w, jobs)) for w in range(jobs)]
+
+
+def merge(parts: Sequence[Sequence[RawTransition]]) -> list[RawTransition]:
+    """Worker 0's transitions, then worker 1's, ...; episodes renumbered to follow on, so they stay unique."""
+    out: list[RawTransition] = []
+    offset = 0
+    for part in parts:
+        if offset == 0:
+            out.extend(part)
+        else:
+            out.extend(replace(t, episode=t.episode + offset) for t in part)
+        if part:
+            offset += max(t.episode for t in part) + 1
+    return out
+
+
+def _work(spec: Spec, share: Share, results: Any) -> None:
+    """A worker process: collect its share and send progress, then the transitions (or the error)."""
+    # Ctrl-C goes to the whole process group; the parent alone handles it (and ends the workers),
+    # so that an interrupt prints one message and no worker tracebacks.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        reported = 0
+
+        def on_step(stats: CollectStats) -> None:
+            nonlocal reported
+            if stats.transitions - reported >= PROGRESS_EVERY:
+                results.put(("progress", share.worker, stats.transitions - reported))
+                reported = stats.transitions
+
+        part = list(collect(spec, share.transitions, share.seed, on_step))
+        results.put(("progress", share.worker, len(part) - reported))
+        results.put(("done", share.worker, part))
+    except BaseException as exc:  # noqa: BLE001 - everything must reach the parent, which re-raises
+        results.put(("error", share.worker, f"{type(exc).__name__}: {exc}"))
+
+
+def collect_parallel(
+    spec: Spec, transitions: int, seed: int, jobs: int, on_progress: Progress | None = None
+) -> list[RawTransition]:
+    """`collect` split over `jobs` processes; the same (spec, transitions, seed, jobs) give the same list.
+
+    With jobs=1 this is `collect(spec, transitions, seed)` itself, run in this process. With
+    more, worker w runs `collect` on its share (`plan_shares`) with `worker_seed(seed, w, jobs)`
+    in a spawned process, and the parts are merged in worker order (`merge`). A worker's error
+    is raised here as a ReflexcError; on any exception (Ctrl-C too) the workers are ended.
+    """
+    shares = plan_shares(transitions, seed, jobs)
+    if jobs == 1:
+        done = 0
+
+        def on_step(stats: CollectStats) -> None:
+            nonlocal done
+            done = stats.transitions
+            if on_progress is not None and (done % PROGRESS_EVERY == 0 or done == transitions):
+                on_progress(done, transitions)
+
+        return list(collect(spec, transitions, seed, on_step))
+    # spawn, not fork: a forked child inherits the parent's threads' locks (e.g. a progress bar's)
+    # in whatever state they were; spawn costs an interpreter start per worker, well under a second.
+    ctx = multiprocessing.get_context("spawn")
+    results = ctx.Queue()
+    procs = [ctx.Process(target=_work, args=(spec, s, results), daemon=True) for s in shares]
+    parts: dict[int, list[RawTransition]] = {}
+    collected = 0
+    finished = False
+    try:
+        for p in procs:
+            p.start()
+        while len(parts) < len(procs):
+            try:
+                kind, worker, payload = results.get(timeout=1.0)
+            except queue.Empty:
+                dead = [i for i, p in enumerate(procs) if i not in parts and p.exitcode not in (None, 0)]
+                if dead:
+                    raise ReflexcError(
+                        f"collection worker {dead[0]} died (exit code {procs[dead[0]].exitcode})"
+                    ) from None
+                continue
+            if kind == "progress":
+                collected += payload
+                if on_progress is not None:
+                    on_progress(collected, transitions)
+            elif kind == "done":
+                parts[worker] = payload
+            else:
+                raise ReflexcError(f"collection worker {worker} failed: {payload}")
+        finished = True
+    finally:
+        for p in procs:
+            if not finished and p.is_alive():
+                p.terminate()
+        for p in procs:
+            if p.pid is not None:  # started
+                p.join(5.0)
+        results.close()
+    return merge([parts[w] for w in range(jobs)])
