@@ -1,0 +1,209 @@
+"""Review of a re-learned controller: what changed between two reflexion networks, as readable lines.
+
+Layers are matched by name (a compiled layer is named after its subgoal, "achieve s=v"), so a
+layer that moved is reported as moved, not as one removed and one added. Tree nodes are matched
+by their path from the root ("tactile=1 > prev_move=(other)"), not by node id: ids are
+renumbered whenever a tree is re-learned, paths only when what the tree tests changes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from reflexc.ir import Layer, Leaf, Literal, Network, Node, Pattern, Split, Tree, Value
+
+
+def diff_networks(a: Network, b: Network) -> list[str]:
+    """The changes from `a` (old) to `b` (new), in a fixed order; [] when they behave alike.
+
+    Order: goal, fallback, sensors, actions; layers removed, added, moved; then, per layer in
+    b's order, its subgoal, operator, condition, how it acts, and its tree. Evidence counts
+    (samples, successes, training accuracy) and node ids are not compared: they change with
+    every re-learning without changing what the controller does.
+    """
+    out: list[str] = []
+    if a.goal.literals != b.goal.literals:
+        out.append(f"goal: {a.goal} -> {b.goal}")
+    if a.fallback != b.fallback:
+        out.append(f"fallback: {a.fallback} -> {b.fallback}")
+    out += _names("sensor", [s.name for s in a.sensors], [s.name for s in b.sensors])
+    for sa in a.sensors:
+        sb = next((s for s in b.sensors if s.name == sa.name), None)
+        if sb is not None and (sa.domain, sa.quantization) != (sb.domain, sb.quantization):
+            out.append(
+                f"sensor {sa.name}: values or quantization changed ({list(sa.domain)} -> {list(sb.domain)})"
+            )
+    out += _names("action", list(a.actions), list(b.actions))
+
+    keys_a, keys_b = _layer_keys(a.layers), _layer_keys(b.layers)
+    common = [k for k in keys_b if k in keys_a]
+    for k in keys_a:
+        if k not in keys_b:
+            out.append(f"layer removed: {_name(k)} (was #{keys_a[k][0]})")
+    for k in keys_b:
+        if k not in keys_a:
+            layer = keys_b[k][1]
+            out.append(f"layer added: {_name(k)} at #{keys_b[k][0]}, IF {layer.condition} by {_how(layer)}")
+    out += _moves(common, keys_a, keys_b)
+    for k in common:
+        la, lb = keys_a[k][1], keys_b[k][1]
+        out += [f"layer {_name(k)}: {change}" for change in _layer_changes(la, lb)]
+    return out
+
+
+def _names(kind: str, a: Sequence[str], b: Sequence[str]) -> list[str]:
+    out = [f"{kind} removed: {n}" for n in a if n not in b]
+    out += [f"{kind} added: {n}" for n in b if n not in a]
+    common_a = [n for n in a if n in b]
+    common_b = [n for n in b if n in a]
+    if common_a != common_b:
+        out.append(f"{kind}s reordered: {', '.join(common_a)} -> {', '.join(common_b)}")
+    return out
+
+
+# A layer's key: its name, and which occurrence of that name it is (hand-made networks may
+# repeat a name; compiled ones never do).
+LayerKey = tuple[str, int]
+
+
+def _layer_keys(layers: Sequence[Layer]) -> dict[LayerKey, tuple[int, Layer]]:
+    seen: dict[str, int] = {}
+    keys: dict[LayerKey, tuple[int, Layer]] = {}
+    for position, layer in enumerate(layers):
+        n = seen.get(layer.name, 0)
+        seen[layer.name] = n + 1
+        keys[(layer.name, n)] = (position, layer)
+    return keys
+
+
+def _name(key: LayerKey) -> str:
+    return repr(key[0]) if key[1] == 0 else f"{key[0]!r} (#{key[1] + 1} of that name)"
+
+
+def _how(layer: Layer) -> str:
+    if layer.action is not None:
+        return f"action {layer.action}"
+    return "tree" if layer.tree is not None else "no action"
+
+
+def _moves(
+    common: list[LayerKey],
+    keys_a: dict[LayerKey, tuple[int, Layer]],
+    keys_b: dict[LayerKey, tuple[int, Layer]],
+) -> list[str]:
+    """The fewest layers whose move explains the new order: those off a longest run of layers
+    that kept their relative order (a longest increasing subsequence of old positions)."""
+    old = [keys_a[k][0] for k in common]  # old positions, in the new order
+    # O(n^2) is plenty: networks have tens of layers.
+    best = [1] * len(old)
+    back = [-1] * len(old)
+    for i in range(len(old)):
+        for j in range(i):
+            if old[j] < old[i] and best[j] + 1 > best[i]:
+                best[i], back[i] = best[j] + 1, j
+    kept: set[int] = set()
+    i = max(range(len(old)), key=lambda n: (best[n], -n), default=-1)
+    while i >= 0:
+        kept.add(i)
+        i = back[i]
+    out = []
+    for i, k in enumerate(common):
+        if i in kept:
+            continue
+        above = common[i - 1] if i > 0 else None
+        where = f"below {_name(above)}" if above is not None else "to the top"
+        out.append(f"layer moved: {_name(k)} #{keys_a[k][0]} -> #{keys_b[k][0]} (now {where})")
+    return out
+
+
+def _layer_changes(a: Layer, b: Layer) -> list[str]:
+    out = []
+    if a.subgoal != b.subgoal:
+        out.append(f"subgoal {a.subgoal} -> {b.subgoal}")
+    if a.operator != b.operator:
+        out.append(f"operator {a.operator} -> {b.operator}")
+    out += _condition_changes(a.condition, b.condition)
+    if _how(a) != _how(b):
+        out.append(f"acts by {_how(a)} -> {_how(b)}")
+    if a.tree is not None and b.tree is not None:
+        out += _tree_changes(a.tree, b.tree)
+    return out
+
+
+def _condition_changes(a: Pattern, b: Pattern) -> list[str]:
+    def by_sensor(p: Pattern) -> dict[str, list[Literal]]:
+        out: dict[str, list[Literal]] = {}
+        for lit in p.literals:
+            out.setdefault(lit.sensor, []).append(lit)
+        return out
+
+    sa, sb = by_sensor(a), by_sensor(b)
+    out = []
+    for sensor in [*sa, *(s for s in sb if s not in sa)]:
+        old, new = sa.get(sensor, []), sb.get(sensor, [])
+        if old == new:
+            continue
+        if not old:
+            out.append(f"condition added {', '.join(map(str, new))}")
+        elif not new:
+            out.append(f"condition removed {', '.join(map(str, old))}")
+        else:
+            out.append(f"condition {', '.join(map(str, old))} -> {', '.join(map(str, new))}")
+    return out
+
+
+_OTHER = "(other)"
+
+
+def _step(sensor: str, value: Value | None) -> str:
+    return f"{sensor}={_OTHER if value is None else value}"
+
+
+def _path(path: tuple[str, ...]) -> str:
+    return "root" if not path else " > ".join(path)
+
+
+def _what(node: Node) -> str:
+    if isinstance(node, Leaf):
+        return f"leaf {node.action if node.action is not None else '(no action needed)'}"
+    return f"split on {node.sensor}"
+
+
+def _value_key(value: Value) -> tuple[str, str]:
+    # 1 and "1" are different branch values; keep them apart.
+    return (type(value).__name__, str(value))
+
+
+def _tree_changes(a: Tree, b: Tree) -> list[str]:
+    """Tree differences by node path, walked with an explicit stack (trees can be deep)."""
+    out = []
+    stack: list[tuple[tuple[str, ...], Node, Node]] = [((), a.root, b.root)]
+    while stack:
+        path, na, nb = stack.pop()
+        where = f"tree at {_path(path)}"
+        if isinstance(na, Leaf) and isinstance(nb, Leaf):
+            if na.action != nb.action:
+                out.append(f"{where}: {_what(na)} -> {_what(nb)}")
+            continue
+        if isinstance(na, Leaf) or isinstance(nb, Leaf):
+            kind = "split added" if isinstance(na, Leaf) else "split removed"
+            out.append(f"{where}: {kind}, {_what(na)} -> {_what(nb)}")
+            continue
+        assert isinstance(na, Split) and isinstance(nb, Split)
+        if na.sensor != nb.sensor:
+            out.append(f"{where}: {_what(na)} -> {_what(nb)} (the subtree below is replaced)")
+            continue
+        ba = {_value_key(v): (v, c) for v, c in na.branches}
+        bb = {_value_key(v): (v, c) for v, c in nb.branches}
+        children: list[tuple[tuple[str, ...], Node, Node]] = []
+        for key, (value, child) in ba.items():
+            if key not in bb:
+                out.append(f"{where}: branch {_step(na.sensor, value)} removed (was {_what(child)})")
+            else:
+                children.append(((*path, _step(na.sensor, value)), child, bb[key][1]))
+        for key, (value, child) in bb.items():
+            if key not in ba:
+                out.append(f"{where}: branch {_step(nb.sensor, value)} added ({_what(child)})")
+        children.append(((*path, _step(na.sensor, None)), na.default, nb.default))
+        stack.extend(reversed(children))
+    return out

@@ -1,0 +1,580 @@
+"""Graphviz diagrams of a compiled controller: the network (Fig. 13), its trees (Fig. 11), the plan (Fig. 12).
+
+The `*_dot` builders are pure: they return DOT text and touch nothing. Only `render` and
+`write_diagrams` write files or run Graphviz's `dot`. Node ids come from layer positions, tree
+node ids and literal text, never from object identity or hash order, so the same knowledge gives
+byte-identical DOT and two versions of a controller diff line by line.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Union
+
+from reflexc.errors import ReflexcError
+from reflexc.ir import EQ, IN, NE, Layer, Leaf, Literal, Network, Node, Tree, Value
+from reflexc.plan.backward import Chain
+from reflexc.plan.network import Knowledge
+from reflexc.plan.store import network_from_dict
+
+# What write_diagrams draws from: compiled Knowledge, a knowledge.json document, or a Network
+# with its chain (a Chain, or the "chain" object of knowledge.json).
+DiagramSource = Union[Knowledge, Mapping[str, Any], tuple[Network, Union[Chain, Mapping[str, Any]]]]
+
+INSTALL_HINT = "install Graphviz (apt-get install graphviz, or brew install graphviz)"
+
+# Fills by operator source, the same in the plan and the network so the two read together.
+SOURCE_FILL = {"learned": "#dbe9f6", "known": "#e3f2d9", "given": "#f3e6c8", "event": "#eeeeee"}
+ACTIVATION_COLOR = "#2b6cb0"
+SUPPRESSION_COLOR = "#c53030"
+TRACE_COLOR = "#2f855a"
+
+
+# --- escaping -------------------------------------------------------------------------------
+
+# Record labels give these characters a meaning (fields, ports, nesting); a name must not.
+_RECORD_SPECIAL = re.compile(r"([{}|<>])")
+_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f]")
+
+
+def _text(value: object) -> str:
+    """Text for inside a double-quoted DOT string: backslashes and quotes escaped, a newline a
+    centred line break, other control characters shown as \\xNN rather than passed to Graphviz."""
+    text = str(value).replace("\\", "\\\\").replace('"', '\\"')
+    text = text.replace("\r\n", "\n").replace("\r", "\n").replace("\n", "\\n")
+    return _CONTROL.sub(lambda m: f"\\\\x{ord(m.group()):02x}", text)
+
+
+def _record_text(value: object) -> str:
+    """Like `_text`, for one field of a record label: `{}|<>` escaped so they stay characters."""
+    return _RECORD_SPECIAL.sub(r"\\\1", _text(value))
+
+
+def _label(*lines: object) -> str:
+    return '"' + "\\n".join(_text(line) for line in lines) + '"'
+
+
+def _record(*fields: Sequence[object]) -> str:
+    """A vertical record label: one field per item, each field's lines stacked."""
+    parts = ["\\n".join(_record_text(line) for line in field) for field in fields]
+    return '"{' + "|".join(parts) + '}"'
+
+
+# Characters kept as they are in node ids; anything else is written %XX (UTF-8), which keeps
+# ids readable ("s:tactile!=-1"), distinct for distinct texts, and free of quotes and backslashes.
+_ID_SAFE = re.compile(r"[A-Za-z0-9_.:=!+\-]")
+
+
+def _id(prefix: str, text: object) -> str:
+    out = [prefix]
+    for ch in str(text):
+        out.append(ch if _ID_SAFE.fullmatch(ch) else "".join(f"%{b:02X}" for b in ch.encode("utf-8")))
+    return '"' + "".join(out) + '"'
+
+
+def _comment(text: str) -> str:
+    """A `//` comment line; ascii() keeps a hostile spec name from ending it early."""
+    return "// " + (text if re.fullmatch(r"[ -~]*", text) else ascii(text))
+
+
+def _attrs(**attrs: str) -> str:
+    """An attribute list; values are already quoted or plain words, in keyword order."""
+    return "[" + ", ".join(f"{k}={v}" for k, v in attrs.items()) + "]"
+
+
+def _header(kind: str, metadata: Mapping[str, object], graph: Sequence[str]) -> list[str]:
+    lines = [_comment(f"reflexc {kind} diagram. Generated; rebuild with `reflexc render DIR`, do not edit.")]
+    for key, what in (("spec", "spec"), ("spec_sha256", "spec sha256")):
+        if metadata.get(key):
+            lines.append(_comment(f"{what}: {metadata[key]}"))
+    lines.append("digraph reflexc {")
+    lines.extend(f"  {line}" for line in graph)
+    return lines
+
+
+# --- the reflexion network (Fig. 13) ----------------------------------------------------------
+
+
+def _satisfying(lit: Literal, domain: Sequence[Value]) -> set[Value]:
+    return {v for v in domain if lit.holds(v)}
+
+
+def implies(subgoal: Literal, condition: Literal, network: Network) -> bool:
+    """Whether reaching `subgoal` makes `condition` true (so that layer achieves the condition).
+
+    Over the sensor's domain when the network knows it, so `tactile=0` achieves `tactile!=-1`;
+    for a sensor it does not know, only the very same literal does.
+    """
+    if subgoal.sensor != condition.sensor:
+        return False
+    domain = next((s.domain for s in network.sensors if s.name == subgoal.sensor), None)
+    if not domain or subgoal.op not in (EQ, NE, IN) or condition.op not in (EQ, NE, IN):
+        return subgoal == condition
+    reached = _satisfying(subgoal, domain)
+    return bool(reached) and reached <= _satisfying(condition, domain)
+
+
+def _layer_id(position: int) -> str:
+    return f'"layer{position}"'
+
+
+def _how(layer: Layer) -> str:
+    if layer.action is not None:
+        return f"action {layer.action}"
+    if layer.tree is not None:
+        n = _count_leaves(layer.tree.root)
+        return f"tree ({n} {'leaf' if n == 1 else 'leaves'})"
+    return "no action"
+
+
+def _count_leaves(root: Node) -> int:
+    count, stack = 0, [root]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, Leaf):
+            count += 1
+        else:
+            stack.extend(child for _, child in node.branches)
+            stack.append(node.default)
+    return count
+
+
+@dataclass(frozen=True)
+class _Annotation:
+    """What a trace adds to the network: steps per node, and the numbered path of visits."""
+
+    steps: Mapping[str, int]  # node id -> steps active there
+    path: tuple[str, ...]  # node ids of the runs of steps, in order
+
+
+GOAL_ID = '"goal"'
+NONE_ID = '"none"'
+
+
+def _network_lines(network: Network, annotation: _Annotation | None) -> list[str]:
+    kind = "reflexion network" if annotation is None else "trace"
+    lines = _header(
+        kind,
+        network.metadata,
+        [
+            "rankdir=TB;",
+            'fontname="Helvetica";',
+            'node [fontname="Helvetica", fontsize=11];',
+            'edge [fontname="Helvetica", fontsize=9];',
+        ],
+    )
+    steps = annotation.steps if annotation is not None else {}
+
+    def active(node_id: str) -> list[str]:
+        if annotation is None:
+            return []
+        n = steps.get(node_id, 0)
+        return [f"active {n} step{'' if n == 1 else 's'}"]
+
+    goal_lines = ["GOAL", str(network.goal), *active(GOAL_ID)]
+    lines.append(f"  {GOAL_ID} {_attrs(shape='doubleoctagon', label=_label(*goal_lines))};")
+    for i, layer in enumerate(network.layers):
+        fill = SOURCE_FILL["known"] if layer.action is not None else SOURCE_FILL["learned"]
+        label = _record(
+            [f"{i}  achieve {layer.subgoal}"],
+            [f"IF {layer.condition}"],
+            [_how(layer), *active(_layer_id(i))],
+        )
+        lines.append(
+            f"  {_layer_id(i)} {_attrs(shape='record', style='filled', fillcolor=_label(fill), label=label)};"
+        )
+    if network.fallback is not None or annotation is not None:
+        what = f"fallback {network.fallback}" if network.fallback is not None else "no action (no fallback)"
+        label = _label("no layer matched", what, *active(NONE_ID))
+        lines.append(f"  {NONE_ID} {_attrs(shape='note', label=label)};")
+
+    # Priority runs top to bottom: goal, layer 0, ..., the fallback. The suppression chain
+    # carries the layout; a layer suppresses every layer below it, which the chain shows once
+    # between neighbours (suppression is transitive) instead of as n^2 crossing edges.
+    order = [GOAL_ID] + [_layer_id(i) for i in range(len(network.layers))]
+    if len(order) > 1:
+        lines.append(f"  {GOAL_ID} -> {order[1]} {_attrs(style='invis', weight='10')};")
+    for upper, lower in zip(order[1:], order[2:]):
+        lines.append(
+            f"  {upper} -> {lower} "
+            + _attrs(
+                color=_label(SUPPRESSION_COLOR),
+                fontcolor=_label(SUPPRESSION_COLOR),
+                arrowhead="tee",
+                penwidth="1.6",
+                label='"suppresses"',
+                weight="10",
+            )
+            + ";"
+        )
+    if network.fallback is not None or annotation is not None:
+        lines.append(f"  {order[-1]} -> {NONE_ID} {_attrs(style='dotted', arrowhead='none', weight='10')};")
+
+    # Activation: a layer (or the goal) activates the layers that achieve its conditions.
+    # On a trace the path is the point; the activation edges step back.
+    activation = ACTIVATION_COLOR if annotation is None else "#a8bfd8"
+
+    def activations(source: str, literals: Sequence[Literal]) -> None:
+        for lit in literals:
+            for j, other in enumerate(network.layers):
+                if implies(other.subgoal, lit, network):
+                    lines.append(
+                        f"  {source} -> {_layer_id(j)} "
+                        + _attrs(
+                            color=_label(activation),
+                            fontcolor=_label(activation),
+                            style="dashed",
+                            label=_label(str(lit)),
+                            constraint="false",
+                        )
+                        + ";"
+                    )
+
+    activations(GOAL_ID, network.goal.literals)
+    for i, layer in enumerate(network.layers):
+        activations(_layer_id(i), layer.condition.literals)
+
+    if annotation is not None and annotation.path:
+        lines.append(f'  "start" {_attrs(shape="point", width="0.12")};')
+        previous = '"start"'
+        for number, node in enumerate(annotation.path, start=1):
+            lines.append(
+                f"  {previous} -> {node} "
+                + _attrs(
+                    color=_label(TRACE_COLOR),
+                    fontcolor=_label(TRACE_COLOR),
+                    penwidth="2",
+                    label=f'"{number}"',
+                    constraint="false",
+                )
+                + ";"
+            )
+            previous = node
+
+    legend = [
+        "red tee edge: suppresses the layers below",
+        "blue dashed edge: activates the layer that achieves that condition",
+    ]
+    if annotation is not None:
+        legend.append("green numbered edges: the order in which layers were active")
+    lines.append(f'  "legend" {_attrs(shape="plaintext", fontsize="9", label=_label(*legend))};')
+    lines.append("}")
+    return lines
+
+
+def network_dot(network: Network) -> str:
+    """The reflexion network in the style of Fig. 13: goal on top, layers below by priority."""
+    return "\n".join(_network_lines(network, None)) + "\n"
+
+
+def trace_dot(network: Network, steps: Sequence[str | None], at_goal: Sequence[bool] | None = None) -> str:
+    """The network with how many steps each layer was active, and the layers' order as a path.
+
+    `steps` holds the active layer's name per control step (None: no layer was active);
+    `at_goal`, parallel to it, marks the steps where the goal held, drawn at the goal node.
+    A name the network has no layer for raises KeyError (the caller says where it came from).
+    """
+    by_name: dict[str, str] = {}
+    for i, layer in enumerate(network.layers):
+        by_name.setdefault(layer.name, _layer_id(i))
+    counts: dict[str, int] = {}
+    path: list[str] = []
+    for k, name in enumerate(steps):
+        if name is None:
+            node = GOAL_ID if at_goal is not None and k < len(at_goal) and at_goal[k] else NONE_ID
+        else:
+            node = by_name[name]
+        counts[node] = counts.get(node, 0) + 1
+        if not path or path[-1] != node:
+            path.append(node)
+    return "\n".join(_network_lines(network, _Annotation(counts, tuple(path)))) + "\n"
+
+
+# --- one decision tree (Fig. 11) ----------------------------------------------------------------
+
+
+def tree_dot(tree: Tree, title: str | None = None) -> str:
+    """A layer's decision tree in the style of Fig. 11: splits by sensor, branches by value.
+
+    Leaves show the action (or "no action needed") with samples and successes; the default
+    branch (a value no branch names) is dashed. Walked with an explicit stack: learned trees
+    can be deeper than Python's recursion limit.
+    """
+    caption = _label(
+        title or f"tree for {tree.pattern}",
+        f"{tree.training_rows} training rows, accuracy {tree.training_accuracy:.2f}",
+    )
+    lines = _header(
+        "decision tree",
+        {},
+        [
+            "rankdir=TB;",
+            'fontname="Helvetica";',
+            'node [fontname="Helvetica", fontsize=11];',
+            'edge [fontname="Helvetica", fontsize=10];',
+            f"label={caption};",
+            "labelloc=t;",
+        ],
+    )
+    used: dict[str, int] = {}
+
+    def node_id(node: Node) -> str:
+        # A hand-made tree may repeat a node id; the later ones get #2, #3 in walk order.
+        n = used.get(node.node_id, 0) + 1
+        used[node.node_id] = n
+        return _id("n:", node.node_id if n == 1 else f"{node.node_id}#{n}")
+
+    edges: list[str] = []
+    stack: list[tuple[Node, str]] = [(tree.root, node_id(tree.root))]
+    while stack:
+        node, ident = stack.pop()
+        if isinstance(node, Leaf):
+            action = node.action if node.action is not None else "no action needed"
+            label = _label(action, f"samples {node.samples}, successes {node.successes}")
+            fill = SOURCE_FILL["given"] if node.action is None else SOURCE_FILL["known"]
+            lines.append(
+                f"  {ident} {_attrs(shape='box', style='filled', fillcolor=_label(fill), label=label)};"
+            )
+            continue
+        lines.append(
+            f"  {ident} {_attrs(shape='ellipse', label=_label(node.sensor, f'{node.samples} samples'))};"
+        )
+        children: list[tuple[Node, str]] = []
+        for value, child in node.branches:
+            child_id = node_id(child)
+            edges.append(f"  {ident} -> {child_id} {_attrs(label=_label(f'= {value}'))};")
+            children.append((child, child_id))
+        default_id = node_id(node.default)
+        edges.append(f"  {ident} -> {default_id} {_attrs(label=_label('other'), style='dashed')};")
+        children.append((node.default, default_id))
+        stack.extend(reversed(children))
+    lines.extend(edges)
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+# --- the subgoal chain (Fig. 12) ------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PlanStep:
+    """One step of the chain as the plan diagram needs it, from a Chain or from knowledge.json."""
+
+    subgoal: str
+    operator: str
+    source: str  # learned, known, given, or "?" when the document does not say
+    actions: tuple[str, ...]
+    needed_by: str | None
+
+
+def plan_steps(chain: Chain | Mapping[str, Any]) -> tuple[list[PlanStep], list[tuple[str, str | None]]]:
+    """The steps and missing subgoals of a Chain, a knowledge.json document or its "chain" object."""
+    if isinstance(chain, Chain):
+        steps = [
+            PlanStep(str(s.literal), s.operator.name, s.operator.source, s.operator.actions, s.needed_by)
+            for s in chain.steps
+        ]
+        return steps, [(str(lit), by) for lit, by in chain.missing]
+    operators: dict[str, Mapping[str, Any]] = {}
+    doc: Mapping[str, Any] = chain
+    if "chain" in chain:
+        operators = {op["name"]: op for op in chain.get("operators", [])}
+        doc = chain["chain"]
+    steps = []
+    for s in doc["steps"]:
+        op = operators.get(s["operator"], {})
+        steps.append(
+            PlanStep(
+                str(s["subgoal"]),
+                str(s["operator"]),
+                str(op.get("source", "?")),
+                tuple(str(a) for a in op.get("actions", ())),
+                None if s.get("needed_by") is None else str(s["needed_by"]),
+            )
+        )
+    missing = [
+        (str(m["subgoal"]), None if m.get("needed_by") is None else str(m["needed_by"]))
+        for m in doc.get("missing", [])
+    ]
+    return steps, missing
+
+
+def plan_dot(chain: Chain | Mapping[str, Any], goal: str | None = None) -> str:
+    """The subgoal chain in the style of Fig. 12: from the goal down to what each subgoal needs.
+
+    `chain` is a Chain, a knowledge.json document or its "chain" object (so a plan can be
+    drawn with no logs). Each step shows its priority number, operator and source.
+    """
+    steps, missing = plan_steps(chain)
+    if goal is None and isinstance(chain, Mapping) and "network" in chain:
+        goal = ", ".join(
+            str(Literal(d["sensor"], d["op"], tuple(d["values"]))) for d in chain["network"].get("goal", [])
+        )
+    lines = _header(
+        "subgoal chain",
+        {},
+        [
+            "rankdir=TB;",
+            'fontname="Helvetica";',
+            'node [fontname="Helvetica", fontsize=11];',
+            'edge [fontname="Helvetica", fontsize=9];',
+        ],
+    )
+    lines.append(f"  {GOAL_ID} {_attrs(shape='doubleoctagon', label=_label('GOAL', goal or 'goal'))};")
+    known_ids: dict[str, str] = {}
+    for k, step in enumerate(steps):
+        ident = _id("s:", step.subgoal)
+        known_ids.setdefault(step.subgoal, ident)
+        how = f"{step.source}: {', '.join(step.actions)}" if step.actions else step.source
+        fill = SOURCE_FILL.get(step.source, "#ffffff")
+        label = _label(f"{k}  {step.subgoal}", f"by {step.operator}", how)
+        lines.append(f"  {ident} {_attrs(shape='box', style='filled', fillcolor=_label(fill), label=label)};")
+    for subgoal, _ in missing:
+        ident = _id("m:", subgoal)
+        label = _label(subgoal, "no operator achieves it")
+        lines.append(
+            f"  {ident} {_attrs(shape='box', style='dashed', color=_label(SUPPRESSION_COLOR), label=label)};"
+        )
+
+    def parent(needed_by: str | None) -> str:
+        return GOAL_ID if needed_by is None else known_ids.get(needed_by, GOAL_ID)
+
+    for step in steps:
+        lines.append(
+            f"  {parent(step.needed_by)} -> {known_ids[step.subgoal]} {_attrs(label=_label('needs'))};"
+        )
+    for subgoal, needed_by in missing:
+        lines.append(
+            f"  {parent(needed_by)} -> {_id('m:', subgoal)} "
+            + _attrs(label=_label("needs"), style="dashed", color=_label(SUPPRESSION_COLOR))
+            + ";"
+        )
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+# --- writing files ------------------------------------------------------------------------
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    """The file whole or not at all: a temp file beside it, renamed over it on success."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def render(
+    dot_text: str, svg_path: str | os.PathLike[str], dot: str = "dot", path: str | None = None
+) -> bool:
+    """Write `dot_text` beside `svg_path` as .dot and, when Graphviz's `dot` is found, the SVG.
+
+    `dot` is the executable's name or path and `path` the search path (None: $PATH). Returns
+    whether the SVG was written; False means `dot` was not found (the .dot file is written).
+    """
+    svg = Path(svg_path)
+    _write_atomic(svg.with_suffix(".dot"), dot_text.encode("utf-8"))
+    exe = shutil.which(dot, path=path)
+    if exe is None:
+        return False
+    try:
+        done = subprocess.run(
+            [exe, "-Tsvg"], input=dot_text.encode("utf-8"), capture_output=True, timeout=120, check=False
+        )
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise ReflexcError(f"{svg.with_suffix('.dot')}: running {exe} failed ({exc})") from None
+    if done.returncode != 0:
+        message = done.stderr.decode("utf-8", "replace").strip()
+        raise ReflexcError(f"{svg.with_suffix('.dot')}: {exe} -Tsvg failed: {message}")
+    _write_atomic(svg, done.stdout)
+    return True
+
+
+_FILE_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+
+
+def tree_file_stems(network: Network) -> list[tuple[Layer, str]]:
+    """The layers with a tree and their file names: the layer name made filename-safe, with
+    -2, -3 added (in layer order) where two names come out the same."""
+    out: list[tuple[Layer, str]] = []
+    seen: set[str] = set()
+    for i, layer in enumerate(network.layers):
+        if layer.tree is None:
+            continue
+        stem = _FILE_UNSAFE.sub("_", layer.name).strip("._") or f"layer{i}"
+        candidate, n = stem, 1
+        while candidate.lower() in seen:  # lower(): case-insensitive file systems collide too
+            n += 1
+            candidate = f"{stem}-{n}"
+        seen.add(candidate.lower())
+        out.append((layer, candidate))
+    return out
+
+
+def _resolve(source: DiagramSource) -> tuple[Network, Chain | Mapping[str, Any]]:
+    if isinstance(source, Knowledge):
+        return source.network, source.chain
+    if isinstance(source, tuple):
+        return source
+    return network_from_dict(source["network"]), source
+
+
+def write_diagrams(
+    source: DiagramSource,
+    out_dir: str | os.PathLike[str],
+    warn: Callable[[str], None],
+    dot: str = "dot",
+    path: str | None = None,
+) -> list[Path]:
+    """Write network.dot/.svg, plan.dot/.svg and trees/<layer>.dot/.svg under `out_dir`.
+
+    Without `dot` only the .dot files are written, and `warn` is called once to say so.
+    Tree files left from an earlier render whose layer is gone are removed, so trees/ always
+    matches the network. Returns the files written.
+    """
+    network, chain = _resolve(source)
+    out = Path(out_dir)
+    goal = str(network.goal)
+    jobs: list[tuple[str, Path]] = [
+        (network_dot(network), out / "network.svg"),
+        (plan_dot(chain, goal), out / "plan.svg"),
+    ]
+    for layer, stem in tree_file_stems(network):
+        assert layer.tree is not None
+        jobs.append(
+            (tree_dot(layer.tree, f"layer {layer.index}: {layer.name}"), out / "trees" / f"{stem}.svg")
+        )
+    written: list[Path] = []
+    rendered = True
+    for text, svg in jobs:
+        ok = render(text, svg, dot, path)
+        rendered = rendered and ok
+        written.append(svg.with_suffix(".dot"))
+        if ok:
+            written.append(svg)
+        elif svg.exists():
+            svg.unlink()  # an SVG of an earlier version would contradict the new .dot beside it
+    trees = out / "trees"
+    if trees.is_dir():
+        keep = {p.name for p in written}
+        for stale in sorted(trees.iterdir()):
+            if stale.suffix in (".dot", ".svg") and stale.name not in keep:
+                stale.unlink()
+    if not rendered:
+        warn(
+            f"Graphviz `{dot}` not found: wrote the .dot files only, SVG rendering skipped; "
+            f"{INSTALL_HINT}, then run `reflexc render` again"
+        )
+    return written
