@@ -5,12 +5,13 @@ from __future__ import annotations
 import importlib.util
 import random
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
 from reflexc.errors import ReflexcError
+from reflexc.ir import quantize_readings
 from reflexc.runs.collect import EVAL_STREAM, problem_seed, simulator_settings
 from reflexc.sim import RoverSim
 from reflexc.spec.model import LOW, Spec
@@ -19,6 +20,22 @@ Policy = Callable[[Mapping[str, float]], "str | None"]
 
 MAX_COMMANDS = 400  # a problem not solved within this many commands counts as failed
 STUCK_COMMANDS = 30  # ... and so does one whose readings repeat unchanged this many commands in a row
+# ... and one caught in a limit cycle: the same few (quantized state, action) pairs repeating
+# with a period of at most CYCLE_PERIOD, CYCLE_REPEATS times over.
+CYCLE_PERIOD = 4
+CYCLE_REPEATS = 6
+
+
+def in_limit_cycle(history: Sequence[tuple[object, str]]) -> int:
+    """The period of the cycle the history ends in (0: none)."""
+    for period in range(1, CYCLE_PERIOD + 1):
+        span = period * CYCLE_REPEATS
+        if len(history) < span:
+            break
+        tail = history[-span:]
+        if all(tail[i] == tail[i % period] for i in range(span)):
+            return period
+    return 0
 
 
 @dataclass(frozen=True)
@@ -27,7 +44,7 @@ class Episode:
     solved: bool
     commands: int
     movements: int
-    reason: str  # "solved", "budget", "stuck", "no action"
+    reason: str  # "solved", "budget", "stuck", "cycle", "no action"
 
 
 @dataclass(frozen=True)
@@ -69,13 +86,18 @@ def random_policy(spec: Spec, seed: int) -> Policy:
 
 def run_episode(spec: Spec, sim: RoverSim, policy: Policy, seed: int) -> Episode:
     low = {a.name for a in spec.actions if a.level == LOW}
+    sensors = spec.sensors_ir()
     readings = sim.reset(seed)
     commands = movements = 0
     unchanged = 0
+    history: list[tuple[object, str]] = []
     while commands < MAX_COMMANDS:
         action = policy(readings)
         if action is None:
             return Episode(seed, sim.solved, commands, movements, "solved" if sim.solved else "no action")
+        history.append((quantize_readings(sensors, readings), action))
+        if in_limit_cycle(history):
+            return Episode(seed, False, commands, movements, "cycle")
         result = sim.execute(action)
         commands += 1
         movements += action in low
