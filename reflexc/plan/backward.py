@@ -80,6 +80,11 @@ def clobber_rate(spec: Spec, records: Sequence[Record], actor: ChainStep, victim
 
 # The self-restoring test compares actions only where each was tried this often in context.
 RESTORE_MIN_TRIES = 10
+# ... and the operator's own movement counts as restoring the precondition by itself when it
+# does so at least this share as often as the best other action. Not 1.0: the best other
+# action is often the plain reverse of the movement that broke it (back off what was just
+# driven past), which restores it in one step and hands the parent layer the same state again.
+RESTORE_SHARE = 0.5
 
 
 def restores_itself(spec: Spec, records: Sequence[Record], op: Operator, lit: Literal) -> tuple[bool, str]:
@@ -103,7 +108,7 @@ def restores_itself(spec: Spec, records: Sequence[Record], op: Operator, lit: Li
     if own not in rates or len(rates) < 2:
         return False, ""
     best_other = max((rate, a) for a, rate in rates.items() if a != own)
-    if rates[own] >= best_other[0]:
+    if rates[own] > 0 and rates[own] >= RESTORE_SHARE * best_other[0]:
         return (
             True,
             f"{own} restores it in {rates[own]:.0%} of tries there, {best_other[1]} in {best_other[0]:.0%}",

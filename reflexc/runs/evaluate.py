@@ -21,9 +21,11 @@ Policy = Callable[[Mapping[str, float]], "str | None"]
 MAX_COMMANDS = 400  # a problem not solved within this many commands counts as failed
 STUCK_COMMANDS = 30  # ... and so does one whose readings repeat unchanged this many commands in a row
 # ... and one caught in a limit cycle: the same few (quantized state, action) pairs repeating
-# with a period of at most CYCLE_PERIOD, CYCLE_REPEATS times over.
+# with a period of at most CYCLE_PERIOD, CYCLE_REPEATS times over. A handful of repeats is not
+# enough: following a wall is "plan, turn, drive" over and over in the same quantized states
+# while the rover makes real progress (measured: stopping after 6 repeats cut 92.5% to 80%).
 CYCLE_PERIOD = 4
-CYCLE_REPEATS = 6
+CYCLE_REPEATS = 25
 
 
 def in_limit_cycle(history: Sequence[tuple[object, str]]) -> int:
