@@ -94,6 +94,7 @@ def _write_outputs(spec, knowledge, out_dir: Path) -> None:  # type: ignore[no-u
     from reflexc.emit import emit_python
     from reflexc.emit.dot import write_diagrams
     from reflexc.logs.jsonl import write_text_atomic
+    from reflexc.plan.pddl import write_pddl
     from reflexc.plan.report import report_markdown
     from reflexc.plan.store import knowledge_to_json
 
@@ -102,6 +103,7 @@ def _write_outputs(spec, knowledge, out_dir: Path) -> None:  # type: ignore[no-u
     write_text_atomic(out_dir / "report.md", report_markdown(knowledge))
     write_text_atomic(out_dir / "controller.py", emit_python(knowledge.network))
     write_diagrams(knowledge, out_dir, warn=lambda msg: console.print(f"[yellow]note:[/yellow] {msg}"))
+    write_pddl(spec, knowledge, out_dir)
     table = Table(title=f"reflexion network of {spec.name} ({knowledge.transitions} transitions)")
     for col in ("#", "layer", "IF", "by"):
         table.add_column(col)
@@ -109,7 +111,7 @@ def _write_outputs(spec, knowledge, out_dir: Path) -> None:  # type: ignore[no-u
         table.add_row(str(layer.index), layer.name, str(layer.condition), layer.action or "tree")
     console.print(table)
     console.print(
-        f"wrote {out_dir}/knowledge.json, report.md, controller.py and diagrams (network, plan, trees/)"
+        f"wrote {out_dir}/knowledge.json, report.md, controller.py, domain.pddl and diagrams (network, plan, trees/)"
     )
 
 
@@ -373,8 +375,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_demo)
 
     from reflexc.emit.commands import add_commands as add_review_commands
+    from reflexc.plan.commands import add_commands as add_plan_commands
     from reflexc.runs.commands import add_commands as add_run_commands
 
+    add_plan_commands(sub)
     add_review_commands(sub)
     add_run_commands(sub)
     return parser
