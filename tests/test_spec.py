@@ -123,7 +123,13 @@ def test_rover_goal_givens_parameters_simulator(rover: Spec) -> None:
     selector, invariant, achieves = rover.givens
     assert achieves.kind == "achieves" and achieves.action == "MF"
     assert achieves.effect == Literal("target_distance", EQ, ("0",))
-    assert achieves.condition == Pattern((Literal("target_angle", EQ, ("0",)),))
+    assert achieves.condition == Pattern(
+        (
+            Literal("target_angle", EQ, ("0",)),
+            Literal("target_reachable", EQ, (0,)),
+            Literal("tactile", EQ, (0,)),
+        )
+    )
     assert selector.kind == "selector" and selector.selector == "ball_carried"
     assert selector.targets == ("target_angle", "target_distance", "target_reachable")
     assert invariant.kind == "invariant"

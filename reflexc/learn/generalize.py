@@ -208,6 +208,7 @@ def _preconditions(
     params = spec.parameters
     share_min = float(params["precondition_share"])
     ratio_min = float(params["rate_ratio"])
+    noise = int(params["noise_positives"])
     candidates: list[Candidate] = []
     pre: list[Literal] = []
     for j, sj in enumerate(spec.sensors):
@@ -217,8 +218,11 @@ def _preconditions(
         if len(sj.domain) > 2 and params["not_literals"]:
             literals += [Literal(sj.name, NE, (u,)) for u in sj.domain]
         for lit in literals:
-            share = sum(lit.holds(r.before[j]) for r in positives) / len(positives)
-            if share < share_min:
+            holding = sum(lit.holds(r.before[j]) for r in positives)
+            share = holding / len(positives)
+            # With few positives one exception already breaks any share below 1: a few
+            # (`noise_positives`) may always lack it.
+            if share < share_min and len(positives) - holding > noise:
                 continue
             with_ = [ok for r, ok in tries if lit.holds(r.before[j])]
             without = [ok for r, ok in tries if not lit.holds(r.before[j])]
