@@ -243,6 +243,71 @@ def _preconditions(
     return pre, candidates
 
 
+# A safety condition must cut how often the movement destroys its own conditions this many
+# times over, from a loss rate of at least SAFETY_MIN_LOSS, seen on SAFETY_MIN_TRIES tries
+# each way.
+SAFETY_RATIO = 3.0
+SAFETY_MIN_LOSS = 0.1
+SAFETY_MIN_TRIES = 20
+
+
+def _safety_literals(
+    spec: Spec,
+    k: int,
+    tries: Sequence[tuple[Record, bool]],
+    pre: Sequence[Literal],
+    excluded: set[str],
+) -> tuple[list[Literal], list[Candidate]]:
+    """Two-valued conditions under which the movement stops destroying its own conditions.
+
+    Success alone cannot show them: turning in place with no room to turn still changes the
+    angle, but it also bumps into what is beside the rover and so loses "no contact". A
+    literal whose absence makes the movement lose one of its conditions (or "no contact",
+    which every movement needs to keep) SAFETY_RATIO times as often is added, and reported
+    as a safety condition.
+    """
+    names = spec.sensor_names
+    watch = list(pre)
+    if "tactile" in names and all(lit.sensor != "tactile" for lit in watch):
+        watch.append(Literal("tactile", EQ, (0,)))
+    index = [names.index(lit.sensor) for lit in watch]
+    held = [r for r, _ in tries if all(lit.holds(r.before[j]) for lit, j in zip(watch, index))]
+
+    def lost(r: Record) -> bool:
+        return any(not lit.holds(r.after[j]) for lit, j in zip(watch, index))
+
+    out: list[Literal] = []
+    cands: list[Candidate] = []
+    named = {lit.sensor for lit in pre}
+    for j, sj in enumerate(spec.sensors):
+        if j == k or sj.history or sj.name in excluded or sj.name in named or len(sj.domain) != 2:
+            continue
+        for u in sj.domain:
+            with_ = [lost(r) for r in held if r.before[j] == u]
+            without = [lost(r) for r in held if r.before[j] != u]
+            if len(with_) < SAFETY_MIN_TRIES or len(without) < SAFETY_MIN_TRIES:
+                continue
+            loss_with = sum(with_) / len(with_)
+            loss_without = sum(without) / len(without)
+            if loss_without >= SAFETY_MIN_LOSS and loss_without >= SAFETY_RATIO * max(loss_with, 1e-9):
+                lit = Literal(sj.name, EQ, (u,))
+                out.append(lit)
+                cands.append(
+                    Candidate(
+                        lit,
+                        len(with_) / len(held),
+                        1.0 - loss_with,
+                        1.0 - loss_without,
+                        len(without),
+                        True,
+                        f"safety: without it the movement loses its conditions in {loss_without:.0%} "
+                        f"of tries, with it in {loss_with:.0%}",
+                    )
+                )
+                break
+    return out, cands
+
+
 def _generalize_group(
     spec: Spec,
     k: int,
@@ -284,6 +349,9 @@ def _generalize_group(
             pos_a = [r for r in positives if r.action == action]
             tries_a = [(r, ok) for r, ok in tries if r.action == action]
             pre_a, cand_a = _preconditions(spec, k, pos_a, tries_a, excluded, contrast)
+            if params["safety_conditions"]:
+                safe, cand_s = _safety_literals(spec, k, tries_a, pre_a, excluded)
+                pre_a, cand_a = pre_a + safe, cand_a + cand_s
             held = [ok for r, ok in tries_a if Pattern(tuple(pre_a)).holds(spec.sensor_names, r.before)]
             rate = sum(held) / len(held) if held else 0.0
             notes.append(f"{action}: {len(pos_a)} positives, rate {rate:.2f} under {Pattern(tuple(pre_a))}")

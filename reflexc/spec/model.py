@@ -93,6 +93,10 @@ PARAMETERS: Mapping[str, tuple[ParamValue, str]] = {
     "min_support": (10, "fewest positive records for a learned transition group to be used"),
     "precondition_share": (0.9, "a literal must hold in at least this share of a group's positives"),
     "noise_positives": (0, "positives that may lack a precondition however few the positives are"),
+    "safety_conditions": (
+        False,
+        "add conditions under which a movement stops undoing its own conditions (measured worse; off)",
+    ),
     "rate_ratio": (2.0, "...and make the change at least this many times likelier than its absence"),
     "not_literals": (
         False,
