@@ -64,9 +64,7 @@ def main() -> int:
                 records = [quantize_transition(sensors, t) for t in raw[:size]]
                 knowledge = compile_knowledge(spec, records)
             else:
-                _, knowledge, _ = learn(
-                    spec, size, seed, args.random_first, args.round_size, args.explore
-                )
+                _, knowledge, _ = learn(spec, size, seed, args.random_first, args.round_size, args.explore)
             with tempfile.TemporaryDirectory() as tmp:
                 path = Path(tmp) / "controller.py"
                 path.write_text(emit_python(knowledge.network))

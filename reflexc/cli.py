@@ -375,9 +375,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_demo)
 
     from reflexc.emit.commands import add_commands as add_review_commands
+    from reflexc.emit.emit_command import add_commands as add_emit_commands
     from reflexc.plan.commands import add_commands as add_plan_commands
     from reflexc.runs.commands import add_commands as add_run_commands
 
+    add_emit_commands(sub)
     add_plan_commands(sub)
     add_review_commands(sub)
     add_run_commands(sub)

@@ -218,4 +218,34 @@ def deep50() -> Network:
     return deep(50)
 
 
-NETWORKS = {"tiny": tiny, "rover": rover, "odd": odd, "deep": deep, "deep50": deep50}
+def wide() -> Network:
+    """Discrete domains the fast path treats apart: negative values, gaps, ints CPython does not share."""
+    sensors = (
+        SensorIR("gear", (-5, -2, 0, 3)),  # small ints: the fast table, negatives at its end
+        SensorIR("code", (-7, 0, 255, 256, 257, 1000)),  # not all small: the type and dict test
+        SensorIR("tilt", ("-", "0", "+"), Quantization("sign", deadband=0.0)),
+    )
+    pick = Split(
+        "1",
+        "code",
+        ((257, Leaf("1.1", "stop")), (-7, Leaf("1.2", "back"))),
+        Split("1.3", "gear", ((-5, Leaf("1.3.1", "back")), (3, Leaf("1.3.2", None))), Leaf("1.3.3", "go")),
+    )
+    layers = (
+        Layer(
+            0, "level", pat(lit("gear", NE, -2)), lit("tilt", EQ, "0"), "tilt=0", tree=Tree("tilt=0", pick)
+        ),
+        Layer(1, "park", pat(), lit("code", EQ, 0), "code=0", action="stop"),
+    )
+    predictions = {"go|gear|-5": [-5, -2], "go|code|1000": [1000], "stop|tilt|+": ["+", "0", "-"]}
+    return Network(
+        sensors,
+        ("go", "back", "stop"),
+        pat(lit("code", EQ, 0), lit("tilt", EQ, "0")),
+        layers,
+        fallback="go",
+        metadata={"predictions": predictions},
+    )
+
+
+NETWORKS = {"tiny": tiny, "rover": rover, "odd": odd, "deep": deep, "deep50": deep50, "wide": wide}

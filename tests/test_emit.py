@@ -16,6 +16,7 @@ import json
 import math
 import os
 import random
+import re
 import shutil
 import subprocess
 import sys
@@ -583,9 +584,10 @@ def test_hostile_names_cannot_change_the_code() -> None:
     top |= {node.name for node in tree.body if isinstance(node, (ast.FunctionDef, ast.ClassDef))}
     assert top == {
         "__all__", "SENSORS", "ACTIONS", "METADATA", "GOAL", "LAYERS", "_SUBGOALS", "_OPERATORS", "FALLBACK",
-        "PREDICTIONS", "RESTART_FRACTION", "MIN_CHECKS", "_KNOWN", "_MOVING", "_ALLOWED", "_DOMAIN_mode",
-        "ReadingError", "SensorNameError", "_check", "_float", "_outside", "_bad_readings", "_quantize", "_LAYER_0_NODES",
-        "_layer_0", "_choose", "decide", "_explain", "_NODES", "_finish", "explain", "Controller",
+        "PREDICTIONS", "RESTART_FRACTION", "MIN_CHECKS", "_KNOWN", "_DOMAIN_mode", "_FAST_mode", "_CHECKS",
+        "ReadingError", "SensorNameError", "_check", "_float", "_outside", "_bad_readings", "_slow_quantize",
+        "_quantize", "_LAYER_0_NODES", "_layer_0", "_choose", "decide", "_explain", "_NODES", "_finish", "explain",
+        "_traced", "Controller",
     }  # fmt: skip
     assert not any(isinstance(node, (ast.Import, ast.ImportFrom)) for node in ast.walk(tree))
     assert module.ACTIONS == (HOSTILE[0], HOSTILE[2], HOSTILE[4], "x")
@@ -673,3 +675,117 @@ def _with_layers(
 def test_invalid_networks_are_refused(make: Callable[[], Network], message: str) -> None:
     with pytest.raises(ValueError, match=message):
         emit_python(make())
+
+
+# ---------------------------------------------------------------- reflexc emit DIR [-o OUT]
+
+
+def compiled_dir(directory: Path) -> Path:
+    """A directory as `reflexc compile` leaves it (knowledge.json and controller.py), for the toy robot."""
+    from reflexc.logs.jsonl import write_text_atomic
+    from reflexc.plan.network import compile_knowledge
+    from reflexc.plan.store import knowledge_to_json
+    from tests.toy import toy_records, toy_spec
+
+    knowledge = compile_knowledge(toy_spec(), toy_records(600, seed=1))
+    directory.mkdir()
+    write_text_atomic(directory / "knowledge.json", knowledge_to_json(knowledge))
+    write_text_atomic(directory / "controller.py", emit_python(knowledge.network))
+    return directory
+
+
+def test_emit_command_writes_what_compile_wrote(tmp_path: Path) -> None:
+    import argparse
+
+    from reflexc.emit.emit_command import add_commands, emit_controller
+
+    built = compiled_dir(tmp_path / "build")
+    written = (built / "controller.py").read_bytes()
+    assert (
+        emit_controller(built, tmp_path / "elsewhere" / "out")
+        == tmp_path / "elsewhere" / "out" / "controller.py"
+    )
+    assert (tmp_path / "elsewhere" / "out" / "controller.py").read_bytes() == written
+    (built / "controller.py").unlink()
+    parser = argparse.ArgumentParser()
+    add_commands(parser.add_subparsers())
+    args = parser.parse_args(["emit", str(built)])
+    assert args.func(args) == 0
+    assert (built / "controller.py").read_bytes() == written  # default OUT: DIR itself
+    assert sorted(p.name for p in built.iterdir()) == ["controller.py", "knowledge.json"]  # no temp file left
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (None, "no such file; run `reflexc compile"),
+        ("{not json", "not a reflexc knowledge file"),
+        ("[1, 2]", "not a reflexc knowledge file"),
+        ('{"reflexc_knowledge": 99, "network": {}}', "version 99 is not supported"),
+        ('{"reflexc_knowledge": 1, "network": {"sensors": []}}', "not a reflexc knowledge file"),
+        (b"\xff\xfe", "cannot read it"),
+    ],
+)
+def test_emit_command_errors(tmp_path: Path, content: str | bytes | None, message: str) -> None:
+    from reflexc.emit.emit_command import emit_controller
+    from reflexc.errors import ReflexcError
+
+    if isinstance(content, str):
+        (tmp_path / "knowledge.json").write_text(content, encoding="utf-8")
+    elif isinstance(content, bytes):
+        (tmp_path / "knowledge.json").write_bytes(content)
+    with pytest.raises(ReflexcError, match=re.escape(message)) as caught:
+        emit_controller(tmp_path)
+    assert "knowledge.json" in str(caught.value)
+    assert not (tmp_path / "controller.py").exists()
+
+
+def test_emit_command_refuses_a_file_as_out(tmp_path: Path) -> None:
+    from reflexc.emit.emit_command import emit_controller
+    from reflexc.errors import ReflexcError
+
+    built = compiled_dir(tmp_path / "build")
+    (tmp_path / "file").write_text("x", encoding="utf-8")
+    with pytest.raises(ReflexcError, match="not a directory"):
+        emit_controller(built, tmp_path / "file")
+
+
+def test_fast_path_edges_answer_as_the_slow_path() -> None:
+    """Readings the fast path must refuse (and leave to _slow_quantize) or take, on unusual domains."""
+    import enum
+
+    net = fx.wide()
+    module = load(emit_python(net))
+
+    class Gear(enum.IntEnum):
+        REVERSE = -5
+
+    base = {"gear": -5, "code": 257, "tilt": 0.0}
+    for change in (
+        {},
+        {"gear": 3.0},  # a float equal to a domain value: converted
+        {"gear": Gear.REVERSE},  # an int subclass: converted
+        {"code": int("1000")},  # an int CPython does not share: the type-and-dict test
+        {"code": -7, "gear": -2},
+        {"tilt": 0},
+        {"tilt": -0.0},
+        {"tilt": float("-inf")},
+    ):
+        readings = dict(base, **change)
+        assert_same(net, module.decide(readings), module.explain(readings), readings)
+        assert module.Controller().step(readings) == module.decide(readings)
+    for change, sensor in (
+        ({"gear": True}, "gear"),
+        ({"gear": -1}, "gear"),  # the fast table's last position is empty
+        ({"gear": 9}, "gear"),  # past its end
+        ({"gear": -10}, "gear"),
+        ({"gear": 2**70}, "gear"),
+        ({"code": 258}, "code"),
+        ({"code": False}, "code"),
+        ({"tilt": float("nan")}, "tilt"),
+        ({"tilt": True}, "tilt"),
+    ):
+        with pytest.raises(module.ReadingError, match=repr(sensor)):
+            module.decide(dict(base, **change))
+        with pytest.raises(RefError):
+            ref_quantize(net, dict(base, **change))

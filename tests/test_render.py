@@ -134,14 +134,14 @@ def test_render_run_random_repeats_the_recorded_episode(
 
 
 def test_render_run_controller(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    # A stand-in for an emitted controller: it only plans, so the episode ends "stuck".
+    # A stand-in for an emitted controller: it only plans, so the episode ends in a limit cycle.
     (tmp_path / "controller.py").write_text(
         f"SENSORS = {SPEC.sensor_names!r}\ndef decide(readings):\n    return 'PP'\n"
     )
     out = tmp_path / "run.png"
     assert _run(["render-run", str(ROVER_RFX), "--controller", str(tmp_path), "-o", str(out)]) == 0
     assert out.read_bytes().startswith(b"\x89PNG")
-    assert "not solved (stuck)" in capsys.readouterr().out
+    assert "not solved (cycle)" in capsys.readouterr().out
 
 
 def test_render_run_user_errors(tmp_path: Path) -> None:

@@ -31,6 +31,30 @@ class SensorCode:
     last_label: str = ""  # BINS: the label of a reading below no threshold
     history: bool = False  # a change of this sensor alone does not end a movement
 
+    @property
+    def values(self) -> tuple[Value, ...]:
+        """The symbolic values a reading of this sensor can quantize to, in declaration order."""
+        if self.kind == DISCRETE:
+            return self.domain
+        if self.kind == SIGN:
+            return ("-", "0", "+")
+        return tuple(label for _, label in self.bins) + (self.last_label,)
+
+
+@dataclass(frozen=True)
+class CheckCode:
+    """What the knowledge predicts for one sensor after one action: per value before, the values allowed after.
+
+    It is the "predictions" metadata table ("action|sensor|value before" -> values after) keyed by
+    the typed values a state holds, so that a controller looks it up without formatting a key.
+    """
+
+    action: str
+    sensor: int
+    allowed: tuple[tuple[Value, tuple[Value, ...]], ...]  # (value before, the allowed values after)
+    # An entry for every value before, each allowing every value after: a check that always holds.
+    always_holds: bool = False
+
 
 @dataclass(frozen=True)
 class Test:
@@ -102,6 +126,7 @@ class Program:
     predictions: tuple[tuple[str, tuple[Value, ...]], ...]  # "action|sensor|value_before" -> allowed after
     restart_fraction: float
     min_checks: int = 20
+    checks: tuple[CheckCode, ...] = ()  # `predictions` by action (in `actions` order), then sensor
 
 
 def identifier(name: str, what: str) -> str:
@@ -345,6 +370,37 @@ class _Lowering:
             out.append((key, tuple(_value(v, where) for v in allowed)))
         return tuple(sorted(out))
 
+    def checks(
+        self, sensors: tuple[SensorCode, ...], predictions: tuple[tuple[str, tuple[Value, ...]], ...]
+    ) -> tuple[CheckCode, ...]:
+        """`predictions` as CheckCodes: the table's entries that a state can look up, typed.
+
+        A controller looks up "action|sensor|value before" for the values a state holds and
+        compares the value after by its text, so an entry is found here the same way: by
+        formatting each (action, sensor, value) a state can hold. An entry no state can look
+        up is never consulted, so it is left out; a value after becomes the state's value whose
+        text it has (in the table's order), and one that no state holds can never match, so it
+        is left out too.
+        """
+        table = dict(predictions)
+        out = []
+        for action in self.actions:
+            for s in sensors:
+                by_text: dict[str, Value] = {}  # a state's value by its text; the first of equal texts wins
+                for value in s.values:
+                    by_text.setdefault(str(value), value)
+                allowed = []
+                for text, before in by_text.items():
+                    after = table.get(f"{action}|{s.name}|{text}")
+                    if after is not None:
+                        found = (by_text[str(v)] for v in after if str(v) in by_text)
+                        allowed.append((before, tuple(dict.fromkeys(found))))
+                if allowed:
+                    values = set(by_text.values())
+                    always = len(allowed) == len(values) and all(set(a) == values for _, a in allowed)
+                    out.append(CheckCode(action, s.index, tuple(allowed), always))
+        return tuple(out)
+
 
 def lower(network: Network) -> Program:
     """Check `network` and lower it to a Program; ValueError says what a code emitter cannot write."""
@@ -372,4 +428,5 @@ def lower(network: Network) -> Program:
         metadata=tuple(sorted(metadata.items())),
         predictions=predictions,
         restart_fraction=fraction,
+        checks=lowering.checks(sensors, predictions),
     )

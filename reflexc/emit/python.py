@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import math
 import re
+from typing import Callable
 
 from reflexc.emit.codeir import (
     BINS,
     DISCRETE,
     SIGN,
+    CheckCode,
     LayerCode,
     Program,
     SensorCode,
@@ -112,13 +114,14 @@ def _render(program: Program) -> str:
         _banner(program),
         _constants(program),
         _RUNTIME,
+        _slow_quantize(program),
         _quantize(program),
         *([_WALK] if any(t.depth > MAX_NESTED_DEPTH for t in trees) else []),
         *(_tree(program, layer) for layer in program.layers if layer.tree is not None),
         _choose(program),
-        _DECIDE,
+        _decide(program),
         _explain(program),
-        _CONTROLLER,
+        _controller(program),
     ]
     return "\n\n".join(part.strip("\n") + "\n" for part in parts)
 
@@ -146,9 +149,6 @@ def _banner(program: Program) -> str:
 
 def _constants(program: Program) -> str:
     layers = program.layers
-    moving = tuple(s.index for s in program.sensors if not s.history) or tuple(
-        s.index for s in program.sensors
-    )
     metadata = dict(program.metadata)
     predictions = "".join(f"    {_lit(key)}: {_lit(list(values))},\n" for key, values in program.predictions)
     lines = [
@@ -175,14 +175,55 @@ def _constants(program: Program) -> str:
         f"MIN_CHECKS = {_lit(program.min_checks)}",
         "",
         "_KNOWN = frozenset(SENSORS)",
-        "# The sensors whose change ends a movement (history sensors do not).",
-        f"_MOVING = {_lit(moving)}",
-        "_ALLOWED = {key: frozenset(str(v) for v in values) for key, values in PREDICTIONS.items()}",
+        "# The readings each discrete sensor accepts, each mapped to its value.",
     ]
     for s in program.sensors:
         if s.kind == DISCRETE:
             lines.append(f"_DOMAIN_{s.name} = {{{', '.join(f'{_lit(v)}: {_lit(v)}' for v in s.domain)}}}")
+    fast = [(s, _fast_table(s)) for s in program.sensors if s.kind == DISCRETE]
+    if any(table is not None for _, table in fast):
+        lines += [
+            "# The fast path's test of a discrete reading v: `_FAST_<sensor>[v] is v`. Position v holds the",
+            "# int v (a negative v counts from the end, as Python indexes), others None. CPython keeps one",
+            "# object per small int, so the test holds for an int in the domain and for nothing else: not a",
+            "# bool (True is not 1), nor a float, nor an int outside. What it misses, _slow_quantize() judges.",
+        ]
+        for s, table in fast:
+            if table is not None:
+                lines.append(f"_FAST_{s.name} = {_lit(table)}")
+    lines += [
+        "# PREDICTIONS as Controller.step() counts them, formatting no key: per action, the number of sensors",
+        "# whose entries allow any value after any value before (each a check, never a discrepancy), and for",
+        "# each other sensor with entries (sensor position, {value before: the values allowed after}).",
+        *_checks(program),
+    ]
     return "\n".join(lines)
+
+
+def _checks(program: Program) -> list[str]:
+    """_CHECKS: per action, (how many sensors it always checks and never finds contradicted, the
+    (sensor position, {value before: the values allowed after}) of the others)."""
+    by_action: dict[str, list[CheckCode]] = {}
+    for check in program.checks:
+        by_action.setdefault(check.action, []).append(check)
+    if not by_action:
+        return ["_CHECKS = {}"]
+    lines = ["_CHECKS = {"]
+    for action, checks in by_action.items():
+        lines.append(f"    {_lit(action)}: (")
+        always = [c for c in checks if c.always_holds]
+        names = ", ".join(program.sensors[c.sensor].name for c in always) or "none"
+        lines.append(f"        {len(always)},  # allow any value after any before: {names}")
+        rows = [c for c in checks if c not in always]
+        lines.append("        (" if rows else "        (),")
+        for c in rows:
+            table = "{" + ", ".join(f"{_lit(before)}: {_lit(after)}" for before, after in c.allowed) + "}"
+            lines.append(f"            ({c.sensor}, {table}),  # {program.sensors[c.sensor].name}")
+        if rows:
+            lines.append("        ),")
+        lines.append("    ),")
+    lines.append("}")
+    return lines
 
 
 _WALK = """
@@ -241,11 +282,12 @@ def _bad_readings(readings):
 '''
 
 
-def _quantize(program: Program) -> str:
+def _slow_quantize(program: Program) -> str:
     sensors = program.sensors
     lines = [
-        "def _quantize(readings):",
-        '    """The symbolic state of raw `readings`, in SENSORS order; a bad reading raises ReadingError."""',
+        "def _slow_quantize(readings):",
+        '    """_quantize() for readings its fast path does not take: converts what it can, else raises',
+        '    ReadingError naming the sensor."""',
         "    try:",
         *(f"        r_{s.name} = readings[{_lit(s.name)}]" for s in sensors),
         f"        if len(readings) != {len(sensors)}:",
@@ -255,9 +297,80 @@ def _quantize(program: Program) -> str:
     ]
     for s in sensors:
         lines.extend(_quantize_one(s))
-    names = ", ".join(f"v_{s.name}" for s in sensors)
-    lines.append(f"    return ({names},)" if len(sensors) == 1 else f"    return ({names})")
+    lines.append(f"    return {_state_tuple(program)}")
     return "\n".join(lines)
+
+
+def _state_tuple(program: Program) -> str:
+    names = _state_args(program)
+    return f"({names},)" if len(program.sensors) == 1 else f"({names})"
+
+
+# The fast path tests a discrete reading v by `_FAST_<sensor>[v] is v` when every value of the domain
+# is a small int, which CPython keeps one object of: then it holds exactly for an int in the domain.
+SMALL_INTS = range(-5, 257)
+
+
+def _fast_table(s: SensorCode) -> tuple[int | None, ...] | None:
+    """For the fast path: position v holds the int v (a negative v counts from the end, as Python
+    indexes), every other position None; None when a value is not a small int."""
+    if not s.domain or any(v not in SMALL_INTS for v in s.domain):
+        return None
+    below = -min(min(s.domain), 0)  # the positions at the end, for negative values
+    table: list[int | None] = [None] * (max(max(s.domain) + 1, 0) + below)
+    for v in s.domain:
+        table[v] = v
+    return tuple(table)
+
+
+def _fast_quantize(program: Program, otherwise: str) -> list[str]:
+    """Lines that quantize `readings` into the locals v_<sensor>, or else return `otherwise`.
+
+    The fast path takes only readings that need no conversion: for a discrete sensor an int in
+    its domain (which is then its value as it is), for a continuous one a float that is not
+    NaN; and no other keys. Whatever else arrives, `otherwise` hands to _slow_quantize(): the
+    one place that converts readings and words the errors.
+    """
+    sensors = program.sensors
+    tests = [f"len(readings) == {len(sensors)}"]
+    for s in sensors:
+        if s.kind != DISCRETE:
+            tests.append(f"type(r_{s.name}) is float")
+        elif _fast_table(s) is not None:
+            tests.append(f"_FAST_{s.name}[v_{s.name}] is v_{s.name}")
+        else:
+            tests.append(f"type(v_{s.name}) is int and v_{s.name} in _DOMAIN_{s.name}")
+    lines = [
+        "    try:",
+        *(
+            f"        {'v' if s.kind == DISCRETE else 'r'}_{s.name} = readings[{_lit(s.name)}]"
+            for s in sensors
+        ),
+        "        # The fast path: ints in their domain (they are the values), floats, no other keys;",
+        "        # a NaN is caught below. Anything else goes to _slow_quantize(), which words the errors.",
+        "        fast = (",
+        "            " + "\n            and ".join(tests),
+        "        )",
+        "    except (KeyError, IndexError, TypeError):",
+        "        fast = False",
+        "    if not fast:",
+        f"        return {otherwise}",
+    ]
+    for s in sensors:
+        if s.kind != DISCRETE:
+            lines.extend(_classify(s, f"return {otherwise}"))
+    return lines
+
+
+def _quantize(program: Program) -> str:
+    return "\n".join(
+        [
+            "def _quantize(readings):",
+            '    """The symbolic state of raw `readings`, in SENSORS order; a bad reading raises ReadingError."""',
+            *_fast_quantize(program, "_slow_quantize(readings)"),
+            f"    return {_state_tuple(program)}",
+        ]
+    )
 
 
 def _quantize_one(s: SensorCode) -> list[str]:
@@ -271,31 +384,44 @@ def _quantize_one(s: SensorCode) -> list[str]:
             f"    if {var} is None:",
             f"        raise _outside({name}, {raw}, _DOMAIN_{s.name})",
         ]
-    head = [
+    return [
         f"    if type({raw}) is not float or {raw} != {raw}:",
         f"        {raw} = _float({name}, {raw})",
+        *_classify(s),
     ]
+
+
+def _classify(s: SensorCode, nan: str | None = None) -> list[str]:
+    """Lines that set v_<sensor> from the float r_<sensor> of a continuous sensor.
+
+    With `nan`, the reading may be NaN: as NaN fails every comparison, the last branch tests
+    that the reading equals itself and runs `nan` when it does not.
+    """
+    raw, var = f"r_{s.name}", f"v_{s.name}"
+    tests: list[tuple[str, str]] = []  # (condition, value)
     if s.kind == SIGN:
-        return [
-            f"    # {s.name}: the sign of the reading, dead band {_lit(s.deadband)}",
-            *head,
-            f"    if {raw} < {_lit(-s.deadband)}:",
-            f"        {var} = '-'",
-            f"    elif {raw} > {_lit(s.deadband)}:",
-            f"        {var} = '+'",
-            "    else:",
-            f"        {var} = '0'",
-        ]
-    assert s.kind == BINS
-    lines = [f"    # {s.name}: the first bin whose threshold the reading is below, else the last", *head]
-    for k, (threshold, label) in enumerate(s.bins):
-        lines.append(f"    {'if' if k == 0 else 'elif'} {raw} < {_lit(threshold)}:")
-        lines.append(f"        {var} = {_lit(label)}")
-    if s.bins:
-        lines.append("    else:")
-        lines.append(f"        {var} = {_lit(s.last_label)}")
+        head = f"# {s.name}: the sign of the reading, dead band {_lit(s.deadband)}"
+        tests = [(f"{raw} < {_lit(-s.deadband)}", "-"), (f"{raw} > {_lit(s.deadband)}", "+")]
+        last = "0"
     else:
-        lines.append(f"    {var} = {_lit(s.last_label)}")
+        assert s.kind == BINS
+        head = f"# {s.name}: the first bin whose threshold the reading is below, else the last"
+        tests = [(f"{raw} < {_lit(threshold)}", label) for threshold, label in s.bins]
+        last = s.last_label
+    lines = [f"    {head}"]
+    for k, (condition, value) in enumerate(tests):
+        lines += [f"    {'if' if k == 0 else 'elif'} {condition}:", f"        {var} = {_lit(value)}"]
+    if nan is not None:
+        lines += [
+            f"    {'elif' if tests else 'if'} {raw} == {raw}:",
+            f"        {var} = {_lit(last)}",
+            "    else:  # NaN",
+            f"        {nan}",
+        ]
+    elif tests:
+        lines += ["    else:", f"        {var} = {_lit(last)}"]
+    else:
+        lines.append(f"    {var} = {_lit(last)}")
     return lines
 
 
@@ -325,8 +451,29 @@ def _tree(program: Program, layer: LayerCode) -> str:
         lines = _table(program, layer, tree, name) + lines
         lines.append(f"    return _walk({name.upper()}_TABLE, ({_args(program, tree)},))")
         return "\n".join(lines)
+    return "\n".join(lines + _tree_lines(program, layer, 1, _position_leaf))
+
+
+def _position_leaf(action: str | None, position: int) -> tuple[str, str]:
+    return f"return ({_lit(action)}, {position})", ""
+
+
+def _action_leaf(action: str | None, position: int) -> tuple[str, str]:
+    if action is None:
+        return "pass", ": no action needed, so the layer steps aside"
+    return f"return {_lit(action)}", ""
+
+
+def _tree_lines(
+    program: Program, layer: LayerCode, indent: int, leaf: Callable[[str | None, int], tuple[str, str]]
+) -> list[str]:
+    """The tree of `layer` as nested if/elif at `indent`; `leaf` writes the statement of a leaf."""
+    tree = layer.tree
+    assert tree is not None
+    label = _layer_label(layer)
+    lines: list[str] = []
     # Expand nodes with an explicit stack: no tree is too deep for the compiler's own recursion.
-    work: list[tuple[int, int, str]] = [(1, 0, "")]  # (indent, node position, or -1 and a line of text)
+    work: list[tuple[int, int, str]] = [(indent, 0, "")]  # (indent, node position, or -1 and a line of text)
     while work:
         indent, position, text = work.pop()
         pad = "    " * indent
@@ -337,7 +484,8 @@ def _tree(program: Program, layer: LayerCode) -> str:
         where = f"{label}, node {_node(node.node_id)}"
         if node.sensor is None:
             evidence = f" (samples {node.samples}, successes {node.successes})" if node.samples else ""
-            lines.append(f"{pad}return ({_lit(node.action)}, {node.position})  # {where}{evidence}")
+            statement, remark = leaf(node.action, node.position)
+            lines.append(f"{pad}{statement}  # {where}{evidence}{remark}")
             continue
         tested = program.sensors[node.sensor].name
         items = [(indent, -1, f"# {where}: tests {tested}")]
@@ -350,7 +498,7 @@ def _tree(program: Program, layer: LayerCode) -> str:
         else:
             items.append((indent, node.default, ""))
         work.extend(reversed(items))
-    return "\n".join(lines)
+    return lines
 
 
 def _table(program: Program, layer: LayerCode, tree: TreeCode, name: str) -> list[str]:
@@ -397,12 +545,13 @@ def _state_args(program: Program) -> str:
     return ", ".join(f"v_{s.name}" for s in program.sensors)
 
 
-def _choose(program: Program) -> str:
-    lines = [
-        f"def _choose({_state_args(program)}):",
-        '    """The action for a symbolic state: decide() after quantizing."""',
-        *_goal_lines(program, ["return None"]),
-    ]
+def _choose_lines(program: Program, inline: bool = False) -> list[str]:
+    """The body of _choose(), on the locals v_<sensor>: the goal, then each layer in priority order.
+
+    `inline`: write each tree out in place (as decide() does, to save a call) rather than call
+    its function, unless it is too deep to nest.
+    """
+    lines = _goal_lines(program, ["return None"])
     for layer in program.layers:
         lines.append("    " + _layer_head(program, layer))
         condition = _matches(program, layer)
@@ -414,6 +563,9 @@ def _choose(program: Program) -> str:
             lines.append(f"        return {_lit(layer.action)}")
             continue
         assert layer.tree is not None
+        if inline and layer.tree.depth <= MAX_NESTED_DEPTH:
+            lines += _tree_lines(program, layer, 2, _action_leaf)
+            continue
         call = f"_layer_{layer.position}({_args(program, layer.tree)})[0]"
         if layer.tree.may_decline:
             lines += [
@@ -424,14 +576,32 @@ def _choose(program: Program) -> str:
         else:
             lines.append(f"        return {call}")
     lines += ["    # no layer matched", "    return FALLBACK"]
-    return "\n".join(lines)
+    return lines
 
 
-_DECIDE = '''
-def decide(readings):
-    """The action to issue now for raw `readings` (sensor name -> number); None once the goal holds."""
-    return _choose(*_quantize(readings))
-'''
+def _choose(program: Program) -> str:
+    return "\n".join(
+        [
+            f"def _choose({_state_args(program)}):",
+            '    """The action for a symbolic state: decide() after quantizing."""',
+            *_choose_lines(program),
+        ]
+    )
+
+
+def _decide(program: Program) -> str:
+    return "\n".join(
+        [
+            "def decide(readings):",
+            '    """The action to issue now for raw `readings` (sensor name -> number); None once the goal holds.',
+            "",
+            "    It is _choose(*_quantize(readings)) written out as one function, each layer's tree in place",
+            "    of its call, which saves the calls and the state tuple; the steps are theirs, line for line.",
+            '    """',
+            *_fast_quantize(program, "_choose(*_slow_quantize(readings))"),
+            *_choose_lines(program, inline=True),
+        ]
+    )
 
 
 def _explain(program: Program) -> str:
@@ -485,6 +655,17 @@ def _explain(program: Program) -> str:
     return "\n".join(lines)
 
 
+def _controller(program: Program) -> str:
+    moving = [s for s in program.sensors if not s.history] or list(program.sensors)
+    if len(moving) == len(program.sensors):
+        moved = "state != start"
+    else:
+        pad = "\n" + " " * 16
+        tests = [f"state[{s.index}] != start[{s.index}]  # {s.name}" for s in moving]
+        moved = "(" + pad + (pad + "or ").join(tests) + "\n" + " " * 12 + ")"
+    return _CONTROLLER.replace("<MOVED>", moved)
+
+
 _CONTROLLER = '''
 def _finish(info, state, found):
     if found is None:
@@ -525,6 +706,28 @@ def explain(readings):
     return _explain(_quantize(readings))
 
 
+def _traced(state, action, before):
+    """Controller's trace record: explain() of `state`, and the movement by `action` from `before`
+    that ended in it (None, None: none ended), with what PREDICTIONS allowed and what contradicted it."""
+    info = _explain(state)
+    info['transition'] = None
+    info['predicted'] = predicted = {}
+    info['contradicted'] = contradicted = []
+    if before is not None:
+        info['transition'] = {
+            'action': action,
+            'before': dict(zip(SENSORS, before)),
+            'after': dict(zip(SENSORS, state)),
+        }
+        for i, name in enumerate(SENSORS):
+            allowed = PREDICTIONS.get("%s|%s|%s" % (action, name, before[i]))
+            if allowed is not None:
+                predicted[name] = list(allowed)
+                if str(state[i]) not in [str(value) for value in allowed]:
+                    contradicted.append(name)
+    return info
+
+
 class Controller:
     """decide() that also checks the learned knowledge against the movements the robot makes.
 
@@ -556,39 +759,30 @@ class Controller:
         """The same answer as decide(readings), after checking the movement that just ended, if any."""
         state = _quantize(readings)
         action = _choose(*state)
-        before = self._before
-        transition = None
-        predicted = {}
-        contradicted = []
-        if before is not None:
-            if any(state[i] != before[i] for i in _MOVING):
-                previous = self._action
-                transition = {
-                    'action': previous,
-                    'before': dict(zip(SENSORS, before)),
-                    'after': dict(zip(SENSORS, state)),
-                }
-                if _ALLOWED:
-                    for i, name in enumerate(SENSORS):
-                        key = "%s|%s|%s" % (previous, name, before[i])
-                        allowed = _ALLOWED.get(key)
+        start = self._before
+        previous = self._action
+        ended = False  # whether the movement from `start` by `previous` ended with these readings
+        if start is not None:
+            # A movement ends when a sensor that is not a history sensor changes.
+            if <MOVED>:
+                ended = True
+                known = _CHECKS.get(previous)
+                if known is not None:  # _traced() reports the same from PREDICTIONS itself
+                    count, checks = known
+                    wrong = 0
+                    for sensor, allowed_after in checks:
+                        allowed = allowed_after.get(start[sensor])
                         if allowed is not None:
-                            self.checks += 1
-                            predicted[name] = list(PREDICTIONS[key])
-                            if str(state[i]) not in allowed:
-                                self.discrepancies += 1
-                                contradicted.append(name)
-                before = None
-            elif action != self._action:
-                before = None
-        if before is None:
+                            count += 1
+                            if state[sensor] not in allowed:
+                                wrong += 1
+                    self.checks += count
+                    self.discrepancies += wrong
+        if start is None or ended or action != previous:
+            # A new movement starts: the action chosen now, from this state (none at the goal).
             self._before = None if action is None else state
             self._action = action
         if self.trace is not None:
-            info = _explain(state)
-            info['transition'] = transition
-            info['predicted'] = predicted
-            info['contradicted'] = contradicted
-            self.trace(info)
+            self.trace(_traced(state, previous, start) if ended else _traced(state, None, None))
         return action
 '''

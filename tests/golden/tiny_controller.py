@@ -30,10 +30,17 @@ RESTART_FRACTION = 0.3
 MIN_CHECKS = 20
 
 _KNOWN = frozenset(SENSORS)
-# The sensors whose change ends a movement (history sensors do not).
-_MOVING = (0, 1)
-_ALLOWED = {key: frozenset(str(v) for v in values) for key, values in PREDICTIONS.items()}
+# The readings each discrete sensor accepts, each mapped to its value.
 _DOMAIN_holding = {0: 0, 1: 1}
+# The fast path's test of a discrete reading v: `_FAST_<sensor>[v] is v`. Position v holds the
+# int v (a negative v counts from the end, as Python indexes), others None. CPython keeps one
+# object per small int, so the test holds for an int in the domain and for nothing else: not a
+# bool (True is not 1), nor a float, nor an int outside. What it misses, _slow_quantize() judges.
+_FAST_holding = (0, 1)
+# PREDICTIONS as Controller.step() counts them, formatting no key: per action, the number of sensors
+# whose entries allow any value after any value before (each a check, never a discrepancy), and for
+# each other sensor with entries (sensor position, {value before: the values allowed after}).
+_CHECKS = {}
 
 
 class ReadingError(ValueError):
@@ -78,8 +85,9 @@ def _bad_readings(readings):
     return ReadingError("readings must be a mapping from sensor name to number")
 
 
-def _quantize(readings):
-    """The symbolic state of raw `readings`, in SENSORS order; a bad reading raises ReadingError."""
+def _slow_quantize(readings):
+    """_quantize() for readings its fast path does not take: converts what it can, else raises
+    ReadingError naming the sensor."""
     try:
         r_holding = readings['holding']
         r_angle = readings['angle']
@@ -93,15 +101,43 @@ def _quantize(readings):
     v_holding = _DOMAIN_holding.get(r_holding)
     if v_holding is None:
         raise _outside('holding', r_holding, _DOMAIN_holding)
-    # angle: the sign of the reading, dead band 0.1
     if type(r_angle) is not float or r_angle != r_angle:
         r_angle = _float('angle', r_angle)
+    # angle: the sign of the reading, dead band 0.1
     if r_angle < -0.1:
         v_angle = '-'
     elif r_angle > 0.1:
         v_angle = '+'
     else:
         v_angle = '0'
+    return (v_holding, v_angle)
+
+
+def _quantize(readings):
+    """The symbolic state of raw `readings`, in SENSORS order; a bad reading raises ReadingError."""
+    try:
+        v_holding = readings['holding']
+        r_angle = readings['angle']
+        # The fast path: ints in their domain (they are the values), floats, no other keys;
+        # a NaN is caught below. Anything else goes to _slow_quantize(), which words the errors.
+        fast = (
+            len(readings) == 2
+            and _FAST_holding[v_holding] is v_holding
+            and type(r_angle) is float
+        )
+    except (KeyError, IndexError, TypeError):
+        fast = False
+    if not fast:
+        return _slow_quantize(readings)
+    # angle: the sign of the reading, dead band 0.1
+    if r_angle < -0.1:
+        v_angle = '-'
+    elif r_angle > 0.1:
+        v_angle = '+'
+    elif r_angle == r_angle:
+        v_angle = '0'
+    else:  # NaN
+        return _slow_quantize(readings)
     return (v_holding, v_angle)
 
 
@@ -145,8 +181,51 @@ def _choose(v_holding, v_angle):
 
 
 def decide(readings):
-    """The action to issue now for raw `readings` (sensor name -> number); None once the goal holds."""
-    return _choose(*_quantize(readings))
+    """The action to issue now for raw `readings` (sensor name -> number); None once the goal holds.
+
+    It is _choose(*_quantize(readings)) written out as one function, each layer's tree in place
+    of its call, which saves the calls and the state tuple; the steps are theirs, line for line.
+    """
+    try:
+        v_holding = readings['holding']
+        r_angle = readings['angle']
+        # The fast path: ints in their domain (they are the values), floats, no other keys;
+        # a NaN is caught below. Anything else goes to _slow_quantize(), which words the errors.
+        fast = (
+            len(readings) == 2
+            and _FAST_holding[v_holding] is v_holding
+            and type(r_angle) is float
+        )
+    except (KeyError, IndexError, TypeError):
+        fast = False
+    if not fast:
+        return _choose(*_slow_quantize(readings))
+    # angle: the sign of the reading, dead band 0.1
+    if r_angle < -0.1:
+        v_angle = '-'
+    elif r_angle > 0.1:
+        v_angle = '+'
+    elif r_angle == r_angle:
+        v_angle = '0'
+    else:  # NaN
+        return _choose(*_slow_quantize(readings))
+    # the goal: holding=1
+    if v_holding == 1:
+        return None
+    # layer 0 'grab it': if angle=0, achieve holding=1 by action 'grab'
+    if v_angle == '0' and v_holding != 1:
+        return 'grab'
+    # layer 1 'face it': if any state, achieve angle=0 by tree for angle=0
+    if v_angle != '0':
+        # layer 1 'face it', node 1: tests angle
+        if v_angle == '-':
+            return 'right'  # layer 1 'face it', node 1.1 (samples 5, successes 4)
+        elif v_angle == '+':
+            return 'left'  # layer 1 'face it', node 1.2 (samples 6, successes 6)
+        else:
+            pass  # layer 1 'face it', node 1.3: no action needed, so the layer steps aside
+    # no layer matched
+    return FALLBACK
 
 
 def _explain(state):
@@ -224,6 +303,28 @@ def explain(readings):
     return _explain(_quantize(readings))
 
 
+def _traced(state, action, before):
+    """Controller's trace record: explain() of `state`, and the movement by `action` from `before`
+    that ended in it (None, None: none ended), with what PREDICTIONS allowed and what contradicted it."""
+    info = _explain(state)
+    info['transition'] = None
+    info['predicted'] = predicted = {}
+    info['contradicted'] = contradicted = []
+    if before is not None:
+        info['transition'] = {
+            'action': action,
+            'before': dict(zip(SENSORS, before)),
+            'after': dict(zip(SENSORS, state)),
+        }
+        for i, name in enumerate(SENSORS):
+            allowed = PREDICTIONS.get("%s|%s|%s" % (action, name, before[i]))
+            if allowed is not None:
+                predicted[name] = list(allowed)
+                if str(state[i]) not in [str(value) for value in allowed]:
+                    contradicted.append(name)
+    return info
+
+
 class Controller:
     """decide() that also checks the learned knowledge against the movements the robot makes.
 
@@ -255,38 +356,29 @@ class Controller:
         """The same answer as decide(readings), after checking the movement that just ended, if any."""
         state = _quantize(readings)
         action = _choose(*state)
-        before = self._before
-        transition = None
-        predicted = {}
-        contradicted = []
-        if before is not None:
-            if any(state[i] != before[i] for i in _MOVING):
-                previous = self._action
-                transition = {
-                    'action': previous,
-                    'before': dict(zip(SENSORS, before)),
-                    'after': dict(zip(SENSORS, state)),
-                }
-                if _ALLOWED:
-                    for i, name in enumerate(SENSORS):
-                        key = "%s|%s|%s" % (previous, name, before[i])
-                        allowed = _ALLOWED.get(key)
+        start = self._before
+        previous = self._action
+        ended = False  # whether the movement from `start` by `previous` ended with these readings
+        if start is not None:
+            # A movement ends when a sensor that is not a history sensor changes.
+            if state != start:
+                ended = True
+                known = _CHECKS.get(previous)
+                if known is not None:  # _traced() reports the same from PREDICTIONS itself
+                    count, checks = known
+                    wrong = 0
+                    for sensor, allowed_after in checks:
+                        allowed = allowed_after.get(start[sensor])
                         if allowed is not None:
-                            self.checks += 1
-                            predicted[name] = list(PREDICTIONS[key])
-                            if str(state[i]) not in allowed:
-                                self.discrepancies += 1
-                                contradicted.append(name)
-                before = None
-            elif action != self._action:
-                before = None
-        if before is None:
+                            count += 1
+                            if state[sensor] not in allowed:
+                                wrong += 1
+                    self.checks += count
+                    self.discrepancies += wrong
+        if start is None or ended or action != previous:
+            # A new movement starts: the action chosen now, from this state (none at the goal).
             self._before = None if action is None else state
             self._action = action
         if self.trace is not None:
-            info = _explain(state)
-            info['transition'] = transition
-            info['predicted'] = predicted
-            info['contradicted'] = contradicted
-            self.trace(info)
+            self.trace(_traced(state, previous, start) if ended else _traced(state, None, None))
         return action
