@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from reflexc import __version__
-from reflexc.ir import Layer, Network, Operator, Record, Tree, Value
+from reflexc.ir import Layer, Leaf, Network, Operator, Record, Tree, Value
 from reflexc.learn.generalize import Generalization, event_explains, generalize
 from reflexc.learn.trees import Row, learn_tree
 from reflexc.plan.backward import Chain, ChainStep, backward_chain
@@ -44,19 +44,22 @@ def _layer_rows(spec: Spec, records: Sequence[Record], step: ChainStep, in_conte
 
 def _tree_for(spec: Spec, records: Sequence[Record], step: ChainStep) -> tuple[Tree, str]:
     """The layer's tree, learned in the states where the chain pursues this subgoal (its
-    condition holds); over all states only when that context holds too few successes."""
+    condition holds). With too few successes there, the layer issues the movement its
+    operator was learned from (its conditions are what the chain relies on); a tree learned
+    over all states instead answered with whatever made the change elsewhere (backing onto
+    a target behind, when the layer had just faced the target ahead)."""
     params = spec.parameters
     min_samples = int(params["tree_min_samples"])
     features = [(i, s.name) for i, s in enumerate(spec.sensors)]
     rows = _layer_rows(spec, records, step, in_context=True)
-    note = f"learned from {len(rows)} tries in the layer's context"
-    if sum(r.success for r in rows) < min_samples:
-        rows = _layer_rows(spec, records, step, in_context=False)
-        note = f"too few successes in context; learned from {len(rows)} tries in all states"
-    # With no success to go by, a layer falls back on the movement its operator names first.
     default = step.operator.actions[0] if step.operator.actions else None
+    successes = sum(r.success for r in rows)
+    if successes < min_samples:
+        root = Leaf("1", default, len(rows), sum(r.success for r in rows if r.action == default))
+        note = f"only {successes} successes in the layer's context; the layer issues {default}"
+        return Tree(str(step.literal), root, len(rows), 0.0), note
     tree = learn_tree(str(step.literal), features, rows, int(params["tree_max_depth"]), min_samples, default)
-    return tree, note
+    return tree, f"learned from {len(rows)} tries in the layer's context"
 
 
 # An outcome enters the knowledge-check table once seen this often (and in this share of
