@@ -20,7 +20,7 @@ from reflexc.emit import emit_python
 from reflexc.logs.jsonl import quantize_transition
 from reflexc.plan.network import compile_knowledge
 from reflexc.runs.collect import collect
-from reflexc.runs.evaluate import evaluate, load_controller, random_policy
+from reflexc.runs.evaluate import ModulePolicy, evaluate, load_controller, random_policy
 from reflexc.runs.learn import learn
 from reflexc.spec import load_spec
 
@@ -69,7 +69,7 @@ def main() -> int:
                 path = Path(tmp) / "controller.py"
                 path.write_text(emit_python(knowledge.network))
                 module = load_controller(path)
-                policies = {"learned": module.decide}
+                policies = {"learned": ModulePolicy(module)}
                 if args.random:
                     policies["random"] = random_policy(spec, seed)
                 summaries = evaluate(spec, policies, args.problems, seed)

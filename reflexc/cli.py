@@ -205,10 +205,13 @@ def _print_summaries(summaries, as_json: bool) -> None:  # type: ignore[no-untyp
 
 
 def _evaluate(spec, controller_dir: Path, problems: int, seed: int, as_json: bool) -> None:  # type: ignore[no-untyped-def]
-    from reflexc.runs.evaluate import evaluate, load_controller, random_policy
+    from reflexc.runs.evaluate import ModulePolicy, Policy, evaluate, load_controller, random_policy
 
     module = load_controller(controller_dir)
-    policies = {"learned (controller.py)": module.decide, "uniformly random": random_policy(spec, seed)}
+    policies: dict[str, Policy] = {
+        "learned (controller.py)": ModulePolicy(module),
+        "uniformly random": random_policy(spec, seed),
+    }
     with _progress() as progress:
         task = progress.add_task("evaluating", total=problems * len(policies), info="")
         summaries = evaluate(

@@ -584,7 +584,8 @@ def test_hostile_names_cannot_change_the_code() -> None:
     top |= {node.name for node in tree.body if isinstance(node, (ast.FunctionDef, ast.ClassDef))}
     assert top == {
         "__all__", "SENSORS", "ACTIONS", "METADATA", "GOAL", "LAYERS", "_SUBGOALS", "_OPERATORS", "FALLBACK",
-        "PREDICTIONS", "RESTART_FRACTION", "MIN_CHECKS", "_KNOWN", "_DOMAIN_mode", "_FAST_mode", "_CHECKS",
+        "PREDICTIONS", "RESTART_FRACTION", "MIN_CHECKS", "CYCLE_PERIOD", "CYCLE_REPEATS", "CYCLE_ESCAPE",
+        "CYCLE_ESCAPE_MOVES", "_KNOWN", "_DOMAIN_mode", "_FAST_mode", "_CHECKS",
         "ReadingError", "SensorNameError", "_check", "_float", "_outside", "_bad_readings", "_slow_quantize",
         "_quantize", "_LAYER_0_NODES", "_layer_0", "_choose", "decide", "_explain", "_NODES", "_finish", "explain",
         "_traced", "Controller",

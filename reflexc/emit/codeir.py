@@ -127,6 +127,9 @@ class Program:
     restart_fraction: float
     min_checks: int = 20
     checks: tuple[CheckCode, ...] = ()  # `predictions` by action (in `actions` order), then sensor
+    cycle_escape: str | None = None  # Controller.act: the action that breaks a limit cycle
+    cycle_escape_moves: int = 2
+    cycle_repeats: int = 3
 
 
 def identifier(name: str, what: str) -> str:
@@ -418,6 +421,14 @@ def lower(network: Network) -> Program:
             metadata[str.__str__(key)] = _datum(network.metadata[key], f"metadata {key!r}")
     metadata["layer_count"] = len(layers)
     fraction = _number(network.metadata.get("restart_fraction", 0.3), "metadata 'restart_fraction'")
+    escape = network.metadata.get("cycle_escape") or None
+    if escape is not None and escape not in lowering.actions:
+        raise ValueError(f"metadata 'cycle_escape' {escape!r} is not one of the network's actions")
+    moves = network.metadata.get("cycle_escape_moves", 2)
+    repeats = network.metadata.get("cycle_repeats", 3)
+    for name, value in (("cycle_escape_moves", moves), ("cycle_repeats", repeats)):
+        if type(value) is not int or value < 1:
+            raise ValueError(f"metadata {name!r} must be a positive int, not {value!r}")
     return Program(
         sensors=sensors,
         actions=lowering.actions,
@@ -429,4 +440,7 @@ def lower(network: Network) -> Program:
         predictions=predictions,
         restart_fraction=fraction,
         checks=lowering.checks(sensors, predictions),
+        cycle_escape=None if escape is None else str.__str__(escape),
+        cycle_escape_moves=int(moves),  # type: ignore[call-overload]
+        cycle_repeats=int(repeats),  # type: ignore[call-overload]
     )

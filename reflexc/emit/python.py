@@ -154,7 +154,8 @@ def _constants(program: Program) -> str:
     lines = [
         "__all__ = (",
         "    'SENSORS', 'ACTIONS', 'METADATA', 'GOAL', 'LAYERS', 'FALLBACK', 'PREDICTIONS', 'RESTART_FRACTION',",
-        "    'MIN_CHECKS', 'ReadingError', 'SensorNameError', 'decide', 'explain', 'Controller',",
+        "    'MIN_CHECKS', 'CYCLE_PERIOD', 'CYCLE_REPEATS', 'CYCLE_ESCAPE', 'CYCLE_ESCAPE_MOVES', 'ReadingError',",
+        "    'SensorNameError', 'decide', 'explain', 'Controller',",
         ")",
         "",
         f"SENSORS = {_lit(tuple(s.name for s in program.sensors))}",
@@ -173,6 +174,13 @@ def _constants(program: Program) -> str:
         "# Controller.needs_relearning: at least MIN_CHECKS checks, more than this fraction contradicted.",
         f"RESTART_FRACTION = {_lit(program.restart_fraction)}",
         f"MIN_CHECKS = {_lit(program.min_checks)}",
+        "# Controller.act: a limit cycle is the same (state, action) sequence of period at most",
+        "# CYCLE_PERIOD repeated CYCLE_REPEATS times; CYCLE_ESCAPE (None: no escape) is then issued",
+        "# CYCLE_ESCAPE_MOVES times.",
+        "CYCLE_PERIOD = 4",
+        f"CYCLE_REPEATS = {_lit(program.cycle_repeats)}",
+        f"CYCLE_ESCAPE = {_lit(program.cycle_escape)}",
+        f"CYCLE_ESCAPE_MOVES = {_lit(program.cycle_escape_moves)}",
         "",
         "_KNOWN = frozenset(SENSORS)",
         "# The readings each discrete sensor accepts, each mapped to its value.",
@@ -742,8 +750,12 @@ class Controller:
         self.trace = trace
         self.checks = 0
         self.discrepancies = 0
+        self.cycles = 0  # limit cycles act() has broken out of
         self._action = None  # the action of the movement under way, or None
         self._before = None  # the state it started from
+        self._state = None  # the state of the last step
+        self._history = []  # act(): the (state, decided action) pairs since the last cycle
+        self._escape = 0  # act(): escape moves still to issue
 
     @property
     def needs_relearning(self):
@@ -754,11 +766,42 @@ class Controller:
         """Forget the movement under way (say, when a new episode starts); the counts stay."""
         self._action = None
         self._before = None
+        self._history = []
+        self._escape = 0
+
+    def act(self, readings):
+        """step(readings), but out of limit cycles: once the same (state, action) sequence of
+        period at most CYCLE_PERIOD has repeated CYCLE_REPEATS times, CYCLE_ESCAPE is issued for
+        the next CYCLE_ESCAPE_MOVES calls instead (and checked as the movement made)."""
+        action = self.step(readings)
+        if action is None or CYCLE_ESCAPE is None:
+            self._history = []
+            self._escape = 0
+            return action
+        issued = action
+        if self._escape:
+            self._escape -= 1
+            issued = CYCLE_ESCAPE
+            self._action = issued
+        history = self._history
+        history.append((self._state, action))
+        span = CYCLE_PERIOD * CYCLE_REPEATS
+        if len(history) > span:
+            del history[0]
+        for period in range(1, CYCLE_PERIOD + 1):
+            n = period * CYCLE_REPEATS
+            if len(history) >= n and all(history[-n + i] == history[-n + i % period] for i in range(n)):
+                self.cycles += 1
+                self._history = []
+                self._escape = CYCLE_ESCAPE_MOVES
+                break
+        return issued
 
     def step(self, readings):
         """The same answer as decide(readings), after checking the movement that just ended, if any."""
         state = _quantize(readings)
         action = _choose(*state)
+        self._state = state
         start = self._before
         previous = self._action
         ended = False  # whether the movement from `start` by `previous` ended with these readings

@@ -82,3 +82,49 @@ class Executor:
 
     def decide(self, readings: Mapping[str, float]) -> str | None:
         return self.decide_state(self.quantize(readings)).action
+
+
+CYCLE_PERIOD = 4  # the longest period a limit cycle is looked for with
+
+
+class CycleGuard:
+    """Each cycle's decision, out of limit cycles: once the same (state, action) sequence of
+    period at most CYCLE_PERIOD has repeated `repeats` times, `escape` is issued for the next
+    `moves` cycles instead. The emitted Controller.act does exactly this (docs/semantics.md)."""
+
+    def __init__(self, executor: Executor):
+        self.executor = executor
+        meta = executor.network.metadata
+        escape = meta.get("cycle_escape") or None
+        self.escape: str | None = None if escape is None else str(escape)
+        self.moves = int(meta.get("cycle_escape_moves", 2))  # type: ignore[call-overload]
+        self.repeats = int(meta.get("cycle_repeats", 3))  # type: ignore[call-overload]
+        self.cycles = 0
+        self.reset()
+
+    def reset(self) -> None:
+        self._history: list[tuple[State, str]] = []
+        self._left = 0
+
+    def __call__(self, readings: Mapping[str, float]) -> str | None:
+        state = self.executor.quantize(readings)
+        action = self.executor.decide_state(state).action
+        if action is None or self.escape is None:
+            self.reset()
+            return action
+        issued = action
+        if self._left:
+            self._left -= 1
+            issued = self.escape
+        history = self._history
+        history.append((state, action))
+        if len(history) > CYCLE_PERIOD * self.repeats:
+            del history[0]
+        for period in range(1, CYCLE_PERIOD + 1):
+            n = period * self.repeats
+            if len(history) >= n and all(history[-n + i] == history[-n + i % period] for i in range(n)):
+                self.cycles += 1
+                self._history = []
+                self._left = self.moves
+                break
+        return issued

@@ -124,6 +124,9 @@ def compile_knowledge(spec: Spec, records: Sequence[Record]) -> Knowledge:
         "parameters": {k: v for k, v in sorted(spec.parameters.resolved().items())},
         "complete_chain": chain.complete,
         "restart_fraction": spec.parameters["restart_fraction"],
+        "cycle_escape": spec.parameters["cycle_escape"],
+        "cycle_escape_moves": spec.parameters["cycle_escape_moves"],
+        "cycle_repeats": spec.parameters["cycle_repeats"],
         "predictions": outcome_table(spec, records),
     }
     network = Network(

@@ -80,6 +80,20 @@ def load_controller(path: str | Path) -> ModuleType:
     return module
 
 
+class ModulePolicy:
+    """An emitted controller module driven the way a robot would: through `Controller.act`
+    (decide, plus the spec's escape from limit cycles), one Controller, reset per problem."""
+
+    def __init__(self, module: ModuleType):
+        self.controller = module.Controller()
+
+    def reset(self) -> None:
+        self.controller.reset()
+
+    def __call__(self, readings: Mapping[str, float]) -> str | None:
+        return self.controller.act(readings)  # type: ignore[no-any-return]
+
+
 def random_policy(spec: Spec, seed: int) -> Policy:
     rng = random.Random(f"reflexc:random-controller:{seed}")
     actions = spec.action_names
@@ -89,6 +103,9 @@ def random_policy(spec: Spec, seed: int) -> Policy:
 def run_episode(spec: Spec, sim: RoverSim, policy: Policy, seed: int) -> Episode:
     low = {a.name for a in spec.actions if a.level == LOW}
     sensors = spec.sensors_ir()
+    reset = getattr(policy, "reset", None)
+    if reset is not None:
+        reset()  # a stateful controller starts each problem afresh
     readings = sim.reset(seed)
     commands = movements = 0
     unchanged = 0

@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from reflexc.logs.jsonl import RawTransition, quantize_transition
-from reflexc.plan.executor import Executor
+from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.plan.network import Knowledge, compile_knowledge
 from reflexc.runs.collect import TRAIN_STREAM, CollectStats, collect, problem_seed, simulator_settings
 from reflexc.sim import RoverSim
@@ -67,15 +67,16 @@ def learn(
             episode += 1 + max(t.episode for t in more)
             rounds.append(Round(len(raw), False, 0, 0))
         else:
-            executor = Executor(knowledge.network)
+            guard = CycleGuard(Executor(knowledge.network))
             moves = solved = 0
             done = 0
             while done < size:
                 readings = sim.reset(problem_seed(TRAIN_STREAM, seed, episode))
+                guard.reset()
                 for step in range(budget):
                     if done >= size:
                         break
-                    action = executor.decide(readings) if rng.random() >= explore else None
+                    action = guard(readings) if rng.random() >= explore else None
                     if action is None:
                         action = rng.choice(spec.action_names)
                     else:

@@ -689,14 +689,20 @@ class _Builder:
                 )
             default = PARAMETERS[key][0]
             values[key] = self.typed(key, default, value, s)
-        fallback = values.get("fallback", "")
-        if fallback and fallback not in self.actions:
-            pos = next(s.value.pos for s in block.settings if s.key.text == "fallback")
-            raise self.fail(
-                f"fallback names no action: '{fallback}'{_suggest(str(fallback), list(self.actions))}; "
-                'name a declared action, or "" for none',
-                pos,
-            )
+        for key in ("fallback", "cycle_escape"):
+            named = values.get(key, "")
+            if named and named not in self.actions:
+                pos = next(s.value.pos for s in block.settings if s.key.text == key)
+                raise self.fail(
+                    f"{key} names no action: '{named}'{_suggest(str(named), list(self.actions))}; "
+                    'name a declared action, or "" for none',
+                    pos,
+                )
+        for key in ("cycle_escape_moves", "cycle_repeats"):
+            count = values.get(key, 1)
+            if isinstance(count, int) and count < 1:
+                pos = next(s.value.pos for s in block.settings if s.key.text == key)
+                raise self.fail(f"{key} must be at least 1, not {count}", pos)
         return Parameters(values)
 
     def typed(self, key: str, default: ParamValue, value: ParamValue, s: RawSetting) -> ParamValue:

@@ -110,6 +110,9 @@ PARAMETERS: Mapping[str, tuple[ParamValue, str]] = {
     ),
     "restart_fraction": (0.3, "share of contradicted movements past which the data are discarded"),
     "fallback": ("", "action when no layer matches and the goal does not hold ('' = none)"),
+    "cycle_escape": ("", "action Controller.act issues to break a limit cycle ('' = none)"),
+    "cycle_escape_moves": (2, "how many times in a row Controller.act issues it"),
+    "cycle_repeats": (3, "repeats of a (state, action) sequence of period <= 4 that make a limit cycle"),
 }
 
 

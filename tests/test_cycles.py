@@ -1,0 +1,61 @@
+"""Limit cycles: the in-memory CycleGuard and the emitted Controller.act break them alike."""
+
+from __future__ import annotations
+
+import dataclasses
+import random
+import types
+
+from reflexc.emit import emit_python
+from reflexc.plan.executor import CycleGuard, Executor
+from reflexc.plan.network import compile_knowledge
+from tests.toy import toy_records, toy_spec
+
+
+def network(escape: str = "TL"):  # type: ignore[no-untyped-def]
+    net = compile_knowledge(toy_spec(), toy_records(3000, seed=1)).network
+    meta = dict(net.metadata, cycle_escape=escape, cycle_escape_moves=2, cycle_repeats=3)
+    return dataclasses.replace(net, metadata=meta)
+
+
+def module(net):  # type: ignore[no-untyped-def]
+    mod = types.ModuleType("controller_under_test")
+    exec(compile(emit_python(net), "controller.py", "exec"), mod.__dict__)
+    return mod
+
+
+def readings(bump: int, angle: float) -> dict[str, float]:
+    return {"prev": 0, "bump": bump, "angle": angle, "distance": 2.0}
+
+
+def test_a_repeating_pair_of_states_is_broken_by_the_escape_action() -> None:
+    net = network()
+    guard = CycleGuard(Executor(net))
+    loop = [readings(1, 0.5), readings(0, 0.5)]  # back off, turn, bump again, ...
+    issued = [guard(loop[i % 2]) for i in range(10)]
+    plain = [Executor(net).decide(loop[i % 2]) for i in range(10)]
+    assert issued[:6] == plain[:6]  # three repeats of the period-2 cycle
+    assert issued[6:8] == ["TL", "TL"] and guard.cycles == 1
+
+
+def test_emitted_act_matches_the_guard_on_random_walks_with_cycles() -> None:
+    net = network()
+    mod = module(net)
+    rng = random.Random(3)
+    pool = [readings(b, a) for b in (0, 1) for a in (-0.5, 0.0, 0.5)]
+    for _ in range(200):
+        guard, controller = CycleGuard(Executor(net)), mod.Controller()
+        # Short runs over few states make cycles frequent.
+        period = [rng.choice(pool) for _ in range(rng.randint(1, 4))]
+        walk = [rng.choice(pool) if rng.random() < 0.2 else period[i % len(period)] for i in range(40)]
+        assert [guard(r) for r in walk] == [controller.act(r) for r in walk]
+        assert guard.cycles == controller.cycles
+
+
+def test_no_escape_action_means_act_is_step() -> None:
+    net = network(escape="")
+    mod = module(net)
+    controller = mod.Controller()
+    loop = [readings(1, 0.5), readings(0, 0.5)] * 8
+    assert [controller.act(r) for r in loop] == [mod.decide(r) for r in loop]
+    assert controller.cycles == 0
