@@ -9,15 +9,7 @@ from dataclasses import dataclass
 from reflexc.ir import ANY, EQ, NE, UNCHANGED, Literal, Operator, Pattern, Record, Value
 from reflexc.spec.model import HIGH, LOW, Spec
 
-# A consequence counts as "unchanged" or "always v" when this share of the positives agrees.
-CONSEQUENCE_SHARE = 0.95
-# An action joins a group when it made at least this share of the group's changes.
-MIN_ACTION_SHARE = 0.05
-# A literal is dropped as untested unless the tries lacking it would, at the success rate
-# seen with it, have been expected to succeed at least this often.
-EXPECTED_SUCCESSES = 3.0
-# Fewest positives for learning more conditions of a change whose movement the designer gave.
-DESIGNER_MIN_SUPPORT = 3
+# Thresholds are spec parameters (reflexc.spec.model.PARAMETERS, docs/spec-language.md).
 
 
 @dataclass(frozen=True)
@@ -203,7 +195,7 @@ def _preconditions(
     Dropping rule (the paper): keep a literal held by `precondition_share` of the positives.
     Contrast: keep it only if, besides, the change is `rate_ratio` times likelier with it than
     without it, and enough tries lacked it that a success among them was to be expected had
-    it not mattered (EXPECTED_SUCCESSES); otherwise the data cannot tell, and it is dropped.
+    it not mattered (`expected_successes`); otherwise the data cannot tell, and it is dropped.
     """
     params = spec.parameters
     share_min = float(params["precondition_share"])
@@ -230,7 +222,7 @@ def _preconditions(
             rate_without = sum(without) / len(without) if without else 0.0
             if not contrast:
                 kept, reason = True, "held by the positives (dropping rule)"
-            elif rate_with * len(without) < EXPECTED_SUCCESSES:
+            elif rate_with * len(without) < float(params["expected_successes"]):
                 kept, reason = False, f"untested: {len(without)} tries lacked it, too few to tell"
             elif rate_without == 0.0 or rate_with / rate_without >= ratio_min:
                 kept, reason = True, "the change is much likelier with it"
@@ -241,14 +233,6 @@ def _preconditions(
                 pre.append(lit)
                 break
     return pre, candidates
-
-
-# A safety condition must cut how often the movement destroys its own conditions this many
-# times over, from a loss rate of at least SAFETY_MIN_LOSS, seen on SAFETY_MIN_TRIES tries
-# each way.
-SAFETY_RATIO = 3.0
-SAFETY_MIN_LOSS = 0.1
-SAFETY_MIN_TRIES = 20
 
 
 def _safety_literals(
@@ -263,10 +247,13 @@ def _safety_literals(
     Success alone cannot show them: turning in place with no room to turn still changes the
     angle, but it also bumps into what is beside the rover and so loses "no contact". A
     literal whose absence makes the movement lose one of its conditions (or "no contact",
-    which every movement needs to keep) SAFETY_RATIO times as often is added, and reported
+    which every movement needs to keep) `safety_ratio` times as often is added, and reported
     as a safety condition.
     """
     names = spec.sensor_names
+    ratio = float(spec.parameters["safety_ratio"])
+    min_loss = float(spec.parameters["safety_min_loss"])
+    min_tries = int(spec.parameters["safety_min_tries"])
     watch = list(pre)
     if "tactile" in names and all(lit.sensor != "tactile" for lit in watch):
         watch.append(Literal("tactile", EQ, (0,)))
@@ -285,11 +272,11 @@ def _safety_literals(
         for u in sj.domain:
             with_ = [lost(r) for r in held if r.before[j] == u]
             without = [lost(r) for r in held if r.before[j] != u]
-            if len(with_) < SAFETY_MIN_TRIES or len(without) < SAFETY_MIN_TRIES:
+            if len(with_) < min_tries or len(without) < min_tries:
                 continue
             loss_with = sum(with_) / len(with_)
             loss_without = sum(without) / len(without)
-            if loss_without >= SAFETY_MIN_LOSS and loss_without >= SAFETY_RATIO * max(loss_with, 1e-9):
+            if loss_without >= min_loss and loss_without >= ratio * max(loss_with, 1e-9):
                 lit = Literal(sj.name, EQ, (u,))
                 out.append(lit)
                 cands.append(
@@ -326,7 +313,7 @@ def _generalize_group(
     counts = Counter(r.action for r in positives)
     actions = tuple(
         sorted(
-            (a for a, c in counts.items() if c >= max(2, MIN_ACTION_SHARE * len(positives))),
+            (a for a, c in counts.items() if c >= max(2, float(params["min_action_share"]) * len(positives))),
             key=lambda a: (-counts[a], a),
         )
     ) or tuple(sorted(counts, key=lambda a: (-counts[a], a)))
@@ -375,9 +362,9 @@ def _generalize_group(
             continue
         same = sum(r.after[j] == r.before[j] for r in positives) / len(positives)
         top, top_count = Counter(r.after[j] for r in positives).most_common(1)[0]
-        if same >= CONSEQUENCE_SHARE:
+        if same >= float(params["consequence_share"]):
             post.append(Literal(sj.name, UNCHANGED))
-        elif top_count / len(positives) >= CONSEQUENCE_SHARE:
+        elif top_count / len(positives) >= float(params["consequence_share"]):
             post.append(Literal(sj.name, EQ, (top,)))
         else:
             post.append(Literal(sj.name, ANY))
@@ -395,7 +382,7 @@ def _generalize_group(
     if given_action is not None:
         # The designer vouches for the movement, so a few positives suffice to add what
         # else it needs (the evidence test stays as strict as ever).
-        min_support = min(min_support, DESIGNER_MIN_SUPPORT)
+        min_support = min(min_support, int(params["designer_min_support"]))
     if len(positives) < min_support and given_action is not None:
         # Too little data to learn conditions, but the designer said which movement makes
         # this change and when: use exactly that until the data catch up.

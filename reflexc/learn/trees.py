@@ -32,10 +32,12 @@ def _entropy(counts: Counter[str]) -> float:
 
 # Weight (in tries) of the node's overall success rate in each action's smoothed rate: an
 # action tried a handful of times without success must not outrank one that often works.
-PRIOR_TRIES = 3.0
+PRIOR_TRIES = 3.0  # the default of the spec parameter tree_prior_tries
 
 
-def _best_action(rows: Sequence[Row], fallback: str | None) -> tuple[str | None, int]:
+def _best_action(
+    rows: Sequence[Row], fallback: str | None, prior_tries: float = PRIOR_TRIES
+) -> tuple[str | None, int]:
     """The action with the best smoothed success rate among these rows (ties: most successes, name)."""
     tries: Counter[str] = Counter(r.action for r in rows)
     wins: Counter[str] = Counter(r.action for r in rows if r.success)
@@ -43,14 +45,14 @@ def _best_action(rows: Sequence[Row], fallback: str | None) -> tuple[str | None,
         return fallback, 0
     prior = sum(wins.values()) / len(rows)
     best = min(
-        tries, key=lambda a: (-(wins[a] + PRIOR_TRIES * prior) / (tries[a] + PRIOR_TRIES), -wins[a], a)
+        tries, key=lambda a: (-(wins[a] + prior_tries * prior) / (tries[a] + prior_tries), -wins[a], a)
     )
     return best, wins[best]
 
 
 # A split must gain at least this much information (bits) to be made: smaller gains are
 # what sampling noise alone produces on a few hundred rows.
-MIN_GAIN = 0.01
+MIN_GAIN = 0.01  # the default of the spec parameter tree_min_gain
 
 
 def learn_tree(
@@ -60,6 +62,8 @@ def learn_tree(
     max_depth: int,
     min_samples: int,
     default_action: str | None = None,
+    min_gain: float = MIN_GAIN,
+    prior_tries: float = PRIOR_TRIES,
 ) -> Tree:
     """Grow a tree over `rows`; `features` are (state index, sensor name) pairs it may test.
 
@@ -70,7 +74,7 @@ def learn_tree(
     branches all name the parent's action is not kept. Each leaf names the action with the
     best smoothed success rate among the tries that reach it.
     """
-    overall, _ = _best_action(rows, default_action)
+    overall, _ = _best_action(rows, default_action, prior_tries)
 
     def label(r: Row) -> str:
         return f"{r.action}:{int(r.success)}"
@@ -78,7 +82,7 @@ def learn_tree(
     def grow(
         subset: Sequence[Row], depth: int, node_id: str, used: frozenset[int], parent: str | None
     ) -> Node:
-        action, wins = _best_action(subset, parent)
+        action, wins = _best_action(subset, parent, prior_tries)
         leaf = Leaf(node_id, action, len(subset), wins)
         if depth >= max_depth or len(subset) < 2 * min_samples:
             return leaf
@@ -94,7 +98,7 @@ def learn_tree(
                 continue
             remainder = sum(sum(c.values()) / len(subset) * _entropy(c) for c in groups.values())
             gain = base - remainder
-            if gain >= MIN_GAIN and (best is None or gain > best[0] + 1e-12):
+            if gain >= min_gain and (best is None or gain > best[0] + 1e-12):
                 best = (gain, index, name)
         if best is None:
             return leaf

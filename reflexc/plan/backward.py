@@ -57,11 +57,6 @@ def choose_operator(operators: Sequence[Operator], lit: Literal) -> Operator | N
     return min(usable, key=lambda op: (SOURCE_RANK[op.source], -op.support, op.name))
 
 
-# Sibling subgoals are ordered by how much achieving one disturbs the other; a difference in
-# disturbance rate below this is no evidence, and leaves discovery order in charge.
-CLOBBER_MARGIN = 0.02
-
-
 def clobber_rate(spec: Spec, records: Sequence[Record], actor: ChainStep, victim: Literal) -> float:
     """How often pursuing `actor` (its operator's actions, from states where its subgoal does
     not hold yet) undoes `victim`, among the tries where `victim` held before."""
@@ -76,15 +71,6 @@ def clobber_rate(spec: Spec, records: Sequence[Record], actor: ChainStep, victim
         held += 1
         lost += not victim.holds(r.after[j])
     return lost / held if held else 0.0
-
-
-# The self-restoring test compares actions only where each was tried this often in context.
-RESTORE_MIN_TRIES = 10
-# ... and the operator's own movement counts as restoring the precondition by itself when it
-# does so at least this share as often as the best other action. Not 1.0: the best other
-# action is often the plain reverse of the movement that broke it (back off what was just
-# driven past), which restores it in one step and hands the parent layer the same state again.
-RESTORE_SHARE = 0.5
 
 
 def restores_itself(spec: Spec, records: Sequence[Record], op: Operator, lit: Literal) -> tuple[bool, str]:
@@ -104,11 +90,16 @@ def restores_itself(spec: Spec, records: Sequence[Record], op: Operator, lit: Li
             continue
         tries.setdefault(r.action, []).append(lit.holds(r.after[j]))
     own = op.actions[0]
-    rates = {a: sum(t) / len(t) for a, t in tries.items() if len(t) >= RESTORE_MIN_TRIES}
+    # Where actions were tried too rarely in context, the comparison says nothing. The share
+    # is below 1: the best other action is often the plain reverse of the movement that broke
+    # the precondition, which restores it in one step and hands the parent the same state.
+    min_tries = int(spec.parameters["restore_min_tries"])
+    share = float(spec.parameters["restore_share"])
+    rates = {a: sum(t) / len(t) for a, t in tries.items() if len(t) >= min_tries}
     if own not in rates or len(rates) < 2:
         return False, ""
     best_other = max((rate, a) for a, rate in rates.items() if a != own)
-    if rates[own] > 0 and rates[own] >= RESTORE_SHARE * best_other[0]:
+    if rates[own] > 0 and rates[own] >= share * best_other[0]:
         return (
             True,
             f"{own} restores it in {rates[own]:.0%} of tries there, {best_other[1]} in {best_other[0]:.0%}",
@@ -187,7 +178,7 @@ def backward_chain(spec: Spec, operators: Sequence[Operator], records: Sequence[
             for b in learned_or_known[i + 1 :]:
                 ab = clobber_rate(spec, records, steps[a], steps[b].literal)
                 ba = clobber_rate(spec, records, steps[b], steps[a].literal)
-                if abs(ab - ba) > CLOBBER_MARGIN:
+                if abs(ab - ba) > float(spec.parameters["clobber_margin"]):
                     first, then = (a, b) if ab > ba else (b, a)
                     pairs.append((abs(ab - ba), first, then, max(ab, ba), min(ab, ba)))
         for _, first, then, hi, lo in sorted(pairs, key=lambda p: (-p[0], p[1], p[2])):

@@ -58,14 +58,17 @@ def _tree_for(spec: Spec, records: Sequence[Record], step: ChainStep) -> tuple[T
         root = Leaf("1", default, len(rows), sum(r.success for r in rows if r.action == default))
         note = f"only {successes} successes in the layer's context; the layer issues {default}"
         return Tree(str(step.literal), root, len(rows), 0.0), note
-    tree = learn_tree(str(step.literal), features, rows, int(params["tree_max_depth"]), min_samples, default)
+    tree = learn_tree(
+        str(step.literal),
+        features,
+        rows,
+        int(params["tree_max_depth"]),
+        min_samples,
+        default,
+        float(params["tree_min_gain"]),
+        float(params["tree_prior_tries"]),
+    )
     return tree, f"learned from {len(rows)} tries in the layer's context"
-
-
-# An outcome enters the knowledge-check table once seen this often (and in this share of
-# the tries from that value); rarer outcomes are treated as noise, not as knowledge.
-PREDICTION_MIN_TRIES = 20
-PREDICTION_MIN_SHARE = 0.02
 
 
 def outcome_table(spec: Spec, records: Sequence[Record]) -> dict[str, list[Value]]:
@@ -88,9 +91,10 @@ def outcome_table(spec: Spec, records: Sequence[Record]) -> dict[str, list[Value
         counts.items(), key=lambda kv: (kv[0][0], kv[0][1], str(kv[0][2]))
     ):
         total = sum(seen.values())
-        if total < PREDICTION_MIN_TRIES:
+        if total < int(spec.parameters["prediction_min_tries"]):
             continue
-        allowed = [v for v, c in seen.items() if c >= 2 and c / total >= PREDICTION_MIN_SHARE]
+        share = float(spec.parameters["prediction_min_share"])
+        allowed = [v for v, c in seen.items() if c >= 2 and c / total >= share]
         table[f"{action}|{spec.sensors[j].name}|{before}"] = sorted(allowed, key=str)
     return table
 

@@ -102,8 +102,46 @@ PARAMETERS: Mapping[str, tuple[ParamValue, str]] = {
         False,
         "let learned preconditions use `s != v` (off: on skewed data they mostly add conflicting subgoals)",
     ),
+    "expected_successes": (
+        3.0,
+        "a literal is untested (dropped) unless the tries lacking it would have been expected to succeed this often",
+    ),
+    "designer_min_support": (
+        3,
+        "fewest positives to learn more conditions of a change whose movement is given",
+    ),
+    "min_action_share": (0.05, "an action joins a group when it made at least this share of its changes"),
+    "consequence_share": (
+        0.95,
+        "a consequence is 'unchanged' or 'always v' when this share of positives agree",
+    ),
+    "clobber_margin": (
+        0.02,
+        "sibling subgoals are ordered by disturbance only when the rates differ by more",
+    ),
+    "restore_share": (
+        0.5,
+        "a movement restores a precondition by itself when it does so this share as often as the best other action",
+    ),
+    "restore_min_tries": (10, "tries per action in context before the self-restoring test compares actions"),
+    "safety_ratio": (
+        3.0,
+        "a safety condition must cut the loss of a movement's own conditions this many times",
+    ),
+    "safety_min_loss": (0.1, "...from a loss rate of at least this"),
+    "safety_min_tries": (20, "...seen on at least this many tries each way"),
     "tree_max_depth": (6, "deepest decision tree"),
     "tree_min_samples": (15, "fewest rows a tree node needs before it is split"),
+    "tree_min_gain": (0.01, "least information gain (bits) a split must bring"),
+    "tree_prior_tries": (
+        3.0,
+        "weight, in tries, of a node's overall success rate in each action's smoothed rate",
+    ),
+    "prediction_min_tries": (
+        20,
+        "tries from one (action, sensor, value) before the knowledge check predicts it",
+    ),
+    "prediction_min_share": (0.02, "share of those tries an outcome needs to count as predicted"),
     "relearn_on_discrepancy": (
         True,
         "re-run generalization, trees and compilation on a contradicted movement",
