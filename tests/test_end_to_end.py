@@ -117,3 +117,16 @@ def test_bad_spec_gives_a_positioned_error_and_no_traceback(tmp_path: Path) -> N
     assert done.returncode == 1
     assert "Traceback" not in done.stderr
     assert f"{bad}:3:" in done.stderr
+
+
+def test_emitted_module_and_executor_give_the_same_outcomes_problem_by_problem(compiled: Path) -> None:
+    from reflexc.plan.executor import CycleGuard
+    from reflexc.runs.evaluate import ModulePolicy, evaluate
+    from reflexc.spec import load_spec
+
+    spec = load_spec(SPEC)
+    build = compiled / "build"
+    network = load_network((build / "knowledge.json").read_text())
+    policies = {"module": ModulePolicy(load_controller(build)), "executor": CycleGuard(Executor(network))}
+    module, executor = evaluate(spec, policies, problems=3, seed=11)
+    assert module.episodes == executor.episodes
