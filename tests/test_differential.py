@@ -254,8 +254,8 @@ def test_trace_reports_what_the_counters_count(rover: Compiled) -> None:
     for r in readings:
         assert controller.step(r) == plain.step(r) == module.decide(r)
         info = records[-1]
-        checks += len(info["predicted"])
-        discrepancies += len(info["contradicted"])
+        checks += bool(info["predicted"])  # movements checked, and contradicted
+        discrepancies += bool(info["contradicted"])
         assert (controller.checks, controller.discrepancies) == (checks, discrepancies)
         assert (plain.checks, plain.discrepancies) == (checks, discrepancies)
         if info["transition"] is None:  # no movement ended: nothing was checked

@@ -31,11 +31,12 @@ EXIT_INTERRUPTED = 130
 def add_curve_arguments(parser: argparse.ArgumentParser) -> None:
     """The curve's options; `--problems` and `--seed` are the evaluation parser's own."""
     parser.add_argument(
-        "--every", type=int, default=10, help="training problems between checkpoints (default 10, as the paper)"
+        "--every",
+        type=int,
+        default=10,
+        help="training problems between checkpoints (default 10, as the paper)",
     )
-    parser.add_argument(
-        "--max-problems", type=int, default=60, help="training problems in all (default 60)"
-    )
+    parser.add_argument("--max-problems", type=int, default=60, help="training problems in all (default 60)")
     parser.add_argument(
         "--mode",
         choices=MODES,
@@ -43,10 +44,15 @@ def add_curve_arguments(parser: argparse.ArgumentParser) -> None:
         help="how training moves: random movements only, or the learning loop (default random)",
     )
     parser.add_argument(
-        "--jobs", type=int, default=1, help="processes evaluating checkpoints (default 1; figures do not depend on it)"
+        "--jobs",
+        type=int,
+        default=1,
+        help="processes evaluating checkpoints (default 1; figures do not depend on it)",
     )
     parser.add_argument("--resume", metavar="FILE", help="a curve.json written before: keep its checkpoints")
-    parser.add_argument("--out", metavar="DIR", default="build/curve", help="output directory (default build/curve)")
+    parser.add_argument(
+        "--out", metavar="DIR", default="build/curve", help="output directory (default build/curve)"
+    )
     try:
         parser.add_argument("--json", action="store_true", help="print the curve as JSON on stdout")
     except argparse.ArgumentError:
@@ -57,7 +63,11 @@ def _write(out: Path, settings: CurveSettings, checkpoints: Sequence[Checkpoint]
     """All three files, each atomically: an interrupt leaves the last finished checkpoint's."""
     write_text_atomic(out / "curve.json", curve_json(settings, checkpoints))
     write_text_atomic(out / "curve.csv", curve_csv(checkpoints))
-    plot_curve(checkpoints, out / "curve.png", title=f"{settings.spec}: seed {settings.seed}, {settings.mode} training")
+    plot_curve(
+        checkpoints,
+        out / "curve.png",
+        title=f"{settings.spec}: seed {settings.seed}, {settings.mode} training",
+    )
 
 
 def _pct(c: Checkpoint, name: str) -> str:
@@ -71,11 +81,21 @@ def _moves(c: Checkpoint, name: str) -> str:
 
 def curve_table(checkpoints: Sequence[Checkpoint], problems: int) -> Table:
     table = Table(title=f"learning curve: success on {problems} problems / movements per solved problem")
-    for col in ("problems", "transitions", "chain", "learned", "random", "scripted (true state)", "Q-learning"):
+    for col in (
+        "problems",
+        "transitions",
+        "chain",
+        "learned",
+        "random",
+        "scripted (true state)",
+        "Q-learning",
+    ):
         table.add_column(col, justify="right")
     for c in checkpoints:
         cells = [f"{_pct(c, n)} / {_moves(c, n)}" for n in ("learned", "random", "oracle", "qlearning")]
-        table.add_row(str(c.training_problems), str(c.transitions), "complete" if c.complete else "partial", *cells)
+        table.add_row(
+            str(c.training_problems), str(c.transitions), "complete" if c.complete else "partial", *cells
+        )
     return table
 
 
@@ -130,17 +150,23 @@ def run_curve(spec: Spec, args: argparse.Namespace, console: Console) -> int:
         if kept:
             console.print(
                 f"[yellow]interrupted: {len(kept)} of {wanted} checkpoints kept in {out}/curve.json; "
-                f"go on with:[/yellow]\n  {resume_command(getattr(args, "spec", spec.source_path), args, out / 'curve.json')}"
+                f"go on with:[/yellow]\n  {resume_command(getattr(args, 'spec', spec.source_path), args, out / 'curve.json')}"
             )
         elif args.resume:
-            console.print(f"[yellow]interrupted before a new checkpoint finished: {args.resume} unchanged[/yellow]")
+            console.print(
+                f"[yellow]interrupted before a new checkpoint finished: {args.resume} unchanged[/yellow]"
+            )
         else:
-            console.print("[yellow]interrupted before the first checkpoint finished: nothing written[/yellow]")
+            console.print(
+                "[yellow]interrupted before the first checkpoint finished: nothing written[/yellow]"
+            )
         return EXIT_INTERRUPTED
     _write(out, settings, checkpoints)
     if args.json:
         sys.stdout.write(curve_json(settings, checkpoints))
     else:
         console.print(curve_table(checkpoints, args.problems))
-    console.print(f"wrote {out}/curve.json, {out}/curve.csv and {out}/curve.png ({len(checkpoints)} checkpoints)")
+    console.print(
+        f"wrote {out}/curve.json, {out}/curve.csv and {out}/curve.png ({len(checkpoints)} checkpoints)"
+    )
     return 0

@@ -337,8 +337,9 @@ class Controller:
     """decide() that also checks the learned knowledge against the movements the robot makes.
 
     A movement runs from the state in which an action was chosen until a sensor that is not a
-    history sensor changes. When one ends, each sensor with an entry "action|sensor|value before"
-    in PREDICTIONS counts a check, and a discrepancy if its new value is not one the entry allows.
+    history sensor changes. When one ends, it counts a check if PREDICTIONS has an entry
+    "action|sensor|value before" for any of its sensors, and a discrepancy if any such sensor took
+    a value its entry does not allow: `checks` and `discrepancies` count movements.
     `trace`, if given, is called on every step with the explain() dict plus "transition" (the
     movement that ended, or None), "predicted" (sensor -> allowed values) and "contradicted".
     """
@@ -416,8 +417,10 @@ class Controller:
                             count += 1
                             if state[sensor] not in allowed:
                                 wrong += 1
-                    self.checks += count
-                    self.discrepancies += wrong
+                    if count:  # a movement is checked once, contradicted if any sensor is
+                        self.checks += 1
+                        if wrong:
+                            self.discrepancies += 1
         if start is None or ended or action != previous:
             # A new movement starts: the action chosen now, from this state (none at the goal).
             self._before = None if action is None else state
