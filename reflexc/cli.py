@@ -204,7 +204,9 @@ def _print_summaries(summaries, as_json: bool) -> None:  # type: ignore[no-untyp
     out.print(table)
 
 
-def _evaluate(spec, controller_dir: Path, problems: int, seed: int, as_json: bool) -> None:  # type: ignore[no-untyped-def]
+def _evaluate(
+    spec, controller_dir: Path, problems: int, seed: int, as_json: bool, fault: str | None = None
+) -> None:  # type: ignore[no-untyped-def]
     from reflexc.runs.evaluate import ModulePolicy, Policy, evaluate, load_controller, random_policy
 
     module = load_controller(controller_dir)
@@ -215,14 +217,14 @@ def _evaluate(spec, controller_dir: Path, problems: int, seed: int, as_json: boo
     with _progress() as progress:
         task = progress.add_task("evaluating", total=problems * len(policies), info="")
         summaries = evaluate(
-            spec, policies, problems, seed, on_episode=lambda name, ep: progress.advance(task)
+            spec, policies, problems, seed, on_episode=lambda name, ep: progress.advance(task), fault=fault
         )
     _print_summaries(summaries, as_json)
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     spec = _load_spec(args.spec)
-    _evaluate(spec, Path(args.controller), args.problems, args.seed, args.json)
+    _evaluate(spec, Path(args.controller), args.problems, args.seed, args.json, args.fault)
     return 0
 
 
@@ -238,8 +240,19 @@ def _learn(spec, args: argparse.Namespace, out_dir: Path) -> object:  # type: ig
             progress.update(task, completed=r.transitions, info=f"last round {how}, {r.solved} solved")
 
         raw, knowledge, rounds = learn(
-            spec, args.transitions, args.seed, args.random_first, args.round_size, args.explore, on_round
+            spec,
+            args.transitions,
+            args.seed,
+            args.random_first,
+            args.round_size,
+            args.explore,
+            on_round,
+            getattr(args, "fault", None),
+            getattr(args, "fault_at", None),
         )
+    for r in rounds:
+        if r.event:
+            console.print(f"  {r.event}", highlight=False, markup=False)
     out_dir.mkdir(parents=True, exist_ok=True)
     with AtomicWriter(out_dir / "transitions.jsonl") as handle:
         handle.write(json.dumps(header(spec)) + "\n")
@@ -290,6 +303,16 @@ def _add_learning_options(p: argparse.ArgumentParser, transitions: int) -> None:
         type=float,
         default=0.2,
         help="share of random commands while moving by the knowledge (default 0.2; 1.0 = random only)",
+    )
+
+
+def _add_fault_option(p: argparse.ArgumentParser) -> None:
+    from reflexc.sim import FAULTS
+
+    p.add_argument(
+        "--fault",
+        choices=sorted(FAULTS),
+        help="give the simulated robot a fault: " + "; ".join(f"{k}: {v}" for k, v in sorted(FAULTS.items())),
     )
 
 
@@ -348,6 +371,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("spec")
     _add_learning_options(p, 3000)
+    _add_fault_option(p)
+    p.add_argument(
+        "--fault-at", type=int, default=0, help="with --fault: after this many transitions (default 0)"
+    )
     p.add_argument(
         "--allow-partial", action="store_true", help="write the network even without a complete chain"
     )
@@ -364,6 +391,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--problems", type=int, default=40, help="fresh random problems (default 40)")
     p.add_argument("--seed", type=int, default=1, help="evaluation seed (default 1)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    _add_fault_option(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser(

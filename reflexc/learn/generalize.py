@@ -349,8 +349,16 @@ def _generalize_group(
                 best = (rate, len(pos_a), action, pre_a, cand_a)
         assert best is not None
         pre, candidates = best[3], best[4]
-        notes.append(f"chain uses the conditions of {best[2]}")
-        actions = (best[2],) + tuple(a for a in actions if a != best[2])
+        named = designer.get(name, (None, []))[0]
+        if named is not None and named not in actions:
+            # The designer's movement made none of these changes (say, after a fault): the
+            # chain still relies on it, with the designer's conditions alone.
+            pre, candidates = [], []
+            notes.append(f"chain uses {named}, which the designer named; it made none of these changes")
+            actions = (named,) + actions
+        else:
+            notes.append(f"chain uses the conditions of {best[2]}")
+            actions = (best[2],) + tuple(a for a in actions if a != best[2])
     for lit in designer.get(name, (None, []))[1]:
         pre = [p for p in pre if p.sensor != lit.sensor] + [lit]
     order = {s.name: i for i, s in enumerate(sensors)}

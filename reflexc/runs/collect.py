@@ -39,11 +39,13 @@ def collect(
     seed: int,
     on_step: Callable[[CollectStats], None] | None = None,
     stats: CollectStats | None = None,
+    fault: str | None = None,
 ) -> Iterator[RawTransition]:
     """Pick actions uniformly at random (the paper's Step 1); a new problem when one is solved
     or after the simulator's step budget."""
     stats = stats if stats is not None else CollectStats()
     sim = RoverSim(spec, simulator_settings(spec))
+    sim.set_fault(fault)
     budget = int(simulator_settings(spec).get("step_budget", 200))  # type: ignore[call-overload]
     rng = random.Random(f"reflexc:actions:{seed}")
     actions = spec.action_names

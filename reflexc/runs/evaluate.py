@@ -135,9 +135,12 @@ def evaluate(
     problems: int,
     seed: int,
     on_episode: Callable[[str, Episode], None] | None = None,
+    fault: str | None = None,
 ) -> list[Summary]:
-    """Every policy on the same `problems` fresh problems (the evaluation seed stream)."""
+    """Every policy on the same `problems` fresh problems (the evaluation seed stream), on a
+    robot with `fault` (reflexc.sim.FAULTS) when one is given."""
     sim = RoverSim(spec, simulator_settings(spec))
+    sim.set_fault(fault)
     seeds = [problem_seed(EVAL_STREAM, seed, i) for i in range(problems)]
     out = []
     for name, policy in policies.items():

@@ -21,20 +21,44 @@ from reflexc.runs.collect import TRAIN_STREAM, CollectStats, collect, problem_se
 from reflexc.sim import RoverSim
 from reflexc.spec.model import Spec
 
+# Knowledge checking in the loop: the share of contradicted movements is taken over the last
+# CHECK_WINDOW checked movements, and only once CHECK_MIN of them were checked.
+CHECK_WINDOW = 50
+CHECK_MIN = 30
+
 
 @dataclass(frozen=True)
 class Round:
     """One re-learning step of the loop."""
 
-    transitions: int  # data so far
+    transitions: int  # data kept so far
     complete: bool  # whether the knowledge had a complete chain
     knowledge_moves: int  # commands chosen by the knowledge in this round
     solved: int  # training problems solved in this round
+    spent: int = 0  # transitions made in all, discarded ones included
+    checked: int = 0  # knowledge-chosen movements checked against the outcome table
+    contradicted: int = 0  # ... and contradicted
+    event: str = ""  # what happened: the fault applied, a restart and why
 
 
 def compile_raw(spec: Spec, raw: Sequence[RawTransition]) -> Knowledge:
     sensors = spec.sensors_ir()
     return compile_knowledge(spec, [quantize_transition(sensors, t) for t in raw])
+
+
+def contradicted(spec: Spec, predictions: dict[str, list[object]], t: RawTransition) -> bool | None:
+    """Whether the learned outcome table contradicts this movement (None: it predicts nothing)."""
+    sensors = spec.sensors_ir()
+    record = quantize_transition(sensors, t)
+    checked = False
+    for j, s in enumerate(sensors):
+        allowed = predictions.get(f"{t.action}|{s.name}|{record.before[j]}")
+        if allowed is None:
+            continue
+        checked = True
+        if str(record.after[j]) not in {str(v) for v in allowed}:
+            return True
+    return False if checked else None
 
 
 def learn(
@@ -45,56 +69,113 @@ def learn(
     round_size: int = 500,
     explore: float = 0.2,
     on_round: Callable[[Round], None] | None = None,
+    fault: str | None = None,
+    fault_at: int | None = None,
 ) -> tuple[list[RawTransition], Knowledge, list[Round]]:
-    """Gather `transitions` in all: `random_first` at random, then rounds of `round_size`."""
-    stats = CollectStats()
-    raw = list(collect(spec, min(random_first, transitions), seed, stats=stats))
-    episode = stats.problems  # the next training problem to draw
-    rng = random.Random(f"reflexc:explore:{seed}")
+    """Make `transitions` movements in all: `random_first` at random, then rounds of `round_size`.
+
+    Every knowledge-chosen movement is checked against the learned outcome table; when more
+    than the spec's `restart_fraction` of the last CHECK_WINDOW checked ones were contradicted,
+    the robot or its world has changed: the data are discarded and learning starts again
+    with random movements (the paper's Fig. 9). With `fault`, the simulated robot gets that
+    fault (reflexc.sim.FAULTS) once `fault_at` movements have been made.
+    """
     settings = simulator_settings(spec)
     budget = int(settings.get("step_budget", 200))  # type: ignore[call-overload]
+    threshold = float(spec.parameters["restart_fraction"])
+    rng = random.Random(f"reflexc:explore:{seed}")
     sim = RoverSim(spec, settings)
+    raw: list[RawTransition] = []
     rounds: list[Round] = []
-    knowledge = compile_raw(spec, raw)
-    while len(raw) < transitions:
-        size = min(round_size, transitions - len(raw))
-        if not knowledge.chain.complete:
-            more = list(collect(spec, size, seed * 7919 + len(raw)))
+    spent = 0
+    episode = 0
+    faulty = False
+    window: list[bool] = []
+    random_left = min(random_first, transitions)
+    knowledge: Knowledge | None = None
+
+    def fault_now() -> str | None:
+        return fault if fault is not None and fault_at is not None and spent >= fault_at else None
+
+    while spent < transitions:
+        event = ""
+        if fault_now() and not faulty:
+            faulty = True
+            sim.set_fault(fault)
+            event = f"fault {fault} applied at {spent} transitions"
+        size = min(round_size if knowledge is not None else random_left, transitions - spent)
+        if fault is not None and fault_at is not None and not faulty and spent < fault_at < spent + size:
+            size = fault_at - spent  # apply the fault exactly where asked
+        if knowledge is None or not knowledge.chain.complete:
+            stats = CollectStats()
+            # The first random movements use the seed itself, so a loop's start is `collect`'s log.
+            batch_seed = seed if spent == 0 else seed * 7919 + spent
+            more = list(collect(spec, size, batch_seed, stats=stats, fault=fault_now()))
             for t in more:
                 raw.append(
                     RawTransition(t.episode + episode, t.step, t.before, t.action, t.after, t.ticks, t.solved)
                 )
-            episode += 1 + max(t.episode for t in more)
-            rounds.append(Round(len(raw), False, 0, 0))
+            episode += stats.problems
+            spent += len(more)
+            random_left = max(random_left - len(more), 0)
+            rounds.append(Round(len(raw), False, 0, 0, spent, event=event))
         else:
             guard = CycleGuard(Executor(knowledge.network))
-            moves = solved = 0
+            predictions = knowledge.network.metadata.get("predictions", {})
+            assert isinstance(predictions, dict)
+            moves = solved = checked = bad = 0
             done = 0
-            while done < size:
+            restart = ""
+            while done < size and not restart:
                 readings = sim.reset(problem_seed(TRAIN_STREAM, seed, episode))
                 guard.reset()
                 for step in range(budget):
                     if done >= size:
                         break
-                    action = guard(readings) if rng.random() >= explore else None
-                    if action is None:
-                        action = rng.choice(spec.action_names)
-                    else:
-                        moves += 1
+                    chosen = guard(readings) if rng.random() >= explore else None
+                    action = chosen if chosen is not None else rng.choice(spec.action_names)
                     result = sim.execute(action)
-                    raw.append(
-                        RawTransition(
-                            episode, step, result.before, action, result.after, result.ticks, result.solved
-                        )
+                    t = RawTransition(
+                        episode, step, result.before, action, result.after, result.ticks, result.solved
                     )
+                    raw.append(t)
                     done += 1
+                    spent += 1
                     readings = result.after
+                    if chosen is not None:
+                        moves += 1
+                        verdict = contradicted(spec, predictions, t)
+                        if verdict is not None:
+                            checked += 1
+                            bad += verdict
+                            window.append(verdict)
+                            del window[:-CHECK_WINDOW]
+                            share = sum(window) / len(window)
+                            if len(window) >= CHECK_MIN and share > threshold:
+                                restart = (
+                                    f"restart at {spent} transitions: {share:.0%} of the last {len(window)} "
+                                    f"checked movements contradicted the knowledge (> {threshold:.0%}); "
+                                    f"{len(raw)} transitions discarded"
+                                )
+                                break
                     if sim.solved:
                         solved += 1
                         break
                 episode += 1
-            rounds.append(Round(len(raw), True, moves, solved))
-        knowledge = compile_raw(spec, raw)
+            if restart:
+                raw = []
+                window = []
+                random_left = min(random_first, transitions - spent)
+                event = "; ".join(e for e in (event, restart) if e)
+            rounds.append(Round(len(raw), True, moves, solved, spent, checked, bad, event))
+            if restart:
+                knowledge = None
+                if on_round is not None:
+                    on_round(rounds[-1])
+                continue
+        knowledge = compile_raw(spec, raw) if raw else None
         if on_round is not None:
             on_round(rounds[-1])
+    if knowledge is None:
+        knowledge = compile_raw(spec, raw)
     return raw, knowledge, rounds

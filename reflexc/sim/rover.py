@@ -49,6 +49,17 @@ SETTINGS: Mapping[str, tuple[object, str]] = {
     "on_route": (0.8, "probability that a generated obstacle is centred near a straight leg of the route"),
     "min_leg": (1.2, "least straight distance start -> ball and ball -> goal in generated problems, m"),
 }
+# Faults the simulated robot can be given mid-run (reflexc learn --fault NAME --fault-at N), to
+# show that knowledge checking notices a changed robot or world and learning recovers.
+FAULTS: Mapping[str, str] = {
+    "swap_turns": "TL and TR wired the wrong way round",
+    "dead_touch": "the front-left touch sensor (contact codes 1 and 2) reports nothing",
+    "slow_motors": "drive and turn at half speed",
+    "big_obstacles": "new problems have obstacles 1.6 times as large",
+}
+_FAULT_SCALE = 1.6  # big_obstacles
+_DEAD_CODES = (1, 2)  # dead_touch
+
 _INT_SETTINGS = ("known_obstacles", "unknown_obstacles", "tick_cap", "step_budget", "stall_ticks")
 
 # The sensors this simulator provides (specs/rover.rfx), and the values each discrete one can take.
@@ -214,6 +225,7 @@ class RoverSim:
         self.arrival = _zero_radius(self._dist_q)
         st = self.settings
         self._dt = float(st["dt"])  # type: ignore[arg-type]
+        self.fault: str | None = None
         self._speed = float(st["speed"])  # type: ignore[arg-type]
         self._turn = math.radians(float(st["turn_rate"]))  # type: ignore[arg-type]
         self._tick_cap = int(st["tick_cap"])  # type: ignore[call-overload]
@@ -235,9 +247,16 @@ class RoverSim:
         sim.load(problem)
         return sim
 
+    def set_fault(self, name: str | None) -> None:
+        """Give the robot a fault from FAULTS (None: healthy again); it applies from now on."""
+        if name is not None and name not in FAULTS:
+            raise SimulatorError(f"unknown fault {name!r}; the rover simulator has {', '.join(FAULTS)}")
+        self.fault = name
+
     def generation_params(self) -> GenerationParams:
         st = self.settings
         return GenerationParams(
+            obstacle_scale=_FAULT_SCALE if self.fault == "big_obstacles" else 1.0,
             field=float(st["field"]),  # type: ignore[arg-type]
             known_obstacles=int(st["known_obstacles"]),  # type: ignore[call-overload]
             unknown_obstacles=int(st["unknown_obstacles"]),  # type: ignore[call-overload]
@@ -406,6 +425,10 @@ class RoverSim:
         """Tick until a quantized state (other than prev_move) changes, a subgoal is reached, or the cap."""
         speed = {"MF": self._speed, "MB": -self._speed}.get(action, 0.0)
         turn = {"TL": self._turn, "TR": -self._turn}.get(action, 0.0)
+        if self.fault == "swap_turns":
+            turn = -turn
+        elif self.fault == "slow_motors":
+            speed, turn = speed / 2, turn / 2
         commanded = abs(speed) * self._dt if speed else abs(turn) * self._dt
         direction = 1.0 if (speed > 0 or turn > 0) else -1.0
         self._prev_move = _MOVE_CODE[action]
@@ -460,11 +483,12 @@ class RoverSim:
         for c in contacts:
             local = body.world_to_local(c.point)
             nx_, ny_ = c.normal
-            codes.append(
-                contact_code(
-                    float(local.x), float(local.y), nx_ * cos_h + ny_ * sin_h, -nx_ * sin_h + ny_ * cos_h
-                )
+            code = contact_code(
+                float(local.x), float(local.y), nx_ * cos_h + ny_ * sin_h, -nx_ * sin_h + ny_ * cos_h
             )
+            if self.fault == "dead_touch" and code in _DEAD_CODES:
+                continue  # the robot never learns of this touch
+            codes.append(code)
             if c.what != "known" and not self._on_map(c):
                 self._pending.append((c.point, c.normal))
                 new_touch = True

@@ -61,15 +61,16 @@ class GenerationParams:
     min_leg: float = 1.2  # least straight distance start -> ball and ball -> goal
     plan_margin: float = 0.05
     arrival: float = 0.15
+    obstacle_scale: float = 1.0  # the "big_obstacles" fault draws larger ones
 
 
-def _random_obstacle(rng: random.Random, cx: float, cy: float) -> Obstacle:
-    """A circle or a convex polygon a few tenths of a metre across, centred at (cx, cy)."""
+def _random_obstacle(rng: random.Random, cx: float, cy: float, scale: float = 1.0) -> Obstacle:
+    """A circle or a convex polygon a few tenths of a metre across (times `scale`), centred at (cx, cy)."""
     if rng.random() < 0.4:
-        return Obstacle.circle(cx, cy, rng.uniform(0.12, 0.25))
+        return Obstacle.circle(cx, cy, scale * rng.uniform(0.12, 0.25))
     # A cyclic polygon (all vertices on one circle) is convex whatever the angles are.
     n = rng.randint(3, 6)
-    r = rng.uniform(0.15, 0.32)
+    r = scale * rng.uniform(0.15, 0.32)
     gaps = [rng.uniform(0.5, 1.0) for _ in range(n)]
     total = sum(gaps)
     a = rng.uniform(0, 2 * math.pi)
@@ -172,7 +173,7 @@ def _place(
             cy = a[1] + t * dy + dx / n * off
         else:
             cx, cy = rng.uniform(0.3, f - 0.3), rng.uniform(0.3, f - 0.3)
-        obs = _random_obstacle(rng, cx, cy)
+        obs = _random_obstacle(rng, cx, cy, params.obstacle_scale)
         if obs.bound > min(cx, cy, f - cx, f - cy):
             continue  # stays inside the walls
         # Start, ball and goal keep room for the rover to turn there.

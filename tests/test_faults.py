@@ -1,0 +1,46 @@
+"""Faults of the simulated robot, and the loop's knowledge checking that notices them."""
+
+from __future__ import annotations
+
+import pytest
+
+from reflexc.errors import SimulatorError
+from reflexc.logs.jsonl import RawTransition
+from reflexc.runs.learn import contradicted
+from reflexc.sim import FAULTS, RoverSim
+from reflexc.spec import load_spec
+
+SPEC = load_spec("specs/rover.rfx")
+
+
+def heading_change(fault: str | None, action: str) -> float:
+    sim = RoverSim(SPEC)
+    sim.set_fault(fault)
+    sim.reset(3)
+    before = sim.trajectory[-1][2] if sim.trajectory else None
+    sim.execute(action)
+    after = sim.trajectory[-1][2]
+    start = sim.problem.start[2] if before is None else before
+    return after - start
+
+
+def test_swapped_turns_turn_the_other_way() -> None:
+    assert heading_change(None, "TL") > 0
+    assert heading_change("swap_turns", "TL") < 0
+
+
+def test_unknown_fault_is_named() -> None:
+    with pytest.raises(SimulatorError, match="unknown fault 'broken'"):
+        RoverSim(SPEC).set_fault("broken")
+    assert set(FAULTS) == {"swap_turns", "dead_touch", "slow_motors", "big_obstacles"}
+
+
+def test_outcome_table_contradicts_what_it_never_saw() -> None:
+    sensors = SPEC.sensor_names
+    before = dict.fromkeys(sensors, 1)
+    before.update(prev_move=0, tactile=0, target_angle=0.5, target_distance=1.0)
+    after = dict(before, prev_move=1, target_angle=-0.5)
+    t = RawTransition(0, 0, before, "TL", after)
+    assert contradicted(SPEC, {"TL|target_angle|+": ["+", "0"]}, t) is True
+    assert contradicted(SPEC, {"TL|target_angle|+": ["+", "0", "-"]}, t) is False
+    assert contradicted(SPEC, {}, t) is None
