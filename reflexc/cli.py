@@ -224,6 +224,10 @@ def _evaluate(
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     spec = _load_spec(args.spec)
+    if args.controller is None:
+        from reflexc.runs.curve_command import run_curve
+
+        return run_curve(spec, args, console)
     _evaluate(spec, Path(args.controller), args.problems, args.seed, args.json, args.fault)
     return 0
 
@@ -387,11 +391,17 @@ def build_parser() -> argparse.ArgumentParser:
         description="Prints success rate, mean commands and mean movements per solved problem (paper Sec. 4).",
     )
     p.add_argument("spec")
-    p.add_argument("--controller", required=True, help="directory holding controller.py (or the file)")
+    p.add_argument(
+        "--controller",
+        help="directory holding controller.py (or the file); without it, run the paper's learning curve",
+    )
     p.add_argument("--problems", type=int, default=40, help="fresh random problems (default 40)")
     p.add_argument("--seed", type=int, default=1, help="evaluation seed (default 1)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     _add_fault_option(p)
+    from reflexc.runs.curve_command import add_curve_arguments
+
+    add_curve_arguments(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser(

@@ -199,7 +199,7 @@ def test_diff_command_exit_codes(tmp_path: Path, capsys: pytest.CaptureFixture[s
     a = _dir(tmp_path, "a")
     same = _dir(tmp_path, "same")
     assert _diff(a, same) == 0
-    assert "no differences" in capsys.readouterr().out
+    assert "no differences" in " ".join(capsys.readouterr().out.split())  # rich may wrap long paths
     text = (a / "knowledge.json").read_text().replace('"fallback": null', '"fallback": "MB"')
     changed = tmp_path / "changed"
     changed.mkdir()

@@ -28,11 +28,11 @@ from typing import Any
 from reflexc.emit import emit_python
 from reflexc.errors import ReflexcError
 from reflexc.logs.jsonl import RawTransition
-from reflexc.plan.executor import Executor
+from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.plan.network import Knowledge
 from reflexc.runs.baselines import QLearning, oracle_policy
 from reflexc.runs.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed, simulator_settings
-from reflexc.runs.evaluate import Episode, Policy, load_controller, random_policy, run_episode
+from reflexc.runs.evaluate import Episode, ModulePolicy, Policy, load_controller, random_policy, run_episode
 from reflexc.runs.learn import compile_raw
 from reflexc.sim import RoverSim
 from reflexc.spec.model import Spec
@@ -126,7 +126,7 @@ def _learned_score(spec: Spec, knowledge: Knowledge, seeds: Sequence[int]) -> Sc
         path.write_text(emit_python(knowledge.network), encoding="utf-8")
         module = load_controller(path)
         try:
-            return _run(spec, lambda sim: module.decide, seeds)
+            return _run(spec, lambda sim: ModulePolicy(module), seeds)
         finally:
             sys.modules.pop(module.__name__, None)
 
@@ -201,15 +201,17 @@ def training_problems(
     rng = random.Random(f"reflexc:actions:{seed}")
     explore_rng = random.Random(f"reflexc:explore:{seed}")
     raw: list[RawTransition] = []
-    executor: Executor | None = None
+    executor: CycleGuard | None = None
     solved = 0
     problem = 0
     while True:
         readings = sim.reset(problem_seed(TRAIN_STREAM, seed, problem))
+        if executor is not None:
+            executor.reset()
         for step in range(budget):
             action = None
             if executor is not None and explore_rng.random() >= EXPLORE:
-                action = executor.decide(readings)
+                action = executor(readings)
             if action is None:
                 action = rng.choice(actions)
             result = sim.execute(action)
@@ -225,7 +227,7 @@ def training_problems(
             yield problem, solved, list(raw)
             if mode == "learn":
                 knowledge = knowledge_at(raw)
-                executor = Executor(knowledge.network) if knowledge.chain.complete else None
+                executor = CycleGuard(Executor(knowledge.network)) if knowledge.chain.complete else None
 
 
 def curve_settings(spec: Spec, seed: int, every: int, problems: int, mode: str) -> CurveSettings:

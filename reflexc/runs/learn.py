@@ -83,6 +83,7 @@ def learn(
     settings = simulator_settings(spec)
     budget = int(settings.get("step_budget", 200))  # type: ignore[call-overload]
     threshold = float(spec.parameters["restart_fraction"])
+    check_from = int(spec.parameters["check_from"])
     rng = random.Random(f"reflexc:explore:{seed}")
     sim = RoverSim(spec, settings)
     raw: list[RawTransition] = []
@@ -142,7 +143,7 @@ def learn(
                     done += 1
                     spent += 1
                     readings = result.after
-                    if chosen is not None:
+                    if chosen is not None and knowledge.transitions >= check_from:
                         moves += 1
                         verdict = contradicted(spec, predictions, t)
                         if verdict is not None:

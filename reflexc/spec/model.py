@@ -147,6 +147,10 @@ PARAMETERS: Mapping[str, tuple[ParamValue, str]] = {
         "re-run generalization, trees and compilation on a contradicted movement",
     ),
     "restart_fraction": (0.3, "share of contradicted movements past which the data are discarded"),
+    "check_from": (
+        1500,
+        "transitions the knowledge must be learned from before reflexc learn checks movements against it",
+    ),
     "fallback": ("", "action when no layer matches and the goal does not hold ('' = none)"),
     "cycle_escape": ("", "action Controller.act issues to break a limit cycle ('' = none)"),
     "cycle_escape_moves": (2, "how many times in a row Controller.act issues it"),
