@@ -96,3 +96,15 @@ def test_interrupted_write_leaves_nothing(tmp_path: Path) -> None:
             handle.write(line() + "\n")
             raise KeyboardInterrupt
     assert list(tmp_path.iterdir()) == []
+
+
+def test_written_file_has_the_usual_permissions(tmp_path: Path) -> None:
+    import os
+
+    umask = os.umask(0o022)
+    try:
+        with AtomicWriter(tmp_path / "log.jsonl") as handle:
+            handle.write(line() + "\n")
+    finally:
+        os.umask(umask)
+    assert (tmp_path / "log.jsonl").stat().st_mode & 0o777 == 0o644

@@ -237,6 +237,10 @@ class AtomicWriter:
         if self._raw is not None:
             self._raw.close()
         if exc_type is None:
+            # mkstemp makes the file private (0600); give it the mode a plain open() would.
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(self._tmp, 0o666 & ~umask)
             os.replace(self._tmp, self.path)
         else:
             os.unlink(self._tmp)
