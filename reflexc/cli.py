@@ -10,11 +10,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import Progress
 from rich.table import Table
 
 from reflexc import __version__
 from reflexc.errors import ReflexcError
+from reflexc.progress import progress_bar
 
 console = Console(stderr=True)
 out = Console()
@@ -27,16 +28,7 @@ def _load_spec(path: str):  # type: ignore[no-untyped-def]
 
 
 def _progress() -> Progress:
-    return Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[info]}"),
-        TimeElapsedColumn(),
-        console=console,
-        transient=False,
-        disable=not console.is_terminal,
-    )
+    return progress_bar(console)
 
 
 def cmd_check(args: argparse.Namespace) -> int:

@@ -7,6 +7,7 @@ without depending on each other.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence, Union
@@ -125,6 +126,12 @@ class Literal:
         return f"{self.sensor}{self.op}{self.values[0]}"
 
 
+@functools.lru_cache(maxsize=64)
+def sensor_index(sensors: tuple[str, ...]) -> Mapping[str, int]:
+    """Sensor name -> position in a state, built once per sensor tuple (patterns are tested per record)."""
+    return {name: i for i, name in enumerate(sensors)}
+
+
 @dataclass(frozen=True)
 class Pattern:
     """A conjunction of literals; a sensor that is not named is `*` (pre) or `**` (post)."""
@@ -138,7 +145,7 @@ class Pattern:
         return None
 
     def holds(self, sensors: Sequence[str], state: State) -> bool:
-        index = {name: i for i, name in enumerate(sensors)}
+        index = sensor_index(tuple(sensors))
         return all(lit.holds(state[index[lit.sensor]]) for lit in self.literals)
 
     def __str__(self) -> str:

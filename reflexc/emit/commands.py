@@ -17,39 +17,15 @@ from reflexc.emit.diff import diff_networks
 from reflexc.emit.dot import render, trace_dot, write_diagrams
 from reflexc.errors import Position, ReflexcError
 from reflexc.ir import Network
-from reflexc.plan.store import KNOWLEDGE_VERSION, network_from_dict
+from reflexc.plan.store import read_knowledge
 
 console = Console(stderr=True)
 out = Console()
 
 
 def load_knowledge(directory: str | Path) -> tuple[dict[str, Any], Network]:
-    """knowledge.json of a compiled directory, as the document and its network."""
-    path = Path(directory) / "knowledge.json"
-    again = "run `reflexc compile SPEC -o DIR` to write it"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ReflexcError(f"{path}: no such file; {again}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ReflexcError(f"{path}: cannot read it ({exc}); {again}") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ReflexcError(
-            f"not valid JSON ({exc.msg}); {again} again", Position(str(path), exc.lineno, exc.colno)
-        ) from None
-    if not isinstance(doc, dict) or doc.get("reflexc_knowledge") != KNOWLEDGE_VERSION:
-        found = doc.get("reflexc_knowledge") if isinstance(doc, dict) else None
-        raise ReflexcError(
-            f"{path}: knowledge version {found!r} is not supported (expected {KNOWLEDGE_VERSION}); {again} again"
-        )
-    try:
-        network = network_from_dict(doc["network"])
-        doc["chain"]["steps"]  # noqa: B018 - the plan diagram needs it; fail here, with the file named
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ReflexcError(f"{path}: not a reflexc knowledge file (bad {exc}); {again} again") from None
-    return doc, network
+    """knowledge.json of a compiled directory, as the document and its network (with a chain)."""
+    return read_knowledge(directory, need_chain=True)
 
 
 def read_trace(path: str | Path, network: Network) -> tuple[list[str | None], list[bool]]:

@@ -10,26 +10,14 @@ from reflexc.emit.python import emit_python
 from reflexc.errors import ReflexcError
 from reflexc.ir import Network
 from reflexc.logs.jsonl import write_text_atomic
-from reflexc.plan.store import load_network
+from reflexc.plan.store import read_knowledge
 
 _AGAIN = "run `reflexc compile SPEC -o DIR` to write it"
 
 
 def read_network(directory: str | Path) -> Network:
     """The network in DIRECTORY/knowledge.json; ReflexcError saying what to do when there is none."""
-    path = Path(directory) / "knowledge.json"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ReflexcError(f"{path}: no such file; {_AGAIN}") from None
-    except IsADirectoryError:
-        raise ReflexcError(f"{path}: is a directory, not a knowledge file; {_AGAIN}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ReflexcError(f"{path}: cannot read it ({exc}); {_AGAIN} again") from None
-    try:
-        return load_network(text, str(path))
-    except (AttributeError, IndexError) as exc:  # JSON of another shape than load_network expects
-        raise ReflexcError(f"{path}: not a reflexc knowledge file ({exc}); {_AGAIN} again") from None
+    return read_knowledge(directory)[1]
 
 
 def emit_controller(directory: str | Path, output: str | Path | None = None) -> Path:

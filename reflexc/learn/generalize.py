@@ -6,7 +6,7 @@ from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from reflexc.ir import ANY, EQ, NE, UNCHANGED, Literal, Operator, Pattern, Record, Value
+from reflexc.ir import ANY, EQ, NE, UNCHANGED, Literal, Operator, Pattern, Record, Value, sensor_index
 from reflexc.spec.model import HIGH, LOW, Spec
 
 # Thresholds are spec parameters (reflexc.spec.model.PARAMETERS, docs/spec-language.md).
@@ -58,7 +58,7 @@ def event_explains(spec: Spec, record: Record) -> str | None:
         explicit = [lit for lit in post.literals if lit.op not in (ANY, UNCHANGED)]
         if not explicit:
             continue
-        index = {n: i for i, n in enumerate(names)}
+        index = sensor_index(names)
         if all(lit.holds(record.after[index[lit.sensor]]) for lit in explicit) and any(
             record.after[index[lit.sensor]] != record.before[index[lit.sensor]] for lit in explicit
         ):

@@ -22,27 +22,16 @@ from rich.tree import Tree as RichTree
 from reflexc.errors import ReflexcError
 from reflexc.ir import Layer, Leaf, Network, Node, SensorIR, State, Value, quantize_readings
 from reflexc.learn.trees import tree_size
+from reflexc.plan import store
 from reflexc.plan.executor import Decision, Executor
-from reflexc.plan.store import load_network
 
 out = Console()
 
 
 def read_knowledge(directory: str | Path) -> tuple[Network, dict[str, Any]]:
     """The network of DIR/knowledge.json and the document's chain section."""
-    path = Path(directory) / "knowledge.json"
-    again = f"run `reflexc compile SPEC -o {directory}` first"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ReflexcError(f"{path}: no such file; {again}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ReflexcError(f"{path}: cannot read it ({exc}); {again}") from None
-    network = load_network(text, str(path))
-    chain = json.loads(text).get("chain")  # valid JSON: load_network parsed it already
-    if not isinstance(chain, dict) or not isinstance(chain.get("steps"), list):
-        raise ReflexcError(f"{path}: not a reflexc knowledge file (no chain section); recompile it")
-    return network, chain
+    doc, network = store.read_knowledge(directory, need_chain=True)
+    return network, doc["chain"]
 
 
 # ---- inspect ---------------------------------------------------------------------------

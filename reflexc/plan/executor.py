@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from reflexc.ir import Layer, Leaf, Network, Node, Split, State, Value, quantize_readings
+from reflexc.ir import Layer, Leaf, Literal, Network, Node, Split, State, Value, quantize_readings
 
 
 @dataclass(frozen=True)
@@ -31,8 +31,8 @@ class Executor:
     def quantize(self, readings: Mapping[str, float]) -> State:
         return quantize_readings(self.network.sensors, readings)
 
-    def _holds(self, layer_literals: object, state: State) -> bool:
-        return all(lit.holds(state[self._index[lit.sensor]]) for lit in layer_literals)  # type: ignore[attr-defined]
+    def _holds(self, literals: Sequence[Literal], state: State) -> bool:
+        return all(lit.holds(state[self._index[lit.sensor]]) for lit in literals)
 
     def _walk(self, node: Node, state: State) -> tuple[str | None, list[str]]:
         path: list[str] = []

@@ -27,7 +27,8 @@ class Knowledge:
     tree_notes: tuple[tuple[str, str], ...]  # (layer name, note)
 
 
-def _layer_rows(spec: Spec, records: Sequence[Record], step: ChainStep, in_context: bool) -> list[Row]:
+def _layer_rows(spec: Spec, records: Sequence[Record], step: ChainStep) -> list[Row]:
+    """The tries of low-level actions from the states where the chain pursues this subgoal."""
     names = spec.sensor_names
     k = names.index(step.literal.sensor)
     low = {a.name for a in spec.actions if a.level == LOW}
@@ -35,7 +36,7 @@ def _layer_rows(spec: Spec, records: Sequence[Record], step: ChainStep, in_conte
     for r in records:
         if r.action not in low or step.literal.holds(r.before[k]):
             continue
-        if in_context and not step.condition.holds(names, r.before):
+        if not step.condition.holds(names, r.before):
             continue
         success = step.literal.holds(r.after[k]) and event_explains(spec, r) is None
         rows.append(Row(r.before, r.action, success))
@@ -51,7 +52,7 @@ def _tree_for(spec: Spec, records: Sequence[Record], step: ChainStep) -> tuple[T
     params = spec.parameters
     min_samples = int(params["tree_min_samples"])
     features = [(i, s.name) for i, s in enumerate(spec.sensors)]
-    rows = _layer_rows(spec, records, step, in_context=True)
+    rows = _layer_rows(spec, records, step)
     default = step.operator.actions[0] if step.operator.actions else None
     successes = sum(r.success for r in rows)
     if successes < min_samples:

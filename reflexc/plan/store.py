@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
-from reflexc.errors import ReflexcError
+from reflexc.errors import Position, ReflexcError
 from reflexc.ir import (
     Layer,
     Leaf,
@@ -178,14 +179,50 @@ def network_from_dict(d: dict[str, Any]) -> Network:
     )
 
 
-def load_network(text: str, source: str = "knowledge.json") -> Network:
+def parse_knowledge(
+    text: str, source: str = "knowledge.json", again: str = "recompile it"
+) -> tuple[dict[str, Any], Network]:
+    """A knowledge.json text as its document and network; a ReflexcError naming `source` and
+    ending in `again` (what to do) for anything else."""
     try:
         doc = json.loads(text)
-        if doc.get("reflexc_knowledge") != KNOWLEDGE_VERSION:
-            raise ReflexcError(
-                f"{source}: knowledge version {doc.get('reflexc_knowledge')!r} is not supported "
-                f"(expected {KNOWLEDGE_VERSION}); recompile it"
-            )
-        return network_from_dict(doc["network"])
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
-        raise ReflexcError(f"{source}: not a reflexc knowledge file ({exc}); recompile it") from None
+    except json.JSONDecodeError as exc:
+        raise ReflexcError(
+            f"not a reflexc knowledge file: not valid JSON ({exc.msg}); {again}",
+            Position(source, exc.lineno, exc.colno),
+        ) from None
+    if not isinstance(doc, dict):
+        raise ReflexcError(f"{source}: not a reflexc knowledge file (a JSON object was expected); {again}")
+    if doc.get("reflexc_knowledge") != KNOWLEDGE_VERSION:
+        raise ReflexcError(
+            f"{source}: knowledge version {doc.get('reflexc_knowledge')!r} is not supported "
+            f"(expected {KNOWLEDGE_VERSION}); {again}"
+        )
+    try:
+        return doc, network_from_dict(doc["network"])
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
+        raise ReflexcError(f"{source}: not a reflexc knowledge file (bad {exc}); {again}") from None
+
+
+def load_network(text: str, source: str = "knowledge.json") -> Network:
+    return parse_knowledge(text, source)[1]
+
+
+def read_knowledge(directory: str | Path, need_chain: bool = False) -> tuple[dict[str, Any], Network]:
+    """DIRECTORY/knowledge.json as its document and network, for the commands that read a
+    compiled directory; every error names the file and says to compile first."""
+    path = Path(directory) / "knowledge.json"
+    again = f"run `reflexc compile SPEC -o {directory}` first"
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ReflexcError(f"{path}: no such file; {again}") from None
+    except IsADirectoryError:
+        raise ReflexcError(f"{path}: is a directory, not a knowledge file; {again}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ReflexcError(f"{path}: cannot read it ({exc}); {again}") from None
+    doc, network = parse_knowledge(text, str(path), again)
+    chain = doc.get("chain")
+    if need_chain and (not isinstance(chain, dict) or not isinstance(chain.get("steps"), list)):
+        raise ReflexcError(f"{path}: not a reflexc knowledge file (no chain section); {again}")
+    return doc, network

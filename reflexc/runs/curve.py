@@ -13,7 +13,6 @@ import csv
 import io
 import json
 import multiprocessing
-import os
 import random
 import signal
 import sys
@@ -499,7 +498,6 @@ _STYLE: dict[str, dict[str, object]] = {
     "oracle": {"color": "#1e8449", "linestyle": "--", "marker": "^", "label": "scripted, true state"},
     "qlearning": {"color": "#b03a2e", "linestyle": "-.", "marker": "s", "label": "tabular Q-learning"},
 }
-PICTURE_FORMATS = {".svg": "svg", ".png": "png"}
 
 
 def plot_curve(checkpoints: Sequence[Checkpoint], path: str | Path, title: str | None = None) -> Path:
@@ -507,12 +505,12 @@ def plot_curve(checkpoints: Sequence[Checkpoint], path: str | Path, title: str |
 
     Written atomically as .png or .svg (by suffix), with bytes that depend only on the checkpoints.
     """
-    import matplotlib
     from matplotlib.figure import Figure
 
+    from reflexc.sim.render import FORMATS, save_figure
+
     p = Path(path)
-    fmt = PICTURE_FORMATS.get(p.suffix.lower())
-    if fmt is None:
+    if p.suffix.lower() not in FORMATS:
         raise ReflexcError(f"{p}: the curve is drawn as .svg or .png, not {p.suffix or 'no suffix'!r}")
     fig = Figure(figsize=(7.2, 5.6))
     top, bottom = fig.subplots(2, 1, sharex=True)
@@ -534,23 +532,4 @@ def plot_curve(checkpoints: Sequence[Checkpoint], path: str | Path, title: str |
     bottom.grid(True, linewidth=0.3)
     if title:
         top.set_title(title, fontsize=9)
-    metadata: dict[str, str | None] = (
-        {"Date": None, "Creator": "reflexc.runs.curve"}
-        if fmt == "svg"
-        else {"Software": "reflexc.runs.curve"}
-    )
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".part", dir=p.parent)
-    try:
-        # Without a fixed hash salt and metadata the SVG carries random ids and a date.
-        with (
-            os.fdopen(fd, "wb") as handle,
-            matplotlib.rc_context({"svg.hashsalt": "reflexc", "svg.fonttype": "none"}),
-        ):
-            fig.savefig(handle, format=fmt, metadata=metadata, bbox_inches="tight", dpi=110)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, p)
-    except BaseException:
-        os.unlink(tmp)
-        raise
-    return p
+    return save_figure(fig, p, creator="reflexc.runs.curve")

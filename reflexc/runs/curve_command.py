@@ -9,10 +9,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from reflexc.logs.jsonl import write_text_atomic
+from reflexc.progress import progress_bar
 from reflexc.runs.curve import (
     MODES,
     Checkpoint,
@@ -112,16 +112,7 @@ def run_curve(spec: Spec, args: argparse.Namespace, console: Console) -> int:
     settings = curve_settings(spec, args.seed, args.every, args.problems, args.mode)
     wanted = max(0, args.max_problems // max(1, args.every))
     kept: list[Checkpoint] = []
-    progress = Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[info]}"),
-        TimeElapsedColumn(),
-        console=console,
-        transient=False,
-        disable=not console.is_terminal,
-    )
+    progress = progress_bar(console)
 
     def on_checkpoint(c: Checkpoint, finished: list[Checkpoint]) -> None:
         kept[:] = finished

@@ -241,8 +241,8 @@ def draw_episode(
         ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, frameon=False)
 
 
-def _save_atomic(fig: Figure, path: str | os.PathLike[str]) -> Path:
-    """Save `fig` whole or not at all, with bytes that depend only on what was drawn."""
+def save_figure(fig: Figure, path: str | os.PathLike[str], creator: str = "reflexc.sim.render") -> Path:
+    """Save `fig` as .svg or .png, whole or not at all, with bytes that depend only on what was drawn."""
     p = Path(path)
     fmt = FORMATS.get(p.suffix.lower())
     if fmt is None:
@@ -250,9 +250,7 @@ def _save_atomic(fig: Figure, path: str | os.PathLike[str]) -> Path:
     # Without these the SVG carries a date and random element ids, and the PNG matplotlib's
     # version: identical episodes would give different files.
     metadata: dict[str, str | None] = (
-        {"Date": None, "Creator": "reflexc.sim.render"}
-        if fmt == "svg"
-        else {"Software": "reflexc.sim.render"}
+        {"Date": None, "Creator": creator} if fmt == "svg" else {"Software": creator}
     )
     p.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".part", dir=p.parent)
@@ -287,7 +285,7 @@ def render_episode(
     fig = Figure(figsize=(6.4, 4.6))
     ax = fig.add_subplot()
     draw_episode(ax, problem, trajectory, marks, title)
-    return _save_atomic(fig, path)
+    return save_figure(fig, path)
 
 
 def render_side_by_side(episodes: Sequence[Panel], path: str | os.PathLike[str]) -> Path:
@@ -303,7 +301,7 @@ def render_side_by_side(episodes: Sequence[Panel], path: str | os.PathLike[str])
     axes = fig.subplots(1, n, squeeze=False)[0]
     for i, (ax, (problem, trajectory, marks, title)) in enumerate(zip(axes, episodes)):
         draw_episode(ax, problem, trajectory, marks, _title(title), legend=i == n - 1)
-    return _save_atomic(fig, path)
+    return save_figure(fig, path)
 
 
 def record_episode(
