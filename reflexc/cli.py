@@ -226,14 +226,29 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def _learn(spec, args: argparse.Namespace, out_dir: Path) -> object:  # type: ignore[no-untyped-def]
     from reflexc.logs.jsonl import AtomicWriter, header, transition_line
+    from reflexc.plan.network import Knowledge
+    from reflexc.runs.curve import LoopPoint, eval_seeds, learned_score
     from reflexc.runs.learn import Round, learn
 
+    fault, fault_at = getattr(args, "fault", None), getattr(args, "fault_at", None)
+    curve_problems = int(getattr(args, "curve", 0) or 0)
+    points: list[LoopPoint] = []
     with _progress() as progress:
         task = progress.add_task("learning", total=args.transitions, info="")
 
         def on_round(r: Round) -> None:
             how = "knowledge-oriented" if r.complete else "random (no complete chain yet)"
-            progress.update(task, completed=r.transitions, info=f"last round {how}, {r.solved} solved")
+            progress.update(task, completed=r.spent, info=f"last round {how}, {r.solved} solved")
+
+        def on_knowledge(spent: int, knowledge: Knowledge) -> None:
+            if not curve_problems:
+                return
+            progress.update(task, info=f"measuring the controller at {spent} on {curve_problems} problems")
+            faulty = fault is not None and fault_at is not None and spent >= fault_at
+            score = learned_score(
+                spec, knowledge, eval_seeds(args.seed, curve_problems), fault if faulty else None
+            )
+            points.append(LoopPoint(spent, knowledge.transitions, faulty, score))
 
         raw, knowledge, rounds = learn(
             spec,
@@ -243,8 +258,9 @@ def _learn(spec, args: argparse.Namespace, out_dir: Path) -> object:  # type: ig
             args.round_size,
             args.explore,
             on_round,
-            getattr(args, "fault", None),
-            getattr(args, "fault_at", None),
+            fault,
+            fault_at,
+            on_knowledge,
         )
     for r in rounds:
         if r.event:
@@ -261,8 +277,33 @@ def _learn(spec, args: argparse.Namespace, out_dir: Path) -> object:  # type: ig
         f"log in {out_dir}/transitions.jsonl"
     )
     _write_outputs(spec, knowledge, out_dir)
+    if points:
+        _write_loop_curve(
+            points, out_dir, fault_at if fault else None, [r.spent for r in rounds if "restart" in r.event]
+        )
     _check_chain(knowledge, args.allow_partial)
     return knowledge
+
+
+def _write_loop_curve(points, out_dir: Path, fault_at: int | None, restarts: list[int]) -> None:  # type: ignore[no-untyped-def]
+    from reflexc.logs.jsonl import write_text_atomic
+    from reflexc.runs.curve import loop_curve_json, plot_loop_curve
+
+    write_text_atomic(out_dir / "loop_curve.json", loop_curve_json(points))
+    picture = plot_loop_curve(points, out_dir / "loop_curve.png", fault_at, restarts)
+    table = Table(title="the controller after each re-learning, on fresh problems")
+    for column in ("transitions made", "learned from", "robot", "success", "movements per solved"):
+        table.add_column(column, justify="right")
+    for q in points:
+        table.add_row(
+            str(q.spent),
+            str(q.kept),
+            "faulty" if q.faulty else "healthy",
+            f"{q.learned.success_rate:.0%} ({q.learned.solved}/{q.learned.problems})",
+            f"{q.learned.mean_movements:.1f}" if q.learned.solved else "-",
+        )
+    console.print(table)
+    console.print(f"learning curve: {picture} (and {out_dir}/loop_curve.json)", highlight=False)
 
 
 def cmd_learn(args: argparse.Namespace) -> int:
@@ -280,9 +321,17 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_learning_options(p: argparse.ArgumentParser, transitions: int) -> None:
+def _add_learning_options(p: argparse.ArgumentParser, transitions: int, curve: int = 0) -> None:
     p.add_argument(
         "--transitions", type=int, default=transitions, help=f"transitions in all (default {transitions})"
+    )
+    p.add_argument(
+        "--curve",
+        type=int,
+        default=curve,
+        metavar="N",
+        help="after every re-learning, run the controller.py emitted then on N fresh problems and draw "
+        f"success against transitions in DIR/loop_curve.png (default {curve}{': off' if not curve else ''})",
     )
     p.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
     p.add_argument(
@@ -402,7 +451,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="`reflexc learn`, then `reflexc evaluate` of the emitted controller.py against a random one.",
     )
     p.add_argument("spec")
-    _add_learning_options(p, 3000)
+    _add_learning_options(p, 3000, curve=20)
     p.add_argument("--problems", type=int, default=40, help="fresh problems to evaluate on (default 40)")
     p.add_argument("-o", "--output", default="build/demo", help="output directory (default build/demo)")
     p.set_defaults(func=cmd_demo)

@@ -130,3 +130,21 @@ def test_emitted_module_and_executor_give_the_same_outcomes_problem_by_problem(c
     policies = {"module": ModulePolicy(load_controller(build)), "executor": CycleGuard(Executor(network))}
     module, executor = evaluate(spec, policies, problems=3, seed=11)
     assert module.episodes == executor.episodes
+
+
+def test_learn_draws_the_loop_curve_of_every_relearned_controller(tmp_path: Path) -> None:
+    out = tmp_path / "loop"
+    done = reflexc(
+        "learn", SPEC, "--transitions", "700", "--random-first", "400", "--round-size", "150",
+        "--seed", "2", "--curve", "2", "--allow-partial", "-o", str(out),
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    curve = json.loads((out / "loop_curve.json").read_text())
+    points = curve["points"]
+    # one point per compilation: after the 400 random ones, then after each round of 150
+    assert [p["spent"] for p in points] == [400, 550, 700]
+    for p in points:
+        assert p["kept"] == p["spent"] and not p["faulty"]
+        assert p["learned"]["problems"] == 2 and 0 <= p["learned"]["solved"] <= 2
+    assert (out / "loop_curve.png").read_bytes()[:4] == b"\x89PNG"
+    assert "the controller after each re-learning" in done.stdout + done.stderr

@@ -112,20 +112,24 @@ def eval_seeds(seed: int, problems: int) -> list[int]:
     return [problem_seed(EVAL_STREAM, seed, i) for i in range(problems)]
 
 
-def _run(spec: Spec, make: Callable[[RoverSim], Policy], seeds: Sequence[int]) -> Score:
+def _run(
+    spec: Spec, make: Callable[[RoverSim], Policy], seeds: Sequence[int], fault: str | None = None
+) -> Score:
     sim = RoverSim(spec, simulator_settings(spec))
+    sim.set_fault(fault)
     policy = make(sim)
     return score([run_episode(spec, sim, policy, s) for s in seeds])
 
 
-def _learned_score(spec: Spec, knowledge: Knowledge, seeds: Sequence[int]) -> Score:
-    """Emit the knowledge, import the emitted file in isolation, and run that."""
+def learned_score(spec: Spec, knowledge: Knowledge, seeds: Sequence[int], fault: str | None = None) -> Score:
+    """Emit the knowledge, import the emitted file in isolation, and run that (on a robot with
+    `fault`, reflexc.sim.FAULTS, when one is given)."""
     with tempfile.TemporaryDirectory(prefix="reflexc-curve-") as tmp:
         path = Path(tmp) / "controller.py"
         path.write_text(emit_python(knowledge.network), encoding="utf-8")
         module = load_controller(path)
         try:
-            return _run(spec, lambda sim: ModulePolicy(module), seeds)
+            return _run(spec, lambda sim: ModulePolicy(module), seeds, fault)
         finally:
             sys.modules.pop(module.__name__, None)
 
@@ -159,7 +163,7 @@ def _evaluate_checkpoint(spec: Spec, task: _Task, references: tuple[Score, Score
         task.solved_in_training,
         knowledge.chain.complete,
         len(knowledge.network.layers),
-        _learned_score(spec, knowledge, seeds),
+        learned_score(spec, knowledge, seeds),
         references[0],
         references[1],
         qlearning_score(spec, len(task.raw), task.seed, seeds),
@@ -532,4 +536,61 @@ def plot_curve(checkpoints: Sequence[Checkpoint], path: str | Path, title: str |
     bottom.grid(True, linewidth=0.3)
     if title:
         top.set_title(title, fontsize=9)
+    return save_figure(fig, p, creator="reflexc.runs.curve")
+
+
+@dataclass(frozen=True)
+class LoopPoint:
+    """One re-learning of `reflexc learn`, measured: the controller emitted then, on fresh problems."""
+
+    spent: int  # transitions made so far, discarded ones included
+    kept: int  # transitions the knowledge was learned from
+    faulty: bool  # whether the robot had its fault by then
+    learned: Score
+
+
+def loop_curve_json(points: Sequence[LoopPoint]) -> str:
+    rows = [
+        {**asdict(p), "learned": {**asdict(p.learned), "success_rate": p.learned.success_rate}}
+        for p in points
+    ]
+    return json.dumps({"reflexc_loop_curve": CURVE_FORMAT, "points": rows}, indent=1) + "\n"
+
+
+def plot_loop_curve(
+    points: Sequence[LoopPoint], path: str | Path, fault_at: int | None = None, restarts: Sequence[int] = ()
+) -> Path:
+    """Success and movements per solved problem of each re-learned controller, against the
+    transitions made so far; the fault (if any) and every discarding of the data marked."""
+    from matplotlib.figure import Figure
+
+    from reflexc.sim.render import FORMATS, save_figure
+
+    p = Path(path)
+    if p.suffix.lower() not in FORMATS:
+        raise ReflexcError(f"{p}: the curve is drawn as .svg or .png, not {p.suffix or 'no suffix'!r}")
+    fig = Figure(figsize=(7.2, 5.0))
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    xs = [q.spent for q in points]
+    style = _STYLE["learned"]
+    top.plot(xs, [100 * q.learned.success_rate for q in points], markersize=4, linewidth=1.2, **style)  # type: ignore[arg-type]
+    moves = [q.learned.mean_movements if q.learned.solved else float("nan") for q in points]
+    bottom.plot(xs, moves, markersize=4, linewidth=1.2, **style)  # type: ignore[arg-type]
+    for ax in (top, bottom):
+        if fault_at is not None:
+            ax.axvline(fault_at, color="#b03a2e", linestyle="--", linewidth=1)
+        for x in restarts:
+            ax.axvline(x, color="#ca6f1e", linestyle=":", linewidth=1)
+        ax.grid(True, linewidth=0.3)
+    top.set_ylabel("problems solved (%)")
+    top.set_ylim(-3, 103)
+    marks = ["each point: the controller.py re-learned then, on fresh problems"]
+    if fault_at is not None:
+        marks.append("dashed: fault applied")
+    if restarts:
+        marks.append("dotted: data discarded")
+    top.set_title("; ".join(marks), fontsize=8)
+    bottom.set_ylabel("movements per solved problem")
+    bottom.set_xlabel("transitions made (reflexc learn)")
+    bottom.set_ylim(bottom=0)
     return save_figure(fig, p, creator="reflexc.runs.curve")

@@ -71,6 +71,7 @@ def learn(
     on_round: Callable[[Round], None] | None = None,
     fault: str | None = None,
     fault_at: int | None = None,
+    on_knowledge: Callable[[int, Knowledge], None] | None = None,
 ) -> tuple[list[RawTransition], Knowledge, list[Round]]:
     """Make `transitions` movements in all: `random_first` at random, then rounds of `round_size`.
 
@@ -78,7 +79,8 @@ def learn(
     than the spec's `restart_fraction` of the last CHECK_WINDOW checked ones were contradicted,
     the robot or its world has changed: the data are discarded and learning starts again
     with random movements (the paper's Fig. 9). With `fault`, the simulated robot gets that
-    fault (reflexc.sim.FAULTS) once `fault_at` movements have been made.
+    fault (reflexc.sim.FAULTS) once `fault_at` movements have been made. `on_knowledge` is
+    called with (transitions made in all, the knowledge) after every compilation.
     """
     settings = simulator_settings(spec)
     budget = int(settings.get("step_budget", 200))  # type: ignore[call-overload]
@@ -175,6 +177,8 @@ def learn(
                     on_round(rounds[-1])
                 continue
         knowledge = compile_raw(spec, raw) if raw else None
+        if knowledge is not None and on_knowledge is not None:
+            on_knowledge(spent, knowledge)
         if on_round is not None:
             on_round(rounds[-1])
     if knowledge is None:
