@@ -86,7 +86,8 @@ def plot(results: list[dict[str, object]], path: str) -> None:
         cps = res["checkpoints"]
         assert isinstance(cps, list)
         ax.plot([c["spent"] for c in cps], [100 * c["success"] for c in cps], "o-", color="tab:blue")
-        ax.axvline(int(res["fault_at"]), color="tab:red", linestyle="--", linewidth=1)  # type: ignore[call-overload]
+        if res["fault"] != "none":
+            ax.axvline(int(res["fault_at"]), color="tab:red", linestyle="--", linewidth=1)  # type: ignore[call-overload]
         events = res["events"]
         assert isinstance(events, list)
         for e in events:

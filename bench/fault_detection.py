@@ -2,22 +2,25 @@
 
     .venv/bin/python bench/fault_detection.py --transitions 3000 --seed 1 --problems 8
 
-Compiles knowledge from random movements of the healthy rover, then drives the rover with
-that knowledge (through the limit-cycle guard) on the same training problems, healthy and
-with each fault of reflexc.sim.FAULTS, and prints how many of the checked movements the
-learned outcome table contradicts. A fault is detectable where its share stands clear of
-the healthy one and of the spec's restart_fraction.
+Compiles knowledge from random movements of the healthy rover, emits its controller.py,
+then drives the rover with that module's own `Controller.act` on the same training problems,
+healthy and with each fault of reflexc.sim.FAULTS. It prints the Controller's own counts
+(`checks`, `discrepancies`) and after how many movements its `needs_relearning` first held.
+A fault is detectable where its share stands clear of the healthy one and of the spec's
+restart_fraction.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
+from pathlib import Path
 
-from reflexc.logs.jsonl import RawTransition
-from reflexc.plan.executor import CycleGuard, Executor
+from reflexc.emit import emit_python
 from reflexc.runs.collect import TRAIN_STREAM, collect, problem_seed
-from reflexc.runs.learn import compile_raw, contradicted
+from reflexc.runs.evaluate import load_controller
+from reflexc.runs.learn import compile_raw
 from reflexc.sim import FAULTS, RoverSim
 from reflexc.spec import load_spec
 
@@ -32,33 +35,41 @@ def main() -> int:
     args = ap.parse_args()
     spec = load_spec(args.spec)
     knowledge = compile_raw(spec, list(collect(spec, args.transitions, args.seed)))
-    predictions = knowledge.network.metadata["predictions"]
-    assert isinstance(predictions, dict)
-    print(f"restart_fraction {spec.parameters['restart_fraction']}")
-    print(f"{'fault':<14} {'checked':>8} {'contradicted':>13} {'share':>6}")
+    tmp = tempfile.TemporaryDirectory(prefix="reflexc-faults-")
+    path = Path(tmp.name) / "controller.py"
+    path.write_text(emit_python(knowledge.network), encoding="utf-8")
+    module = load_controller(path)
+    print(f"restart_fraction {module.RESTART_FRACTION}, at least {module.MIN_CHECKS} checks")
+    print(
+        f"{'fault':<14} {'movements':>9} {'checked':>8} {'contradicted':>13} {'share':>6} {'flagged after':>14}"
+    )
     for fault in (None, *sorted(FAULTS)):
         sim = RoverSim(spec)
         sim.set_fault(fault)
-        guard = CycleGuard(Executor(knowledge.network))
-        checked = bad = 0
+        controller = module.Controller()
+        movements = 0
+        flagged = None
         for problem in range(args.problems):
             readings = sim.reset(problem_seed(TRAIN_STREAM, 99, problem))
-            guard.reset()
-            for step in range(args.steps):
-                action = guard(readings)
+            controller.reset()
+            for _ in range(args.steps):
+                action = controller.act(readings)
                 if action is None:
                     break
-                result = sim.execute(action)
-                verdict = contradicted(
-                    spec, predictions, RawTransition(0, step, result.before, action, result.after)
-                )
-                if verdict is not None:
-                    checked += 1
-                    bad += verdict
-                readings = result.after
+                readings = sim.execute(action).after
+                movements += action in module.ACTIONS and action in ("TL", "TR", "MF", "MB")
+                if flagged is None and controller.needs_relearning:
+                    flagged = movements
                 if sim.solved:
                     break
-        print(f"{fault or 'none':<14} {checked:>8} {bad:>13} {bad / max(checked, 1):>6.1%}", flush=True)
+        controller.step(readings)  # the last movement ends
+        checked, bad = controller.checks, controller.discrepancies
+        print(
+            f"{fault or 'none':<14} {movements:>9} {checked:>8} {bad:>13} {bad / max(checked, 1):>6.1%}"
+            f" {'-' if flagged is None else flagged:>14}",
+            flush=True,
+        )
+    tmp.cleanup()
     return 0
 
 

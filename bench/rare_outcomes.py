@@ -144,7 +144,7 @@ class RareOutcomeTest:
         del self.events[: -self.window]
         self.recent.append((surprising, 1.0 - keep))
         del self.recent[: -self.window]
-        if self.alpha > 0 and len(self.recent) == self.window:
+        if len(self.recent) == self.window:
             observed = sum(s for s, _ in self.recent)
             expected = sum(chance for _, chance in self.recent)
             self.p_value = poisson_tail(observed, expected)
