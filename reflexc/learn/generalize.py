@@ -330,8 +330,12 @@ def _generalize_group(
         # Different movements make the same change from different states (forward onto a
         # target ahead, back onto one behind); pooling them hides what each needs. Each
         # action gets its own conditions, and the chain uses those of the action that,
-        # under its conditions, makes the change most reliably.
+        # under its conditions, makes the change most reliably. An action with fewer than
+        # `min_support` positives competes only when none has that many: conditions from two
+        # positives hold in both by chance (backing up "turned to the target" only when at
+        # it, seen twice in 400 random movements, took the turning layer over).
         best: tuple[float, int, str, list[Literal], list[Candidate]] | None = None
+        supported = any(counts[a] >= int(params["min_support"]) for a in actions)
         for action in actions:
             pos_a = [r for r in positives if r.action == action]
             tries_a = [(r, ok) for r, ok in tries if r.action == action]
@@ -342,11 +346,13 @@ def _generalize_group(
             held = [ok for r, ok in tries_a if Pattern(tuple(pre_a)).holds(spec.sensor_names, r.before)]
             rate = sum(held) / len(held) if held else 0.0
             notes.append(f"{action}: {len(pos_a)} positives, rate {rate:.2f} under {Pattern(tuple(pre_a))}")
-            key = (rate, len(pos_a), action)
+            key = rate
+            if supported and len(pos_a) < int(params["min_support"]):
+                key = rate - 2.0  # below every supported action
             if designer.get(name, (None, []))[0] == action:
-                key = (2.0, len(pos_a), action)  # the designer named this movement
-            if best is None or (key[0], key[1]) > (best[0], best[1]):
-                best = (rate, len(pos_a), action, pre_a, cand_a)
+                key = 2.0  # the designer named this movement: above every other
+            if best is None or (key, len(pos_a)) > (best[0], best[1]):
+                best = (key, len(pos_a), action, pre_a, cand_a)
         assert best is not None
         pre, candidates = best[3], best[4]
         named = designer.get(name, (None, []))[0]
