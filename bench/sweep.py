@@ -21,7 +21,7 @@ from reflexc.logs.jsonl import quantize_transition
 from reflexc.plan.network import compile_knowledge
 from reflexc.runs.collect import collect
 from reflexc.runs.evaluate import ModulePolicy, evaluate, load_controller, random_policy
-from reflexc.runs.learn import learn
+from reflexc.runs.learn import STRATEGIES, learn
 from reflexc.spec import load_spec
 
 
@@ -43,6 +43,9 @@ def main() -> int:
     ap.add_argument("--explore", type=float, default=0.2, help="learn mode: share of random commands")
     ap.add_argument("--random-first", type=int, default=1000, help="learn mode: random transitions first")
     ap.add_argument("--round-size", type=int, default=500, help="learn mode: transitions per round")
+    ap.add_argument(
+        "--strategy", choices=sorted(STRATEGIES), default="loop", help="learn mode: how to explore"
+    )
     args = ap.parse_args()
     spec = load_spec(args.spec)
     if args.generalizer:
@@ -64,7 +67,15 @@ def main() -> int:
                 records = [quantize_transition(sensors, t) for t in raw[:size]]
                 knowledge = compile_knowledge(spec, records)
             else:
-                _, knowledge, _ = learn(spec, size, seed, args.random_first, args.round_size, args.explore)
+                _, knowledge, _ = learn(
+                    spec,
+                    size,
+                    seed,
+                    args.random_first,
+                    args.round_size,
+                    args.explore,
+                    strategy=args.strategy,
+                )
             with tempfile.TemporaryDirectory() as tmp:
                 path = Path(tmp) / "controller.py"
                 path.write_text(emit_python(knowledge.network))

@@ -232,7 +232,7 @@ def _learn(spec, args: argparse.Namespace, out_dir: Path) -> object:  # type: ig
         task = progress.add_task("learning", total=args.transitions, info="")
 
         def on_round(r: Round) -> None:
-            how = "knowledge-oriented" if r.complete else "random (no complete chain yet)"
+            how = "with a complete chain" if r.complete else "no complete chain yet"
             progress.update(task, completed=r.transitions, info=f"last round {how}, {r.solved} solved")
 
         raw, knowledge, rounds = learn(
@@ -245,6 +245,7 @@ def _learn(spec, args: argparse.Namespace, out_dir: Path) -> object:  # type: ig
             on_round,
             getattr(args, "fault", None),
             getattr(args, "fault_at", None),
+            args.strategy,
         )
     for r in rounds:
         if r.event:
@@ -257,7 +258,8 @@ def _learn(spec, args: argparse.Namespace, out_dir: Path) -> object:  # type: ig
     knowledge_rounds = sum(r.complete for r in rounds)
     console.print(
         f"learned from {len(raw)} transitions: {min(args.random_first, args.transitions)} random, then "
-        f"{len(rounds)} rounds ({knowledge_rounds} knowledge-oriented, explore {args.explore:.0%}); "
+        f"{len(rounds)} rounds ({knowledge_rounds} knowledge-oriented, explore {args.explore:.0%}, "
+        f"strategy {args.strategy}); "
         f"log in {out_dir}/transitions.jsonl"
     )
     _write_outputs(spec, knowledge, out_dir)
@@ -281,6 +283,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _add_learning_options(p: argparse.ArgumentParser, transitions: int) -> None:
+    from reflexc.runs.learn import STRATEGIES
+
     p.add_argument(
         "--transitions", type=int, default=transitions, help=f"transitions in all (default {transitions})"
     )
@@ -299,6 +303,12 @@ def _add_learning_options(p: argparse.ArgumentParser, transitions: int) -> None:
         type=float,
         default=0.2,
         help="share of random commands while moving by the knowledge (default 0.2; 1.0 = random only)",
+    )
+    p.add_argument(
+        "--strategy",
+        choices=sorted(STRATEGIES),
+        default="loop",
+        help="; ".join(f"{name}: {what}" for name, what in STRATEGIES.items()) + " (default loop)",
     )
 
 
@@ -361,7 +371,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="the loop of the paper's Fig. 9 in the simulator: move, learn, compile, repeat",
         description=(
             "Random movements until a complete chain to the goal exists, then movements chosen by the "
-            "knowledge (with a share of random ones), re-learning from all data after every round. "
+            "knowledge (with a share of random ones), re-learning from all data after every round; "
+            "--strategy directed spends the movements where the data are thin (docs/learning.md). "
             "Writes the log, knowledge.json, report.md, controller.py and diagrams."
         ),
     )

@@ -100,9 +100,17 @@ def outcome_table(spec: Spec, records: Sequence[Record]) -> dict[str, list[Value
     return table
 
 
-def compile_knowledge(spec: Spec, records: Sequence[Record]) -> Knowledge:
-    """Generalize, chain back from the goal, learn one tree per learned layer, build the network."""
-    gen = generalize(spec, records)
+def compile_knowledge(
+    spec: Spec, records: Sequence[Record], operators_from: Sequence[Record] | None = None
+) -> Knowledge:
+    """Generalize, chain back from the goal, learn one tree per learned layer, build the network.
+
+    With `operators_from`, the operators are generalized from those records alone (movements
+    chosen at random), while the chain's ordering tests, the trees and the outcome table use
+    all `records`: movements chosen by the knowledge or by try counts visit states far from
+    uniformly, and the contrast tests read that as conditions (docs/learning.md).
+    """
+    gen = generalize(spec, records if operators_from is None else operators_from)
     chain = backward_chain(spec, gen.operators, records)
     layers: list[Layer] = []
     notes: list[tuple[str, str]] = []

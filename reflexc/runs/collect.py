@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import random
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from reflexc.logs.jsonl import RawTransition
@@ -40,9 +40,11 @@ def collect(
     on_step: Callable[[CollectStats], None] | None = None,
     stats: CollectStats | None = None,
     fault: str | None = None,
+    choices: Callable[[Mapping[str, float]], Sequence[str]] | None = None,
 ) -> Iterator[RawTransition]:
     """Pick actions uniformly at random (the paper's Step 1); a new problem when one is solved
-    or after the simulator's step budget."""
+    or after the simulator's step budget. With `choices`, among the actions it names for the
+    readings at hand rather than among all."""
     stats = stats if stats is not None else CollectStats()
     sim = RoverSim(spec, simulator_settings(spec))
     sim.set_fault(fault)
@@ -52,13 +54,15 @@ def collect(
     goal_sensors = [s.name for s in spec.sensors if s.goal]
     episode = -1
     step = budget
+    readings: Mapping[str, float] = {}
     while stats.transitions < transitions:
         if step >= budget or sim.solved:
             episode += 1
             step = 0
             stats.problems += 1
-            sim.reset(problem_seed(TRAIN_STREAM, seed, episode))
-        result = sim.execute(rng.choice(actions))
+            readings = sim.reset(problem_seed(TRAIN_STREAM, seed, episode))
+        result = sim.execute(rng.choice(actions if choices is None else choices(readings)))
+        readings = result.after
         t = RawTransition(
             episode, step, result.before, result.action, result.after, result.ticks, result.solved
         )

@@ -6,25 +6,40 @@ Once a complete chain exists, reflexc therefore moves by its knowledge (Step 5),
 share `explore` of the commands replaced by random ones so that every action keeps being
 tried in the states the controller actually visits, and re-learns from all data so far
 after every round. `explore=1.0` with no rounds is the paper's random-only baseline.
+
+Strategies (STRATEGIES): "loop" is the above. "directed" spends fewer movements on what is
+known: random movements pick only among the actions that can do something (a high-level
+action whose known precondition fails does nothing); the knowledge is used from the first
+compile on, complete chain or not (where no layer is active, it moves at random); in a
+learned layer's context, an action tried fewer than `explore_tries` times from the current
+value of the layer's subgoal sensor is tried before the layer's tree is followed; and the
+operators are generalized from the random movements alone (docs/learning.md).
 """
 
 from __future__ import annotations
 
 import random
-from collections.abc import Callable, Sequence
+from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
+from reflexc.ir import Layer, Network, State, Value, quantize_readings
 from reflexc.logs.jsonl import RawTransition, quantize_transition
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.plan.network import Knowledge, compile_knowledge
 from reflexc.runs.collect import TRAIN_STREAM, CollectStats, collect, problem_seed, simulator_settings
 from reflexc.sim import RoverSim
-from reflexc.spec.model import Spec
+from reflexc.spec.model import LOW, Spec
 
 # Knowledge checking in the loop: the share of contradicted movements is taken over the last
 # CHECK_WINDOW checked movements, and only once CHECK_MIN of them were checked.
 CHECK_WINDOW = 50
 CHECK_MIN = 30
+
+STRATEGIES = {
+    "loop": "random movements until a complete chain exists, then by the knowledge with a share of random ones",
+    "directed": "random among useful actions, the knowledge from the first compile, untried actions first",
+}
 
 
 @dataclass(frozen=True)
@@ -41,9 +56,55 @@ class Round:
     event: str = ""  # what happened: the fault applied, a restart and why
 
 
-def compile_raw(spec: Spec, raw: Sequence[RawTransition]) -> Knowledge:
+def compile_raw(
+    spec: Spec, raw: Sequence[RawTransition], operators_from: Sequence[RawTransition] | None = None
+) -> Knowledge:
     sensors = spec.sensors_ir()
-    return compile_knowledge(spec, [quantize_transition(sensors, t) for t in raw])
+    basis = None if operators_from is None else [quantize_transition(sensors, t) for t in operators_from]
+    return compile_knowledge(spec, [quantize_transition(sensors, t) for t in raw], basis)
+
+
+def useful_actions(spec: Spec) -> Callable[[Mapping[str, float]], list[str]]:
+    """The actions worth trying at these readings: every low-level one, and each high-level one
+    whose known precondition holds (elsewhere its known transition says it does nothing)."""
+    sensors = spec.sensors_ir()
+    names = spec.sensor_names
+
+    def choices(readings: Mapping[str, float]) -> list[str]:
+        state = quantize_readings(sensors, readings)
+        return [
+            a.name
+            for a in spec.actions
+            if a.level == LOW or a.transition is None or a.transition.pre.holds(names, state)
+        ]
+
+    return choices
+
+
+class TryCounts:
+    """How often each low-level action was tried in each learned layer's context, per value of
+    the layer's subgoal sensor before the try (the value the layer's tree splits on first)."""
+
+    def __init__(self, spec: Spec, network: Network):
+        self.names = spec.sensor_names
+        self.low = [a.name for a in spec.actions if a.level == LOW]
+        self.layers = [layer for layer in network.layers if layer.tree is not None]
+        self.counts: Counter[tuple[int, Value, str]] = Counter()
+
+    def add(self, before: State, action: str) -> None:
+        if action not in self.low:
+            return
+        for layer in self.layers:
+            value = before[self.names.index(layer.subgoal.sensor)]
+            if layer.condition.holds(self.names, before) and not layer.subgoal.holds(value):
+                self.counts[(layer.index, value, action)] += 1
+
+    def least_tried(self, layer: Layer, state: State, wanted: int) -> list[str]:
+        """The actions tried fewest times here, when that is fewer than `wanted` (else none)."""
+        value = state[self.names.index(layer.subgoal.sensor)]
+        tries = {a: self.counts[(layer.index, value, a)] for a in self.low}
+        fewest = min(tries.values())
+        return [a for a in self.low if tries[a] == fewest] if fewest < wanted else []
 
 
 def contradicted(spec: Spec, predictions: dict[str, list[object]], t: RawTransition) -> bool | None:
@@ -71,8 +132,10 @@ def learn(
     on_round: Callable[[Round], None] | None = None,
     fault: str | None = None,
     fault_at: int | None = None,
+    strategy: str = "loop",
 ) -> tuple[list[RawTransition], Knowledge, list[Round]]:
-    """Make `transitions` movements in all: `random_first` at random, then rounds of `round_size`.
+    """Make `transitions` movements in all: `random_first` at random, then rounds of `round_size`,
+    the way `strategy` (STRATEGIES) says.
 
     Every knowledge-chosen movement is checked against the learned outcome table; when more
     than the spec's `restart_fraction` of the last CHECK_WINDOW checked ones were contradicted,
@@ -94,6 +157,20 @@ def learn(
     window: list[bool] = []
     random_left = min(random_first, transitions)
     knowledge: Knowledge | None = None
+    if strategy not in STRATEGIES:
+        raise ValueError(f"unknown strategy {strategy!r}; one of {', '.join(STRATEGIES)}")
+    directed = strategy == "directed"
+    wanted = int(spec.parameters["explore_tries"])
+    useful = useful_actions(spec) if directed else None
+    sensors = spec.sensors_ir()
+    at_random: list[bool] = []  # per kept transition: made in a random phase
+
+    def pick(readings: Mapping[str, float]) -> str:
+        return rng.choice(spec.action_names if useful is None else useful(readings))
+
+    def compile_now() -> Knowledge:
+        basis = [t for t, r in zip(raw, at_random) if r] if directed else None
+        return compile_raw(spec, raw, basis)
 
     def fault_now() -> str | None:
         return fault if fault is not None and fault_at is not None and spent >= fault_at else None
@@ -107,12 +184,14 @@ def learn(
         size = min(round_size if knowledge is not None else random_left, transitions - spent)
         if fault is not None and fault_at is not None and not faulty and spent < fault_at < spent + size:
             size = fault_at - spent  # apply the fault exactly where asked
-        if knowledge is None or not knowledge.chain.complete:
+        by_knowledge = knowledge is not None and (knowledge.chain.complete or (directed and random_left == 0))
+        if not by_knowledge:
             stats = CollectStats()
             # The first random movements use the seed itself, so a loop's start is `collect`'s log.
             batch_seed = seed if spent == 0 else seed * 7919 + spent
-            more = list(collect(spec, size, batch_seed, stats=stats, fault=fault_now()))
+            more = list(collect(spec, size, batch_seed, stats=stats, fault=fault_now(), choices=useful))
             for t in more:
+                at_random.append(True)
                 raw.append(
                     RawTransition(t.episode + episode, t.step, t.before, t.action, t.after, t.ticks, t.solved)
                 )
@@ -121,7 +200,14 @@ def learn(
             random_left = max(random_left - len(more), 0)
             rounds.append(Round(len(raw), False, 0, 0, spent, event=event))
         else:
-            guard = CycleGuard(Executor(knowledge.network))
+            assert knowledge is not None
+            executor = Executor(knowledge.network)
+            guard = CycleGuard(executor)
+            counts = TryCounts(spec, knowledge.network)
+            by_name = {layer.name: layer for layer in knowledge.network.layers}
+            if directed:
+                for t in raw:
+                    counts.add(quantize_transition(sensors, t).before, t.action)
             predictions = knowledge.network.metadata.get("predictions", {})
             assert isinstance(predictions, dict)
             moves = solved = checked = bad = 0
@@ -133,13 +219,31 @@ def learn(
                 for step in range(budget):
                     if done >= size:
                         break
-                    chosen = guard(readings) if rng.random() >= explore else None
-                    action = chosen if chosen is not None else rng.choice(spec.action_names)
+                    chosen: str | None = None
+                    untried: list[str] = []
+                    layer: Layer | None = None
+                    if directed:
+                        state = executor.quantize(readings)
+                        layer = by_name.get(executor.decide_state(state).layer or "")
+                        if layer is not None and layer.tree is not None:
+                            untried = counts.least_tried(layer, state, wanted)
+                    if untried:
+                        action = rng.choice(untried)
+                    elif directed and layer is None:
+                        action = pick(readings)  # beyond what the (partial) chain knows
+                    else:
+                        # A known action's layer (a high-level action) is never explored.
+                        known = layer is not None and layer.tree is None
+                        chosen = guard(readings) if known or rng.random() >= explore else None
+                        action = chosen if chosen is not None else pick(readings)
                     result = sim.execute(action)
                     t = RawTransition(
                         episode, step, result.before, action, result.after, result.ticks, result.solved
                     )
                     raw.append(t)
+                    at_random.append(False)
+                    if directed:
+                        counts.add(quantize_transition(sensors, t).before, action)
                     done += 1
                     spent += 1
                     readings = result.after
@@ -165,18 +269,21 @@ def learn(
                 episode += 1
             if restart:
                 raw = []
+                at_random = []
                 window = []
                 random_left = min(random_first, transitions - spent)
                 event = "; ".join(e for e in (event, restart) if e)
-            rounds.append(Round(len(raw), True, moves, solved, spent, checked, bad, event))
+            rounds.append(
+                Round(len(raw), knowledge.chain.complete, moves, solved, spent, checked, bad, event)
+            )
             if restart:
                 knowledge = None
                 if on_round is not None:
                     on_round(rounds[-1])
                 continue
-        knowledge = compile_raw(spec, raw) if raw else None
+        knowledge = compile_now() if raw else None
         if on_round is not None:
             on_round(rounds[-1])
     if knowledge is None:
-        knowledge = compile_raw(spec, raw)
+        knowledge = compile_now()
     return raw, knowledge, rounds

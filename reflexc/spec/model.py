@@ -151,6 +151,10 @@ PARAMETERS: Mapping[str, tuple[ParamValue, str]] = {
         1500,
         "transitions the knowledge must be learned from before reflexc learn checks movements against it",
     ),
+    "explore_tries": (
+        3,
+        "reflexc learn --strategy directed: tries of each action per layer and subgoal-sensor value before its tree is followed",
+    ),
     "fallback": ("", "action when no layer matches and the goal does not hold ('' = none)"),
     "cycle_escape": ("", "action Controller.act issues to break a limit cycle ('' = none)"),
     "cycle_escape_moves": (2, "how many times in a row Controller.act issues it"),
