@@ -29,12 +29,16 @@ from reflexc.spec import load_spec
 TARGET = 0.95
 
 
-def run(job: tuple[str, str | None, int, int, int, int, int]) -> dict[str, object]:
-    spec_path, fault, transitions, fault_at, seed, problems, round_size = job
+def run(job: tuple[str, str | None, int, int, int, int, int, int, str, int]) -> dict[str, object]:
+    spec_path, fault, transitions, fault_at, seed, problems, round_size, random_first, strategy, every = job
     spec = load_spec(spec_path)
     checkpoints: list[dict[str, object]] = []
+    last = [-every]
 
     def measure(spent: int, knowledge: Knowledge) -> None:
+        if spent - last[0] < every and spent != fault_at:
+            return  # measure about every `every` transitions, and right at the fault
+        last[0] = spent
         now = fault if fault is not None and spent >= fault_at else None
         score = learned_score(spec, knowledge, eval_seeds(seed, problems), fault=now)
         checkpoints.append(
@@ -51,7 +55,9 @@ def run(job: tuple[str, str | None, int, int, int, int, int]) -> dict[str, objec
         spec,
         transitions,
         seed,
+        random_first=random_first,
         round_size=round_size,
+        strategy=strategy,
         fault=fault,
         fault_at=fault_at if fault else None,
         on_knowledge=measure,
@@ -111,6 +117,11 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--problems", type=int, default=40)
     ap.add_argument("--round-size", type=int, default=500)
+    ap.add_argument("--random-first", type=int, default=1000)
+    ap.add_argument("--strategy", default="loop", help="reflexc learn --strategy")
+    ap.add_argument(
+        "--every", type=int, default=0, help="measure at most every this many transitions (0: each)"
+    )
     ap.add_argument("--faults", nargs="+", default=["none", *FAULTS], help="'none': a healthy run")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--json", help="write the results to this JSON file")
@@ -128,6 +139,9 @@ def main() -> int:
             args.seed,
             args.problems,
             args.round_size,
+            args.random_first,
+            args.strategy,
+            args.every,
         )
         for f in args.faults
     ]

@@ -240,9 +240,13 @@ def _learn(spec, args: argparse.Namespace, out_dir: Path) -> object:  # type: ig
             how = "with a complete chain" if r.complete else "no complete chain yet"
             progress.update(task, completed=r.spent, info=f"last round {how}, {r.solved} solved")
 
+        measured = [-args.curve_every]  # transitions at the last measurement
+
         def on_knowledge(spent: int, knowledge: Knowledge) -> None:
-            if not curve_problems:
+            due = spent - measured[0] >= args.curve_every or spent >= args.transitions or spent == fault_at
+            if not curve_problems or not due:
                 return
+            measured[0] = spent
             progress.update(task, info=f"measuring the controller at {spent} on {curve_problems} problems")
             faulty = fault is not None and fault_at is not None and spent >= fault_at
             score = learned_score(
@@ -339,13 +343,20 @@ def _add_learning_options(p: argparse.ArgumentParser, transitions: int, curve: i
     )
     p.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
     p.add_argument(
-        "--random-first",
+        "--curve-every",
         type=int,
-        default=1000,
-        help="random movements before the knowledge is used (default 1000)",
+        default=500,
+        metavar="T",
+        help="with --curve: measure at most once every T transitions, and at the end (default 500)",
     )
     p.add_argument(
-        "--round-size", type=int, default=500, help="transitions between re-learnings (default 500)"
+        "--random-first",
+        type=int,
+        default=400,
+        help="random movements before the knowledge is used (default 400; the paper's loop: 1000)",
+    )
+    p.add_argument(
+        "--round-size", type=int, default=100, help="transitions between re-learnings (default 100)"
     )
     p.add_argument(
         "--explore",
@@ -356,8 +367,9 @@ def _add_learning_options(p: argparse.ArgumentParser, transitions: int, curve: i
     p.add_argument(
         "--strategy",
         choices=sorted(STRATEGIES),
-        default="loop",
-        help="; ".join(f"{name}: {what}" for name, what in STRATEGIES.items()) + " (default loop)",
+        default="directed",
+        help="; ".join(f"{name}: {what}" for name, what in STRATEGIES.items())
+        + " (default directed; the paper's loop: --strategy loop --random-first 1000 --round-size 500)",
     )
 
 

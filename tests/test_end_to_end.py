@@ -136,7 +136,7 @@ def test_learn_draws_the_loop_curve_of_every_relearned_controller(tmp_path: Path
     out = tmp_path / "loop"
     done = reflexc(
         "learn", SPEC, "--transitions", "700", "--random-first", "400", "--round-size", "150",
-        "--seed", "2", "--curve", "2", "--allow-partial", "-o", str(out),
+        "--seed", "2", "--curve", "2", "--curve-every", "100", "--allow-partial", "-o", str(out),
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     curve = json.loads((out / "loop_curve.json").read_text())
