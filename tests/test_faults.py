@@ -44,3 +44,19 @@ def test_outcome_table_contradicts_what_it_never_saw() -> None:
     assert contradicted(SPEC, {"TL|target_angle|+": ["+", "0"]}, t) is True
     assert contradicted(SPEC, {"TL|target_angle|+": ["+", "0", "-"]}, t) is False
     assert contradicted(SPEC, {}, t) is None
+
+
+def test_the_loop_notices_swapped_turns_and_starts_again() -> None:
+    from dataclasses import replace
+
+    from reflexc.runs.learn import learn
+    from reflexc.spec.model import Parameters
+
+    spec = replace(SPEC, parameters=Parameters({**SPEC.parameters.values, "check_from": 600}))
+    _, _, rounds = learn(
+        spec, 1500, 1, random_first=400, round_size=100, strategy="directed", fault="swap_turns", fault_at=900
+    )
+    restarts = [r for r in rounds if "restart" in r.event]
+    assert restarts, [r.event for r in rounds if r.event]
+    assert all(r.spent > 900 for r in restarts)  # never before the fault
+    assert restarts[0].transitions == 0  # the data were discarded

@@ -157,6 +157,8 @@ def learn(
     episode = 0
     faulty = False
     window: list[bool] = []
+    freeze = bool(spec.parameters["check_first_table"])
+    reference: dict[str, list[object]] | None = None  # with freeze: the table movements are checked against
     random_left = min(random_first, transitions)
     knowledge: Knowledge | None = None
     if strategy not in STRATEGIES:
@@ -212,6 +214,10 @@ def learn(
                     counts.add(quantize_transition(sensors, t).before, t.action)
             predictions = knowledge.network.metadata.get("predictions", {})
             assert isinstance(predictions, dict)
+            if freeze and knowledge.transitions >= check_from:
+                # Check against the first table learned from check_from transitions: the later
+                # ones are learned from the movements being checked, and take a fault in.
+                reference = predictions = reference if reference is not None else predictions
             moves = solved = checked = bad = 0
             done = 0
             restart = ""
@@ -270,6 +276,7 @@ def learn(
                         break
                 episode += 1
             if restart:
+                reference = None
                 raw = []
                 at_random = []
                 window = []

@@ -147,6 +147,10 @@ PARAMETERS: Mapping[str, tuple[ParamValue, str]] = {
         "re-run generalization, trees and compilation on a contradicted movement",
     ),
     "restart_fraction": (0.3, "share of contradicted movements past which the data are discarded"),
+    "check_first_table": (
+        True,
+        "reflexc learn checks movements against the first outcome table learned from check_from transitions, not the latest",
+    ),
     "check_from": (
         1500,
         "transitions the knowledge must be learned from before reflexc learn checks movements against it",
