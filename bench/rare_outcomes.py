@@ -18,9 +18,9 @@ statistical alternative and measures whether it separates those faults from a he
   within the window counts once); over the last `--window` checked movements the count of
   surprising ones is compared with a Poisson count whose mean is the summed expected chances.
 
-It learns with `reflexc learn`, drives the rover by the knowledge (with the limit-cycle
-guard) on training problems, healthy and with each fault, and prints the smallest chance the
-test reached. A usable test needs the healthy minimum well above every fault's.
+It learns as `reflexc learn` does by default (the directed strategy), drives the rover by
+the knowledge (with the limit-cycle guard) on training problems, healthy and with each
+fault, and prints the smallest chance the test reached. A usable test needs the healthy minimum well above every fault's.
 """
 
 from __future__ import annotations
@@ -160,6 +160,9 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 3])
     ap.add_argument("--problems", type=int, default=30, help="driven training problems per fault")
     ap.add_argument("--steps", type=int, default=200, help="commands per problem at most")
+    ap.add_argument("--strategy", default="directed", help="reflexc learn --strategy")
+    ap.add_argument("--random-first", type=int, default=400)
+    ap.add_argument("--round-size", type=int, default=100)
     ap.add_argument("--window", type=int, default=60)
     ap.add_argument("--unseen", type=float, default=0.2)
     args = ap.parse_args()
@@ -167,7 +170,9 @@ def main() -> int:
     sensors = spec.sensors_ir()
     print(f"{'seed':>4} {'fault':<14} {'checked':>8} {'surprising':>11} {'least chance':>13}")
     for seed in args.seeds:
-        raw, knowledge, _ = learn(spec, args.transitions, seed)
+        raw, knowledge, _ = learn(
+            spec, args.transitions, seed, random_first=400, round_size=100, strategy="directed"
+        )
         network = knowledge.network
         records = [quantize_transition(sensors, t) for t in raw]
         table = rare_outcome_table(spec, network, records, args.unseen)

@@ -431,10 +431,12 @@ def build_parser() -> argparse.ArgumentParser:
         "learn",
         help="the loop of the paper's Fig. 9 in the simulator: move, learn, compile, repeat",
         description=(
-            "Random movements until a complete chain to the goal exists, then movements chosen by the "
-            "knowledge (with a share of random ones), re-learning from all data after every round; "
-            "--strategy directed spends the movements where the data are thin (docs/learning.md). "
-            "Writes the log, knowledge.json, report.md, controller.py and diagrams."
+            "The paper's Fig. 9 in the simulator: random movements, then movements chosen by the "
+            "knowledge (untried actions first in each layer's situation, some at random), re-learning "
+            "from all data after every round and checking every knowledge-chosen movement; when too many "
+            "contradict the knowledge, the data are discarded and learning starts again "
+            "(docs/learning.md). Writes the log, knowledge.json, report.md, controller.py and diagrams; "
+            "with --curve, the success of each re-learned controller."
         ),
     )
     p.add_argument("spec")
