@@ -171,7 +171,12 @@ def main() -> int:
     print(f"{'seed':>4} {'fault':<14} {'checked':>8} {'surprising':>11} {'least chance':>13}")
     for seed in args.seeds:
         raw, knowledge, _ = learn(
-            spec, args.transitions, seed, random_first=400, round_size=100, strategy="directed"
+            spec,
+            args.transitions,
+            seed,
+            random_first=args.random_first,
+            round_size=args.round_size,
+            strategy=args.strategy,
         )
         network = knowledge.network
         records = [quantize_transition(sensors, t) for t in raw]
