@@ -224,7 +224,26 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_learning_options(args: argparse.Namespace) -> None:
+    """The numbers `reflexc learn` and `demo` take, each within its range, before any work."""
+    limits = [
+        ("--transitions", args.transitions, 1, "at least one movement to learn from"),
+        ("--random-first", args.random_first, 0, "0 or more random movements"),
+        ("--round-size", args.round_size, 1, "at least one movement per round"),
+        ("--curve", args.curve, 0, "0 (no curve) or the number of problems per point"),
+        ("--curve-every", args.curve_every, 1, "at least one transition between points"),
+    ]
+    if getattr(args, "fault_at", None) is not None:
+        limits.append(("--fault-at", args.fault_at, 0, "0 or more transitions"))
+    for option, value, least, what in limits:
+        if value < least:
+            raise ReflexcError(f"{option} {value}: give {what}")
+    if not 0.0 <= args.explore <= 1.0:
+        raise ReflexcError(f"--explore {args.explore}: give a share between 0 and 1")
+
+
 def _learn(spec, args: argparse.Namespace, out_dir: Path) -> object:  # type: ignore[no-untyped-def]
+    _check_learning_options(args)
     from reflexc.logs.jsonl import AtomicWriter, header, transition_line
     from reflexc.plan.network import Knowledge
     from reflexc.runs.curve import LoopPoint, eval_seeds, learned_score

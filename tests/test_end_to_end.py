@@ -148,3 +148,22 @@ def test_learn_draws_the_loop_curve_of_every_relearned_controller(tmp_path: Path
         assert p["learned"]["problems"] == 2 and 0 <= p["learned"]["solved"] <= 2
     assert (out / "loop_curve.png").read_bytes()[:4] == b"\x89PNG"
     assert "the controller after each re-learning" in done.stdout + done.stderr
+
+
+@pytest.mark.parametrize(
+    ("option", "message"),
+    [
+        (["--transitions", "0"], "--transitions 0: give at least one movement"),
+        (["--round-size", "0"], "--round-size 0: give at least one movement per round"),
+        (["--curve", "-2"], "--curve -2: give 0 (no curve)"),
+        (["--explore", "1.5"], "--explore 1.5: give a share between 0 and 1"),
+    ],
+)
+def test_learn_refuses_numbers_out_of_range_before_any_work(
+    tmp_path: Path, option: list[str], message: str
+) -> None:
+    out = tmp_path / "never"
+    done = reflexc("learn", SPEC, *option, "-o", str(out))
+    assert done.returncode != 0
+    assert message in done.stderr and "Traceback" not in done.stderr
+    assert not out.exists()
