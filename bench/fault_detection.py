@@ -57,7 +57,7 @@ def main() -> int:
                 if action is None:
                     break
                 readings = sim.execute(action).after
-                movements += action in module.ACTIONS and action in ("TL", "TR", "MF", "MB")
+                movements += action in ("TL", "TR", "MF", "MB")
                 if flagged is None and controller.needs_relearning:
                     flagged = movements
                 if sim.solved:

@@ -112,10 +112,8 @@ class RareOutcomeTest:
     sensors: tuple[str, ...]
     history: tuple[bool, ...]  # per sensor: a history sensor is never checked
     window: int
-    alpha: float
     recent: list[tuple[bool, float]] = field(default_factory=list)  # (surprising, its expected chance)
     events: list[object] = field(default_factory=list)  # per recent movement: its surprise, or None
-    alarm: bool = False  # latched: once raised, it stays
     p_value: float = 1.0  # of the last full window
 
     def check(self, layer: int, action: str, before: Sequence[Value], after: Sequence[Value]) -> bool | None:
@@ -148,8 +146,6 @@ class RareOutcomeTest:
             observed = sum(s for s, _ in self.recent)
             expected = sum(chance for _, chance in self.recent)
             self.p_value = poisson_tail(observed, expected)
-            if self.p_value < self.alpha:
-                self.alarm = True
         return surprising
 
 
@@ -192,7 +188,6 @@ def main() -> int:
                 tuple(s.name for s in spec.sensors),
                 tuple(s.history for s in spec.sensors),
                 args.window,
-                0.0,
             )
             least, checked, surprising = 1.0, 0, 0
             for problem in range(args.problems):

@@ -504,24 +504,26 @@ _STYLE: dict[str, dict[str, object]] = {
 }
 
 
-def plot_curve(checkpoints: Sequence[Checkpoint], path: str | Path, title: str | None = None) -> Path:
-    """Fig. 14 style: success rate, and mean movements per solved problem, against training transitions.
-
-    Written atomically as .png or .svg (by suffix), with bytes that depend only on the checkpoints.
-    """
+def _curve_figure(
+    path: str | Path,
+    height: float,
+    xs: Sequence[int],
+    series: Sequence[tuple[Sequence[Score], str]],
+    xlabel: str,
+) -> tuple[Path, Any, Any, Any]:
+    """The two panels both curves draw: success (%) on top, movements per solved problem below,
+    one line per (scores, _STYLE name) against `xs`. Returns (path, figure, top, bottom)."""
     from matplotlib.figure import Figure
 
-    from reflexc.sim.render import FORMATS, save_figure
+    from reflexc.sim.render import FORMATS
 
     p = Path(path)
     if p.suffix.lower() not in FORMATS:
         raise ReflexcError(f"{p}: the curve is drawn as .svg or .png, not {p.suffix or 'no suffix'!r}")
-    fig = Figure(figsize=(7.2, 5.6))
+    fig = Figure(figsize=(7.2, height))
     top, bottom = fig.subplots(2, 1, sharex=True)
-    xs = [c.transitions for c in checkpoints]
-    for name in REFERENCES:
+    for scores, name in series:
         style = _STYLE[name]
-        scores = [c.score(name) for c in checkpoints]
         top.plot(xs, [100 * s.success_rate for s in scores], markersize=4, linewidth=1.2, **style)  # type: ignore[arg-type]
         # A controller that solved nothing has no mean: leave a gap rather than plot a 0.
         moves = [s.mean_movements if s.solved else float("nan") for s in scores]
@@ -529,11 +531,24 @@ def plot_curve(checkpoints: Sequence[Checkpoint], path: str | Path, title: str |
     top.set_ylabel("problems solved (%)")
     top.set_ylim(-3, 103)
     top.grid(True, linewidth=0.3)
-    top.legend(loc="center right", fontsize=7, frameon=False)
     bottom.set_ylabel("movements per solved problem")
-    bottom.set_xlabel("training transitions (records)")
+    bottom.set_xlabel(xlabel)
     bottom.set_ylim(bottom=0)
     bottom.grid(True, linewidth=0.3)
+    return p, fig, top, bottom
+
+
+def plot_curve(checkpoints: Sequence[Checkpoint], path: str | Path, title: str | None = None) -> Path:
+    """Fig. 14 style: success rate, and mean movements per solved problem, against training transitions.
+
+    Written atomically as .png or .svg (by suffix), with bytes that depend only on the checkpoints.
+    """
+    from reflexc.sim.render import save_figure
+
+    series = [([c.score(name) for c in checkpoints], name) for name in REFERENCES]
+    xs = [c.transitions for c in checkpoints]
+    p, fig, top, _ = _curve_figure(path, 5.6, xs, series, "training transitions (records)")
+    top.legend(loc="center right", fontsize=7, frameon=False)
     if title:
         top.set_title(title, fontsize=9)
     return save_figure(fig, p, creator="reflexc.runs.curve")
@@ -562,35 +577,20 @@ def plot_loop_curve(
 ) -> Path:
     """Success and movements per solved problem of each re-learned controller, against the
     transitions made so far; the fault (if any) and every discarding of the data marked."""
-    from matplotlib.figure import Figure
+    from reflexc.sim.render import save_figure
 
-    from reflexc.sim.render import FORMATS, save_figure
-
-    p = Path(path)
-    if p.suffix.lower() not in FORMATS:
-        raise ReflexcError(f"{p}: the curve is drawn as .svg or .png, not {p.suffix or 'no suffix'!r}")
-    fig = Figure(figsize=(7.2, 5.0))
-    top, bottom = fig.subplots(2, 1, sharex=True)
     xs = [q.spent for q in points]
-    style = _STYLE["learned"]
-    top.plot(xs, [100 * q.learned.success_rate for q in points], markersize=4, linewidth=1.2, **style)  # type: ignore[arg-type]
-    moves = [q.learned.mean_movements if q.learned.solved else float("nan") for q in points]
-    bottom.plot(xs, moves, markersize=4, linewidth=1.2, **style)  # type: ignore[arg-type]
+    series = [([q.learned for q in points], "learned")]
+    p, fig, top, bottom = _curve_figure(path, 5.0, xs, series, "transitions made (reflexc learn)")
     for ax in (top, bottom):
         if fault_at is not None:
             ax.axvline(fault_at, color="#b03a2e", linestyle="--", linewidth=1)
         for x in restarts:
             ax.axvline(x, color="#ca6f1e", linestyle=":", linewidth=1)
-        ax.grid(True, linewidth=0.3)
-    top.set_ylabel("problems solved (%)")
-    top.set_ylim(-3, 103)
     marks = ["each point: the controller.py re-learned then, on fresh problems"]
     if fault_at is not None:
         marks.append("dashed: fault applied")
     if restarts:
         marks.append("dotted: data discarded")
     top.set_title("; ".join(marks), fontsize=8)
-    bottom.set_ylabel("movements per solved problem")
-    bottom.set_xlabel("transitions made (reflexc learn)")
-    bottom.set_ylim(bottom=0)
     return save_figure(fig, p, creator="reflexc.runs.curve")
