@@ -8,6 +8,12 @@ healthy and with each fault of reflexc.sim.FAULTS. It prints the Controller's ow
 (`checks`, `discrepancies`) and after how many movements its `needs_relearning` first held.
 A fault is detectable where its share stands clear of the healthy one and of the spec's
 restart_fraction.
+
+`--strategy directed` takes the knowledge from `reflexc learn`'s defaults instead (400
+random movements, directed rounds of 100). The last column averages per problem: each
+problem's own share (problems with at least 5 checks), the largest mean over 10 problems in
+a row. Contradictions come in bursts within a problem (one obstacle, one limit cycle); a
+fault shows in every problem.
 """
 
 from __future__ import annotations
@@ -20,9 +26,18 @@ from pathlib import Path
 from reflexc.emit import emit_python
 from reflexc.runs.collect import TRAIN_STREAM, collect, problem_seed
 from reflexc.runs.evaluate import load_controller
-from reflexc.runs.learn import compile_raw
+from reflexc.runs.learn import compile_raw, learn
 from reflexc.sim import FAULTS, RoverSim
 from reflexc.spec import load_spec
+
+PROBLEM_MIN_CHECKS = 5
+
+
+def rolling_max(values: list[float], n: int) -> float:
+    """The largest mean of `n` consecutive values (of all of them when fewer)."""
+    if len(values) <= n:
+        return sum(values) / len(values) if values else 0.0
+    return max(sum(values[i : i + n]) / n for i in range(len(values) - n + 1))
 
 
 def main() -> int:
@@ -30,11 +45,19 @@ def main() -> int:
     ap.add_argument("--spec", default="specs/rover.rfx")
     ap.add_argument("--transitions", type=int, default=3000)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument(
+        "--strategy", choices=["random", "directed"], default="random", help="how the knowledge was learned"
+    )
     ap.add_argument("--problems", type=int, default=8)
     ap.add_argument("--steps", type=int, default=150, help="commands per problem at most")
     args = ap.parse_args()
     spec = load_spec(args.spec)
-    knowledge = compile_raw(spec, list(collect(spec, args.transitions, args.seed)))
+    if args.strategy == "random":
+        knowledge = compile_raw(spec, list(collect(spec, args.transitions, args.seed)))
+    else:
+        _, knowledge, _ = learn(
+            spec, args.transitions, args.seed, random_first=400, round_size=100, strategy="directed"
+        )
     tmp = tempfile.TemporaryDirectory(prefix="reflexc-faults-")
     path = Path(tmp.name) / "controller.py"
     path.write_text(emit_python(knowledge.network), encoding="utf-8")
@@ -42,6 +65,7 @@ def main() -> int:
     print(f"restart_fraction {module.RESTART_FRACTION}, at least {module.MIN_CHECKS} checks")
     print(
         f"{'fault':<14} {'movements':>9} {'checked':>8} {'contradicted':>13} {'share':>6} {'flagged after':>14}"
+        f" {'per problem, 10 in a row':>25}"
     )
     for fault in (None, *sorted(FAULTS)):
         sim = RoverSim(spec)
@@ -49,7 +73,9 @@ def main() -> int:
         controller = module.Controller()
         movements = 0
         flagged = None
+        shares: list[float] = []  # per problem with at least PROBLEM_MIN_CHECKS checks
         for problem in range(args.problems):
+            before = (controller.checks, controller.discrepancies)
             readings = sim.reset(problem_seed(TRAIN_STREAM, 99, problem))
             controller.reset()
             for _ in range(args.steps):
@@ -62,11 +88,14 @@ def main() -> int:
                     flagged = movements
                 if sim.solved:
                     break
-        controller.step(readings)  # the last movement ends
+            controller.step(readings)  # the problem's last movement ends
+            checks, bad = controller.checks - before[0], controller.discrepancies - before[1]
+            if checks >= PROBLEM_MIN_CHECKS:
+                shares.append(bad / checks)
         checked, bad = controller.checks, controller.discrepancies
         print(
             f"{fault or 'none':<14} {movements:>9} {checked:>8} {bad:>13} {bad / max(checked, 1):>6.1%}"
-            f" {'-' if flagged is None else flagged:>14}",
+            f" {'-' if flagged is None else flagged:>14} {rolling_max(shares, 10):>25.1%}",
             flush=True,
         )
     tmp.cleanup()

@@ -63,3 +63,13 @@ def test_q_learning_policy_answers_every_state_with_an_action() -> None:
 def test_q_learning_policy_needs_training_first() -> None:
     with pytest.raises(ReflexcError, match="before train"):
         QLearning().policy()
+
+
+def test_an_episode_stops_at_its_command_budget() -> None:
+    spec = rover_spec_for_tests()
+    sim = RoverSim(spec, simulator_settings(spec))
+    seed = problem_seed(EVAL_STREAM, 1, 0)
+    whole = run_episode(spec, sim, oracle_policy(spec, sim), seed)
+    assert whole.solved and whole.commands > 5
+    cut = run_episode(spec, sim, oracle_policy(spec, sim), seed, max_commands=5)
+    assert (cut.solved, cut.commands, cut.reason) == (False, 5, "budget")

@@ -100,7 +100,9 @@ def random_policy(spec: Spec, seed: int) -> Policy:
     return lambda readings: rng.choice(actions)
 
 
-def run_episode(spec: Spec, sim: RoverSim, policy: Policy, seed: int) -> Episode:
+def run_episode(
+    spec: Spec, sim: RoverSim, policy: Policy, seed: int, max_commands: int = MAX_COMMANDS
+) -> Episode:
     low = {a.name for a in spec.actions if a.level == LOW}
     sensors = spec.sensors_ir()
     reset = getattr(policy, "reset", None)
@@ -110,7 +112,7 @@ def run_episode(spec: Spec, sim: RoverSim, policy: Policy, seed: int) -> Episode
     commands = movements = 0
     unchanged = 0
     history: list[tuple[object, str]] = []
-    while commands < MAX_COMMANDS:
+    while commands < max_commands:
         action = policy(readings)
         if action is None:
             return Episode(seed, sim.solved, commands, movements, "solved" if sim.solved else "no action")

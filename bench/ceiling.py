@@ -1,0 +1,120 @@
+"""How close to 100% a rover controller can get on these problems: the all-seeing scripted rover
+against the learned controller, problem by problem.
+
+    .venv/bin/python bench/ceiling.py --transitions 600 --seeds 1 2 3 4 5 --problems 200 \
+        --json docs/data/ceiling.json
+
+For each seed: the scripted rover of reflexc.runs.baselines (it sees every obstacle and
+drives the same rover through the same high-level actions) and the emitted controller that
+`reflexc learn --strategy directed --transitions T --random-first 400 --round-size 100`
+writes, on the same fresh problems (`reflexc evaluate --seed S`). Printed per seed: how many
+each solved, which problems each failed and why, and which failures they share. A problem
+the scripted rover fails too is one where the designer-given path planner (PP) leads into a
+gap the rover cannot drive through; no learned controller that uses PP is likely to solve it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+from reflexc.emit import emit_python
+from reflexc.runs.baselines import oracle_policy
+from reflexc.runs.collect import simulator_settings
+from reflexc.runs.curve import eval_seeds
+from reflexc.runs.evaluate import MAX_COMMANDS, Episode, ModulePolicy, load_controller, run_episode
+from reflexc.runs.learn import learn
+from reflexc.sim import RoverSim
+from reflexc.sim.render import render_side_by_side
+from reflexc.spec import load_spec
+from reflexc.spec.model import Spec
+
+
+def failures(episodes: list[Episode]) -> dict[int, str]:
+    return {i: e.reason for i, e in enumerate(episodes) if not e.solved}
+
+
+def draw(spec: Spec, settings: dict[str, object], which: list[str], output: str, max_commands: int) -> int:
+    """The scripted rover's episodes on the named problems, side by side."""
+    panels = []
+    for item in which:
+        seed_text, _, index_text = item.partition(":")
+        if not (seed_text.isdigit() and index_text.isdigit()):
+            print(f"--draw {item}: expected SEED:PROBLEM, two whole numbers such as 3:2", file=sys.stderr)
+            return 2
+        seed, index = int(seed_text), int(index_text)
+        sim = RoverSim(spec, settings)
+        episode = run_episode(
+            spec, sim, oracle_policy(spec, sim), eval_seeds(seed, index + 1)[index], max_commands
+        )
+        title = f"seed {seed} #{index}: " + ("solved" if episode.solved else f"not solved ({episode.reason})")
+        panels.append((sim.problem, list(sim.trajectory), list(sim.marks), title))
+    print(f"wrote {render_side_by_side(panels, output)}")
+    return 0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--spec", default="specs/rover.rfx")
+    ap.add_argument("--transitions", type=int, default=600)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
+    ap.add_argument("--problems", type=int, default=200)
+    ap.add_argument("--max-commands", type=int, default=MAX_COMMANDS, help="commands per problem at most")
+    ap.add_argument("--json", help="write the rows to this JSON file")
+    ap.add_argument(
+        "--draw",
+        nargs="+",
+        metavar="SEED:PROBLEM",
+        help="instead, draw the scripted rover on these problems (problem P of `reflexc evaluate --seed S`)",
+    )
+    ap.add_argument(
+        "-o", "--output", default="scripted_failures.png", help="--draw: the picture (.png or .svg)"
+    )
+    args = ap.parse_args()
+    spec = load_spec(args.spec)
+    settings = simulator_settings(spec)
+    if args.draw:
+        return draw(spec, settings, args.draw, args.output, args.max_commands)
+    rows = []
+    print(f"{'seed':>4} {'scripted':>9} {'learned':>8} {'both failed':>12}  failures (problem: reason)")
+    for seed in args.seeds:
+        problems = eval_seeds(seed, args.problems)
+        sim = RoverSim(spec, settings)
+        scripted = oracle_policy(spec, sim)
+        oracle = failures([run_episode(spec, sim, scripted, s, args.max_commands) for s in problems])
+        _, knowledge, _ = learn(
+            spec, args.transitions, seed, random_first=400, round_size=100, strategy="directed"
+        )
+        with tempfile.TemporaryDirectory(prefix="reflexc-ceiling-") as tmp:
+            path = Path(tmp) / "controller.py"
+            path.write_text(emit_python(knowledge.network), encoding="utf-8")
+            policy = ModulePolicy(load_controller(path))
+            sim = RoverSim(spec, settings)
+            learned = failures([run_episode(spec, sim, policy, s, args.max_commands) for s in problems])
+        both = sorted(set(oracle) & set(learned))
+        n = args.problems
+        print(
+            f"{seed:>4} {n - len(oracle):>5}/{n} {n - len(learned):>4}/{n} {len(both):>12}  "
+            f"scripted {oracle}; learned {learned}",
+            flush=True,
+        )
+        rows.append(
+            {
+                "seed": seed,
+                "problems": n,
+                "transitions": args.transitions,
+                "scripted_failed": {str(k): v for k, v in oracle.items()},
+                "learned_failed": {str(k): v for k, v in learned.items()},
+                "both_failed": both,
+            }
+        )
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1) + "\n", encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
