@@ -62,7 +62,10 @@ def main() -> int:
     path = Path(tmp.name) / "controller.py"
     path.write_text(emit_python(knowledge.network), encoding="utf-8")
     module = load_controller(path)
-    print(f"restart_fraction {module.RESTART_FRACTION}, at least {module.MIN_CHECKS} checks")
+    print(
+        f"RESTART_FRACTION {module.RESTART_FRACTION} of all checks, RELEARN_FRACTION {module.RELEARN_FRACTION}"
+        f" per episode; at least {module.MIN_CHECKS} checks"
+    )
     print(
         f"{'fault':<14} {'movements':>9} {'checked':>8} {'contradicted':>13} {'share':>6} {'flagged after':>14}"
         f" {'per problem, 10 in a row':>25}"

@@ -301,6 +301,16 @@ def _learn(spec, args: argparse.Namespace, out_dir: Path) -> object:  # type: ig
         f"strategy {args.strategy}); "
         f"log in {out_dir}/transitions.jsonl"
     )
+    calibration = knowledge.network.metadata.get("calibration")
+    if isinstance(calibration, dict):
+        console.print(
+            f"controller.py flags a changed robot past {knowledge.network.metadata['relearn_fraction']:.1%} "
+            f"contradicted movements per episode (driving {calibration['problems']} more problems alone it "
+            f"contradicted {float(calibration['episode_mean']):.1%} per problem; relearn_ratio "
+            f"{spec.parameters['relearn_ratio']} x that, at least relearn_floor {spec.parameters['relearn_floor']:.0%})",
+            highlight=False,
+            markup=False,
+        )
     _write_outputs(spec, knowledge, out_dir)
     if points:
         _write_loop_curve(

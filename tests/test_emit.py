@@ -21,6 +21,7 @@ import shutil
 import subprocess
 import sys
 import types
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -493,6 +494,38 @@ def test_knowledge_checks() -> None:
     assert controller.needs_relearning
 
 
+def test_needs_relearning_per_episode_once_enough_episodes_had_checks() -> None:
+    net = fx.rover()
+    module = load(emit_python(replace(net, metadata={**net.metadata, "relearn_fraction": 0.15})))
+    assert (module.RESTART_FRACTION, module.RELEARN_FRACTION, module.EPISODES_NEEDED) == (0.25, 0.15, 5)
+    aiming = dict(rover_readings(), dist=1.0)
+
+    def episode(controller: Any, angles: list[float]) -> tuple[int, int]:
+        controller.reset()
+        before = (controller.checks, controller.discrepancies)
+        for angle in angles:
+            controller.step(dict(aiming, angle=angle))
+        return controller.checks - before[0], controller.discrepancies - before[1]
+
+    one_in_five = [1.0, 0.0, 1.0, 0.0, 1.0, -1.0]  # four movements as predicted, then left from + to -
+    calm = [1.0, 0.0] * 3
+    controller = module.Controller()
+    for n in range(1, 6):
+        assert episode(controller, one_in_five) == (5, 1)
+        # 20% of all checks: under RESTART_FRACTION; over RELEARN_FRACTION once five episodes had 5 checks.
+        assert controller.needs_relearning == (n >= 5 and controller.checks >= module.MIN_CHECKS)
+    # Calm episodes bring the mean below 15% again (five at 20%, four at 0%: 11%).
+    for _ in range(4):
+        assert episode(controller, calm) == (5, 0)
+    assert not controller.needs_relearning
+    # A module without RELEARN_FRACTION (reflexc compile) judges by the share of all checks only.
+    plain = load(emit_python(net)).Controller()
+    assert load(emit_python(net)).RELEARN_FRACTION is None
+    for _ in range(10):
+        assert episode(plain, one_in_five) == (5, 1)
+    assert not plain.needs_relearning
+
+
 def test_no_predictions_no_checks() -> None:
     net = fx.tiny()
     module = load(emit_python(net))
@@ -584,8 +617,8 @@ def test_hostile_names_cannot_change_the_code() -> None:
     top |= {node.name for node in tree.body if isinstance(node, (ast.FunctionDef, ast.ClassDef))}
     assert top == {
         "__all__", "SENSORS", "ACTIONS", "METADATA", "GOAL", "LAYERS", "_SUBGOALS", "_OPERATORS", "FALLBACK",
-        "PREDICTIONS", "RESTART_FRACTION", "MIN_CHECKS", "CYCLE_PERIOD", "CYCLE_REPEATS", "CYCLE_ESCAPE",
-        "CYCLE_ESCAPE_MOVES", "_KNOWN", "_DOMAIN_mode", "_FAST_mode", "_CHECKS",
+        "PREDICTIONS", "RESTART_FRACTION", "MIN_CHECKS", "RELEARN_FRACTION", "EPISODE_WINDOW", "EPISODE_MIN_CHECKS",
+        "EPISODES_NEEDED", "CYCLE_PERIOD", "CYCLE_REPEATS", "CYCLE_ESCAPE", "CYCLE_ESCAPE_MOVES", "_KNOWN", "_DOMAIN_mode", "_FAST_mode", "_CHECKS",
         "ReadingError", "SensorNameError", "_check", "_float", "_outside", "_bad_readings", "_slow_quantize",
         "_quantize", "_LAYER_0_NODES", "_layer_0", "_choose", "decide", "_explain", "_NODES", "_finish", "explain",
         "_traced", "Controller",

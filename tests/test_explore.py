@@ -3,15 +3,25 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
+from reflexc.emit import emit_python
 from reflexc.ir import EQ, Literal, Pattern, Record
 from reflexc.learn.generalize import generalize
 from reflexc.logs.jsonl import quantize_transition
 from reflexc.plan.network import compile_knowledge
-from reflexc.runs.collect import collect
-from reflexc.runs.learn import STRATEGIES, TryCounts, learn, useful_actions
+from reflexc.runs.collect import TRAIN_STREAM, collect, problem_seed
+from reflexc.runs.learn import (
+    STRATEGIES,
+    TryCounts,
+    compile_raw,
+    learn,
+    measure_contradictions,
+    useful_actions,
+)
+from reflexc.sim import RoverSim
 from reflexc.spec import load_spec
 from reflexc.spec.model import LOW, Given
 from tests.toy import toy_records, toy_spec
@@ -161,3 +171,41 @@ def test_reflexc_learn_takes_the_strategy(tmp_path):
     lines = (out / "transitions.jsonl").read_text().splitlines()
     assert len(lines) == 1 + len(raw)  # a header, then the same movements as learn() made
     assert (out / "controller.py").exists()
+
+
+def test_the_controller_threshold_comes_from_what_the_final_controller_contradicts(tmp_path):
+    spec = load_spec(ROVER)
+    _, knowledge, rounds = learn(spec, 400, 1, random_first=200, round_size=100, strategy="directed")
+    measured = knowledge.network.metadata["calibration"]
+    assert measured["problems"] == 20 and 0 < measured["contradicted"] < measured["checked"]
+    fraction = round(min(0.3, max(0.12, 3.0 * measured["episode_mean"])), 4)
+    assert knowledge.network.metadata["relearn_fraction"] == fraction
+    assert knowledge.network.metadata["restart_fraction"] == 0.3  # the test of all checks keeps the spec's
+    source = emit_python(knowledge.network)
+    assert f"RELEARN_FRACTION = {fraction}\n" in source and "RESTART_FRACTION = 0.3\n" in source
+    again = learn(spec, 400, 1, random_first=200, round_size=100, strategy="directed")[1]
+    assert again.network.metadata["calibration"] == measured  # deterministic for a seed
+    # Without calibration problems there is no per-episode test.
+    text = (
+        Path(ROVER)
+        .read_text(encoding="utf-8")
+        .replace("    fallback = ", "    calibrate_problems = 0\n    fallback = ")
+    )
+    path = tmp_path / "rover.rfx"
+    path.write_text(text, encoding="utf-8")
+    plain = learn(load_spec(path), 400, 1, random_first=200, round_size=100, strategy="directed")[1]
+    assert "relearn_fraction" not in plain.network.metadata and "calibration" not in plain.network.metadata
+    assert "RELEARN_FRACTION = None\n" in emit_python(plain.network)
+
+
+def test_measured_contradictions_count_each_problem_once():
+    spec = load_spec(ROVER)
+    knowledge = compile_raw(spec, list(collect(spec, 1500, 1)))
+    seeds = [problem_seed(TRAIN_STREAM, 7, i) for i in range(4)]
+    healthy = measure_contradictions(spec, knowledge, RoverSim(spec), seeds)
+    swapped = RoverSim(spec)
+    swapped.set_fault("swap_turns")
+    faulty = measure_contradictions(spec, knowledge, swapped, seeds)
+    assert healthy.problems == faulty.problems == 4
+    assert healthy.episode_mean is not None and faulty.episode_mean is not None
+    assert faulty.episode_mean > 2 * healthy.episode_mean

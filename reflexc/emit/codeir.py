@@ -126,6 +126,12 @@ class Program:
     predictions: tuple[tuple[str, tuple[Value, ...]], ...]  # "action|sensor|value_before" -> allowed after
     restart_fraction: float
     min_checks: int = 20
+    # needs_relearning's second test (None: none): the mean contradicted share of the last
+    # episode_window episodes with episode_min_checks checks, once episodes_needed had them.
+    relearn_fraction: float | None = None
+    episode_window: int = 10
+    episode_min_checks: int = 5
+    episodes_needed: int = 5
     checks: tuple[CheckCode, ...] = ()  # `predictions` by action (in `actions` order), then sensor
     cycle_escape: str | None = None  # Controller.act: the action that breaks a limit cycle
     cycle_escape_moves: int = 2
@@ -426,7 +432,18 @@ def lower(network: Network) -> Program:
         raise ValueError(f"metadata 'cycle_escape' {escape!r} is not one of the network's actions")
     moves = network.metadata.get("cycle_escape_moves", 2)
     repeats = network.metadata.get("cycle_repeats", 3)
-    for name, value in (("cycle_escape_moves", moves), ("cycle_repeats", repeats)):
+    relearn = network.metadata.get("relearn_fraction")
+    relearn_fraction = None if relearn is None else _number(relearn, "metadata 'relearn_fraction'")
+    episodes = network.metadata.get("check_episodes", 10)
+    episode_min = network.metadata.get("check_episode_min", 5)
+    needed = network.metadata.get("check_episodes_needed", 5)
+    for name, value in (
+        ("cycle_escape_moves", moves),
+        ("cycle_repeats", repeats),
+        ("check_episodes", episodes),
+        ("check_episode_min", episode_min),
+        ("check_episodes_needed", needed),
+    ):
         if type(value) is not int or value < 1:
             raise ValueError(f"metadata {name!r} must be a positive int, not {value!r}")
     return Program(
@@ -439,6 +456,10 @@ def lower(network: Network) -> Program:
         metadata=tuple(sorted(metadata.items())),
         predictions=predictions,
         restart_fraction=fraction,
+        relearn_fraction=relearn_fraction,
+        episode_window=int(episodes),  # type: ignore[call-overload]
+        episode_min_checks=int(episode_min),  # type: ignore[call-overload]
+        episodes_needed=int(needed),  # type: ignore[call-overload]
         checks=lowering.checks(sensors, predictions),
         cycle_escape=None if escape is None else str.__str__(escape),
         cycle_escape_moves=int(moves),  # type: ignore[call-overload]

@@ -154,7 +154,8 @@ def _constants(program: Program) -> str:
     lines = [
         "__all__ = (",
         "    'SENSORS', 'ACTIONS', 'METADATA', 'GOAL', 'LAYERS', 'FALLBACK', 'PREDICTIONS', 'RESTART_FRACTION',",
-        "    'MIN_CHECKS', 'CYCLE_PERIOD', 'CYCLE_REPEATS', 'CYCLE_ESCAPE', 'CYCLE_ESCAPE_MOVES', 'ReadingError',",
+        "    'MIN_CHECKS', 'RELEARN_FRACTION', 'EPISODE_WINDOW', 'EPISODE_MIN_CHECKS', 'EPISODES_NEEDED',",
+        "    'CYCLE_PERIOD', 'CYCLE_REPEATS', 'CYCLE_ESCAPE', 'CYCLE_ESCAPE_MOVES', 'ReadingError',",
         "    'SensorNameError', 'decide', 'explain', 'Controller',",
         ")",
         "",
@@ -171,9 +172,16 @@ def _constants(program: Program) -> str:
         f"FALLBACK = {_lit(program.fallback)}",
         '# What the learned knowledge predicts: "action|sensor|value before" -> the values allowed after.',
         "PREDICTIONS = {\n" + predictions + "}" if predictions else "PREDICTIONS = {}",
-        "# Controller.needs_relearning: at least MIN_CHECKS checks, more than this fraction contradicted.",
+        "# Controller.needs_relearning: at least MIN_CHECKS checks, and more than RESTART_FRACTION of",
+        "# them contradicted; or, when RELEARN_FRACTION is not None, more than that share contradicted",
+        "# on the mean over the last EPISODE_WINDOW episodes (reset() starts one) with at least",
+        "# EPISODE_MIN_CHECKS checks, once EPISODES_NEEDED episodes had that many.",
         f"RESTART_FRACTION = {_lit(program.restart_fraction)}",
         f"MIN_CHECKS = {_lit(program.min_checks)}",
+        f"RELEARN_FRACTION = {_lit(program.relearn_fraction)}",
+        f"EPISODE_WINDOW = {_lit(program.episode_window)}",
+        f"EPISODE_MIN_CHECKS = {_lit(program.episode_min_checks)}",
+        f"EPISODES_NEEDED = {_lit(program.episodes_needed)}",
         "# Controller.act: a limit cycle is the same (state, action) sequence of period at most",
         "# CYCLE_PERIOD repeated CYCLE_REPEATS times; CYCLE_ESCAPE (None: no escape) is then issued",
         "# CYCLE_ESCAPE_MOVES times.",
@@ -743,6 +751,9 @@ class Controller:
     history sensor changes. When one ends, it counts a check if PREDICTIONS has an entry
     "action|sensor|value before" for any of its sensors, and a discrepancy if any such sensor took
     a value its entry does not allow: `checks` and `discrepancies` count movements.
+    With a RELEARN_FRACTION, `needs_relearning` also weighs each episode once, so that one
+    episode's burst of contradictions (the same obstacle met again and again) does not pass for
+    a changed robot.
     `trace`, if given, is called on every step with the explain() dict plus "transition" (the
     movement that ended, or None), "predicted" (sensor -> allowed values) and "contradicted".
     """
@@ -752,6 +763,8 @@ class Controller:
         self.checks = 0
         self.discrepancies = 0
         self.cycles = 0  # limit cycles act() has broken out of
+        self._episode = [0, 0]  # checks and discrepancies since reset()
+        self._shares = []  # contradicted shares of the last episodes with EPISODE_MIN_CHECKS checks
         self._action = None  # the action of the movement under way, or None
         self._before = None  # the state it started from
         self._state = None  # the state of the last step
@@ -760,11 +773,32 @@ class Controller:
 
     @property
     def needs_relearning(self):
-        """Whether enough checks were made and more than RESTART_FRACTION of them contradicted."""
-        return self.checks >= MIN_CHECKS and self.discrepancies / self.checks > RESTART_FRACTION
+        """Whether at least MIN_CHECKS movements were checked and more than RESTART_FRACTION of
+        them contradicted; or, with a RELEARN_FRACTION, whether the mean contradicted share of the
+        last EPISODE_WINDOW episodes with EPISODE_MIN_CHECKS checks (this one included once it has
+        them) passes it, once EPISODES_NEEDED episodes had that many."""
+        if self.checks < MIN_CHECKS:
+            return False
+        if self.discrepancies / self.checks > RESTART_FRACTION:
+            return True
+        if RELEARN_FRACTION is None:
+            return False
+        shares = list(self._shares)
+        checks, wrong = self._episode
+        if checks >= EPISODE_MIN_CHECKS:
+            shares.append(wrong / checks)
+        if len(shares) < EPISODES_NEEDED:
+            return False
+        shares = shares[-EPISODE_WINDOW:]
+        return sum(shares) / len(shares) > RELEARN_FRACTION
 
     def reset(self):
-        """Forget the movement under way (say, when a new episode starts); the counts stay."""
+        """Forget the movement under way and start a new episode (say, a new problem); the counts stay."""
+        checks, wrong = self._episode
+        if checks >= EPISODE_MIN_CHECKS:
+            self._shares.append(wrong / checks)
+            del self._shares[:-EPISODE_WINDOW]
+        self._episode = [0, 0]
         self._action = None
         self._before = None
         self._history = []
@@ -822,8 +856,10 @@ class Controller:
                                 wrong += 1
                     if count:  # a movement is checked once, contradicted if any sensor is
                         self.checks += 1
+                        self._episode[0] += 1
                         if wrong:
                             self.discrepancies += 1
+                            self._episode[1] += 1
         if start is None or ended or action != previous:
             # A new movement starts: the action chosen now, from this state (none at the goal).
             self._before = None if action is None else state

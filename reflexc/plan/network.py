@@ -140,6 +140,9 @@ def compile_knowledge(
         "cycle_escape": spec.parameters["cycle_escape"],
         "cycle_escape_moves": spec.parameters["cycle_escape_moves"],
         "cycle_repeats": spec.parameters["cycle_repeats"],
+        "check_episodes": spec.parameters["check_episodes"],
+        "check_episode_min": spec.parameters["check_episode_min"],
+        "check_episodes_needed": spec.parameters["check_episodes_needed"],
         "predictions": outcome_table(spec, records),
     }
     network = Network(

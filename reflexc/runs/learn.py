@@ -21,7 +21,7 @@ from __future__ import annotations
 import random
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from reflexc.ir import Layer, Network, State, Value, quantize_readings
 from reflexc.logs.jsonl import RawTransition, quantize_transition
@@ -283,7 +283,16 @@ def learn(
                 random_left = min(random_first, transitions - spent)
                 event = "; ".join(e for e in (event, restart) if e)
             rounds.append(
-                Round(len(raw), knowledge.chain.complete, moves, solved, spent, checked, bad, event)
+                Round(
+                    len(raw),
+                    knowledge.chain.complete,
+                    moves,
+                    solved,
+                    spent,
+                    checked,
+                    bad,
+                    event,
+                )
             )
             if restart:
                 knowledge = None
@@ -297,4 +306,85 @@ def learn(
             on_round(rounds[-1])
     if knowledge is None:
         knowledge = compile_now()
-    return raw, knowledge, rounds
+    return raw, calibrate(spec, knowledge, sim, seed, episode), rounds
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """What the final controller contradicted driving the robot on its own, problem by problem."""
+
+    problems: int
+    checked: int
+    contradicted: int
+    episode_mean: float | None  # mean share of the problems with check_episode_min checks or more
+
+
+def measure_contradictions(
+    spec: Spec, knowledge: Knowledge, sim: RoverSim, seeds: Sequence[int]
+) -> Calibration:
+    """Drive `sim` by the knowledge alone (with the limit-cycle guard, as Controller.act) on the
+    problems of `seeds`, checking every low-level movement against its outcome table."""
+    budget = int(simulator_settings(spec).get("step_budget", 200))  # type: ignore[call-overload]
+    table = knowledge.network.metadata.get("predictions", {})
+    assert isinstance(table, dict)
+    minimum = int(spec.parameters["check_episode_min"])
+    guard = CycleGuard(Executor(knowledge.network))
+    checked = wrong = 0
+    shares: list[float] = []
+    for problem in seeds:
+        readings = sim.reset(problem)
+        guard.reset()
+        here = bad = 0
+        for step in range(budget):
+            action = guard(readings)
+            if action is None:
+                break
+            result = sim.execute(action)
+            verdict = contradicted(spec, table, RawTransition(0, step, result.before, action, result.after))
+            if verdict is not None:
+                here += 1
+                bad += verdict
+            readings = result.after
+            if sim.solved:
+                break
+        checked, wrong = checked + here, wrong + bad
+        if here >= minimum:
+            shares.append(bad / here)
+    mean = sum(shares) / len(shares) if shares else (wrong / checked if checked else None)
+    return Calibration(len(seeds), checked, wrong, mean)
+
+
+def calibrate(spec: Spec, knowledge: Knowledge, sim: RoverSim, seed: int, first_episode: int) -> Knowledge:
+    """The knowledge with the emitted Controller's per-episode threshold (RELEARN_FRACTION) set
+    from what the robot, as it is now, contradicts when the final controller drives it.
+
+    How often a healthy robot contradicts the outcome table depends on the knowledge: about
+    4-7% of the movements when the rover's table comes from directed movements, 15-20% when
+    it comes from random ones, and more for knowledge that often runs in circles
+    (docs/results.md). So after learning, the final controller drives the robot alone on
+    `calibrate_problems` more training problems (not learned from), and the threshold is
+    `relearn_ratio` times the mean share per problem, never below `relearn_floor` nor above
+    `restart_fraction`. With no problems, or no checked movement, the module has no
+    per-episode test; its test of all checks against `restart_fraction` stays either way.
+    """
+    problems = int(spec.parameters["calibrate_problems"])
+    if problems <= 0:
+        return knowledge
+    seeds = [problem_seed(TRAIN_STREAM, seed, first_episode + i) for i in range(problems)]
+    measured = measure_contradictions(spec, knowledge, sim, seeds)
+    if measured.episode_mean is None:
+        return knowledge
+    mean = round(measured.episode_mean, 4)  # as METADATA records it
+    fraction = float(spec.parameters["relearn_ratio"]) * mean
+    fraction = max(float(spec.parameters["relearn_floor"]), fraction)
+    fraction = min(float(spec.parameters["restart_fraction"]), fraction)
+    metadata = dict(knowledge.network.metadata)
+    metadata["relearn_fraction"] = round(fraction, 4)
+    metadata["calibration"] = {
+        "problems": measured.problems,
+        "checked": measured.checked,
+        "contradicted": measured.contradicted,
+        "episode_mean": mean,
+    }
+    network = replace(knowledge.network, metadata=metadata)
+    return replace(knowledge, network=network)

@@ -147,6 +147,21 @@ PARAMETERS: Mapping[str, tuple[ParamValue, str]] = {
         "re-run generalization, trees and compilation on a contradicted movement",
     ),
     "restart_fraction": (0.3, "share of contradicted movements past which the data are discarded"),
+    "check_episodes": (
+        10,
+        "Controller.needs_relearning averages the contradicted shares of this many recent episodes",
+    ),
+    "check_episode_min": (5, "...each with at least this many checked movements"),
+    "check_episodes_needed": (5, "...once this many episodes had them"),
+    "relearn_ratio": (
+        3.0,
+        "reflexc learn: Controller.needs_relearning's per-episode threshold is this many times the share its calibration problems contradicted",
+    ),
+    "relearn_floor": (0.12, "...but never below this"),
+    "calibrate_problems": (
+        20,
+        "reflexc learn: problems the final controller drives alone to measure that share (0: no per-episode test)",
+    ),
     "check_first_table": (
         True,
         "reflexc learn checks movements against the first outcome table learned from check_from transitions, not the latest",
