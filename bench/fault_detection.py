@@ -9,8 +9,10 @@ healthy and with each fault of reflexc.sim.FAULTS. It prints the Controller's ow
 A fault is detectable where its share stands clear of the healthy one and of the spec's
 restart_fraction.
 
-`--strategy directed` takes the knowledge from `reflexc learn`'s defaults instead (400
-random movements, directed rounds of 100). The last column averages per problem: each
+`--strategy directed` takes the knowledge from `reflexc learn` instead (its defaults: 400
+random movements, directed rounds of 100, then the calibration that sets the module's
+per-episode RELEARN_FRACTION, docs/controller.md). The Controller is reset() at every
+problem, so each problem is one episode. The last column averages per problem: each
 problem's own share (problems with at least 5 checks), the largest mean over 10 problems in
 a row. Contradictions come in bursts within a problem (one obstacle, one limit cycle); a
 fault shows in every problem.
