@@ -56,6 +56,40 @@ def draw(spec: Spec, settings: dict[str, object], which: list[str], output: str,
     return 0
 
 
+def retry(
+    spec: Spec, settings: dict[str, object], path: str, transitions: int, seeds: list[int], max_commands: int
+) -> int:
+    """The problems a ceiling run's scripted rover and learned controller both failed, under
+    controllers learned from other seeds: is any of them solvable by a learned controller?"""
+    rows = json.loads(Path(path).read_text(encoding="utf-8"))
+    hard = [(row["seed"], index, row["problems"]) for row in rows for index in row["both_failed"]]
+    print(f"{len(hard)} problems: " + " ".join(f"{s}#{i}" for s, i, _ in hard))
+    for seed in seeds:
+        _, knowledge, _ = learn(
+            spec, transitions, seed, random_first=400, round_size=100, strategy="directed"
+        )
+        with tempfile.TemporaryDirectory(prefix="reflexc-ceiling-") as tmp:
+            controller = Path(tmp) / "controller.py"
+            controller.write_text(emit_python(knowledge.network), encoding="utf-8")
+            policy = ModulePolicy(load_controller(controller))
+            solved = []
+            for problem_seed_, index, problems in hard:
+                episode = run_episode(
+                    spec,
+                    RoverSim(spec, settings),
+                    policy,
+                    eval_seeds(problem_seed_, problems)[index],
+                    max_commands,
+                )
+                if episode.solved:
+                    solved.append(f"{problem_seed_}#{index}")
+        print(
+            f"learned from {transitions} transitions, seed {seed}: solves {' '.join(solved) or 'none'}",
+            flush=True,
+        )
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--spec", default="specs/rover.rfx")
@@ -73,11 +107,18 @@ def main() -> int:
     ap.add_argument(
         "-o", "--output", default="scripted_failures.png", help="--draw: the picture (.png or .svg)"
     )
+    ap.add_argument(
+        "--retry",
+        metavar="CEILING_JSON",
+        help="instead, run controllers learned with --transitions on --seeds on the problems both failed there",
+    )
     args = ap.parse_args()
     spec = load_spec(args.spec)
     settings = simulator_settings(spec)
     if args.draw:
         return draw(spec, settings, args.draw, args.output, args.max_commands)
+    if args.retry:
+        return retry(spec, settings, args.retry, args.transitions, args.seeds, args.max_commands)
     rows = []
     print(f"{'seed':>4} {'scripted':>9} {'learned':>8} {'both failed':>12}  failures (problem: reason)")
     for seed in args.seeds:
