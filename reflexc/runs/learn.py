@@ -283,16 +283,7 @@ def learn(
                 random_left = min(random_first, transitions - spent)
                 event = "; ".join(e for e in (event, restart) if e)
             rounds.append(
-                Round(
-                    len(raw),
-                    knowledge.chain.complete,
-                    moves,
-                    solved,
-                    spent,
-                    checked,
-                    bad,
-                    event,
-                )
+                Round(len(raw), knowledge.chain.complete, moves, solved, spent, checked, bad, event)
             )
             if restart:
                 knowledge = None

@@ -394,7 +394,7 @@ class Controller:
         checks, wrong = self._episode
         if checks >= EPISODE_MIN_CHECKS:
             self._shares.append(wrong / checks)
-            del self._shares[:-EPISODE_WINDOW]
+            del self._shares[: -max(EPISODE_WINDOW, EPISODES_NEEDED)]
         self._episode = [0, 0]
         self._action = None
         self._before = None
