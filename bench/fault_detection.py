@@ -52,6 +52,13 @@ def main() -> int:
     )
     ap.add_argument("--problems", type=int, default=8)
     ap.add_argument("--steps", type=int, default=150, help="commands per problem at most")
+    ap.add_argument(
+        "--healthy-first",
+        type=int,
+        default=0,
+        metavar="P",
+        help="the first P problems on the healthy rover, the fault from then on; 'flagged after' counts from the fault",
+    )
     args = ap.parse_args()
     spec = load_spec(args.spec)
     if args.strategy == "random":
@@ -74,12 +81,15 @@ def main() -> int:
     )
     for fault in (None, *sorted(FAULTS)):
         sim = RoverSim(spec)
-        sim.set_fault(fault)
         controller = module.Controller()
         movements = 0
-        flagged = None
+        flagged: str | None = None
+        since = 0  # movements when the fault was applied
         shares: list[float] = []  # per problem with at least PROBLEM_MIN_CHECKS checks
         for problem in range(args.problems):
+            if problem == args.healthy_first:
+                sim.set_fault(fault)
+                since = movements
             before = (controller.checks, controller.discrepancies)
             readings = sim.reset(problem_seed(TRAIN_STREAM, 99, problem))
             controller.reset()
@@ -90,7 +100,8 @@ def main() -> int:
                 readings = sim.execute(action).after
                 movements += action in ("TL", "TR", "MF", "MB")
                 if flagged is None and controller.needs_relearning:
-                    flagged = movements
+                    early = problem < args.healthy_first  # before the fault: a false alarm
+                    flagged = f"{movements} healthy!" if early else str(movements - since)
                 if sim.solved:
                     break
             controller.step(readings)  # the problem's last movement ends
@@ -100,7 +111,7 @@ def main() -> int:
         checked, bad = controller.checks, controller.discrepancies
         print(
             f"{fault or 'none':<14} {movements:>9} {checked:>8} {bad:>13} {bad / max(checked, 1):>6.1%}"
-            f" {'-' if flagged is None else flagged:>14} {rolling_max(shares, 10):>25.1%}",
+            f" {flagged or '-':>14} {rolling_max(shares, 10):>25.1%}",
             flush=True,
         )
     tmp.cleanup()
