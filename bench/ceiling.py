@@ -18,14 +18,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tempfile
 from pathlib import Path
 
-from reflexc.emit import emit_python
 from reflexc.runs.baselines import oracle_policy
 from reflexc.runs.collect import simulator_settings
 from reflexc.runs.curve import eval_seeds
-from reflexc.runs.evaluate import MAX_COMMANDS, Episode, ModulePolicy, load_controller, run_episode
+from reflexc.runs.evaluate import MAX_COMMANDS, Episode, ModulePolicy, emitted_controller, run_episode
 from reflexc.runs.learn import learn
 from reflexc.sim import RoverSim
 from reflexc.sim.render import render_side_by_side
@@ -68,10 +66,8 @@ def retry(
         _, knowledge, _ = learn(
             spec, transitions, seed, random_first=400, round_size=100, strategy="directed"
         )
-        with tempfile.TemporaryDirectory(prefix="reflexc-ceiling-") as tmp:
-            controller = Path(tmp) / "controller.py"
-            controller.write_text(emit_python(knowledge.network), encoding="utf-8")
-            policy = ModulePolicy(load_controller(controller))
+        with emitted_controller(knowledge.network) as module:
+            policy = ModulePolicy(module)
             solved = []
             for problem_seed_, index, problems in hard:
                 episode = run_episode(
@@ -129,10 +125,8 @@ def main() -> int:
         _, knowledge, _ = learn(
             spec, args.transitions, seed, random_first=400, round_size=100, strategy="directed"
         )
-        with tempfile.TemporaryDirectory(prefix="reflexc-ceiling-") as tmp:
-            path = Path(tmp) / "controller.py"
-            path.write_text(emit_python(knowledge.network), encoding="utf-8")
-            policy = ModulePolicy(load_controller(path))
+        with emitted_controller(knowledge.network) as module:
+            policy = ModulePolicy(module)
             sim = RoverSim(spec, settings)
             learned = failures([run_episode(spec, sim, policy, s, args.max_commands) for s in problems])
         both = sorted(set(oracle) & set(learned))

@@ -10,14 +10,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
-from pathlib import Path
 
-from reflexc.emit import emit_python
 from reflexc.logs.jsonl import quantize_transition
 from reflexc.plan.network import compile_knowledge
 from reflexc.runs.collect import EVAL_STREAM, collect, problem_seed
-from reflexc.runs.evaluate import ModulePolicy, load_controller
+from reflexc.runs.evaluate import ModulePolicy, emitted_controller
 from reflexc.sim.render import record_episode, render_side_by_side
 from reflexc.spec import load_spec
 
@@ -36,10 +33,8 @@ def main() -> int:
     panels = []
     for size in args.sizes:
         knowledge = compile_knowledge(spec, [quantize_transition(sensors, t) for t in raw[:size]])
-        with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / "controller.py"
-            path.write_text(emit_python(knowledge.network))
-            policy = ModulePolicy(load_controller(path))
+        with emitted_controller(knowledge.network) as module:
+            policy = ModulePolicy(module)
             problem, trajectory, marks, episode = record_episode(
                 spec, policy, problem_seed(EVAL_STREAM, args.seed, args.problem)
             )

@@ -22,15 +22,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
-from pathlib import Path
+from types import ModuleType
 
-from reflexc.emit import emit_python
 from reflexc.runs.collect import TRAIN_STREAM, collect, problem_seed
-from reflexc.runs.evaluate import load_controller
+from reflexc.runs.evaluate import emitted_controller
 from reflexc.runs.learn import compile_raw, learn
 from reflexc.sim import FAULTS, RoverSim
 from reflexc.spec import load_spec
+from reflexc.spec.model import Spec
 
 PROBLEM_MIN_CHECKS = 5
 
@@ -67,10 +66,13 @@ def main() -> int:
         _, knowledge, _ = learn(
             spec, args.transitions, args.seed, random_first=400, round_size=100, strategy="directed"
         )
-    tmp = tempfile.TemporaryDirectory(prefix="reflexc-faults-")
-    path = Path(tmp.name) / "controller.py"
-    path.write_text(emit_python(knowledge.network), encoding="utf-8")
-    module = load_controller(path)
+    with emitted_controller(knowledge.network) as module:
+        drive(args, spec, module)
+    return 0
+
+
+def drive(args: argparse.Namespace, spec: Spec, module: ModuleType) -> None:
+    """The module's own Controller on the rover, healthy and with each fault; a row each."""
     print(
         f"RESTART_FRACTION {module.RESTART_FRACTION} of all checks, RELEARN_FRACTION {module.RELEARN_FRACTION}"
         f" per episode; at least {module.MIN_CHECKS} checks"
@@ -114,8 +116,6 @@ def main() -> int:
             f" {flagged or '-':>14} {rolling_max(shares, 10):>25.1%}",
             flush=True,
         )
-    tmp.cleanup()
-    return 0
 
 
 if __name__ == "__main__":

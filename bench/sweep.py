@@ -12,15 +12,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tempfile
 import time
 from pathlib import Path
 
-from reflexc.emit import emit_python
 from reflexc.logs.jsonl import quantize_transition
 from reflexc.plan.network import compile_knowledge
 from reflexc.runs.collect import collect
-from reflexc.runs.evaluate import ModulePolicy, evaluate, load_controller, random_policy
+from reflexc.runs.evaluate import ModulePolicy, emitted_controller, evaluate, random_policy
 from reflexc.runs.learn import STRATEGIES, learn
 from reflexc.spec import load_spec
 
@@ -76,10 +74,7 @@ def main() -> int:
                     args.explore,
                     strategy=args.strategy,
                 )
-            with tempfile.TemporaryDirectory() as tmp:
-                path = Path(tmp) / "controller.py"
-                path.write_text(emit_python(knowledge.network))
-                module = load_controller(path)
+            with emitted_controller(knowledge.network) as module:
                 policies = {"learned": ModulePolicy(module)}
                 if args.random:
                     policies["random"] = random_policy(spec, seed)

@@ -175,7 +175,7 @@ def test_reflexc_learn_takes_the_strategy(tmp_path):
 
 def test_the_controller_threshold_comes_from_what_the_final_controller_contradicts(tmp_path):
     spec = load_spec(ROVER)
-    _, knowledge, rounds = learn(spec, 400, 1, random_first=200, round_size=100, strategy="directed")
+    knowledge = learn(spec, 400, 1, random_first=200, round_size=100, strategy="directed")[1]
     measured = knowledge.network.metadata["calibration"]
     assert measured["problems"] == 20 and 0 < measured["contradicted"] < measured["checked"]
     fraction = round(min(0.3, max(0.12, 3.0 * measured["episode_mean"])), 4)
@@ -198,7 +198,7 @@ def test_the_controller_threshold_comes_from_what_the_final_controller_contradic
     assert "RELEARN_FRACTION = None\n" in emit_python(plain.network)
 
 
-def test_measured_contradictions_count_each_problem_once():
+def test_measured_contradictions_tell_swapped_turns_from_a_healthy_rover():
     spec = load_spec(ROVER)
     knowledge = compile_raw(spec, list(collect(spec, 1500, 1)))
     seeds = [problem_seed(TRAIN_STREAM, 7, i) for i in range(4)]

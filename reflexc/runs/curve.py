@@ -15,8 +15,6 @@ import json
 import multiprocessing
 import random
 import signal
-import sys
-import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -24,14 +22,20 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from reflexc.emit import emit_python
 from reflexc.errors import ReflexcError
 from reflexc.logs.jsonl import RawTransition
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.plan.network import Knowledge
 from reflexc.runs.baselines import QLearning, oracle_policy
 from reflexc.runs.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed, simulator_settings
-from reflexc.runs.evaluate import Episode, ModulePolicy, Policy, load_controller, random_policy, run_episode
+from reflexc.runs.evaluate import (
+    Episode,
+    ModulePolicy,
+    Policy,
+    emitted_controller,
+    random_policy,
+    run_episode,
+)
 from reflexc.runs.learn import compile_raw
 from reflexc.sim import RoverSim
 from reflexc.spec.model import Spec
@@ -124,14 +128,8 @@ def _run(
 def learned_score(spec: Spec, knowledge: Knowledge, seeds: Sequence[int], fault: str | None = None) -> Score:
     """Emit the knowledge, import the emitted file in isolation, and run that (on a robot with
     `fault`, reflexc.sim.FAULTS, when one is given)."""
-    with tempfile.TemporaryDirectory(prefix="reflexc-curve-") as tmp:
-        path = Path(tmp) / "controller.py"
-        path.write_text(emit_python(knowledge.network), encoding="utf-8")
-        module = load_controller(path)
-        try:
-            return _run(spec, lambda sim: ModulePolicy(module), seeds, fault)
-        finally:
-            sys.modules.pop(module.__name__, None)
+    with emitted_controller(knowledge.network) as module:
+        return _run(spec, lambda sim: ModulePolicy(module), seeds, fault)
 
 
 def qlearning_score(spec: Spec, transitions: int, seed: int, seeds: Sequence[int]) -> Score:

@@ -5,13 +5,16 @@ from __future__ import annotations
 import importlib.util
 import random
 import sys
-from collections.abc import Callable, Mapping, Sequence
+import tempfile
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
+from reflexc.emit import emit_python
 from reflexc.errors import ReflexcError
-from reflexc.ir import quantize_readings
+from reflexc.ir import Network, quantize_readings
 from reflexc.runs.collect import EVAL_STREAM, problem_seed, simulator_settings
 from reflexc.sim import RoverSim
 from reflexc.spec.model import LOW, Spec
@@ -78,6 +81,20 @@ def load_controller(path: str | Path) -> ModuleType:
     sys.modules[name] = module
     spec.loader.exec_module(module)
     return module
+
+
+@contextmanager
+def emitted_controller(network: Network) -> Iterator[ModuleType]:
+    """The network emitted as controller.py in a temporary directory and imported from there in
+    isolation, as a robot would run it; the module is forgotten again afterwards."""
+    with tempfile.TemporaryDirectory(prefix="reflexc-controller-") as tmp:
+        path = Path(tmp) / "controller.py"
+        path.write_text(emit_python(network), encoding="utf-8")
+        module = load_controller(path)
+        try:
+            yield module
+        finally:
+            sys.modules.pop(module.__name__, None)
 
 
 class ModulePolicy:
