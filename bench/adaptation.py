@@ -19,7 +19,7 @@ import json
 import multiprocessing
 import sys
 
-from reflexc.logs.jsonl import write_text_atomic
+from reflexc.files import write_text_atomic
 from reflexc.plan.network import Knowledge
 from reflexc.runs.curve import eval_seeds, learned_score
 from reflexc.runs.learn import learn
@@ -84,7 +84,7 @@ def run(job: tuple[str, str | None, int, int, int, int, int, int, str, int]) -> 
 def plot(results: list[dict[str, object]], path: str) -> None:
     from matplotlib.figure import Figure
 
-    from reflexc.sim.render import save_figure
+    from reflexc.runs.render import save_figure
 
     fig = Figure(figsize=(10, 2.4 * ((len(results) + 1) // 2)))
     for i, res in enumerate(results):

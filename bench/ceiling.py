@@ -21,12 +21,12 @@ import sys
 from pathlib import Path
 
 from reflexc.runs.baselines import oracle_policy
-from reflexc.runs.collect import simulator_settings
 from reflexc.runs.curve import eval_seeds
 from reflexc.runs.evaluate import MAX_COMMANDS, Episode, ModulePolicy, emitted_controller, run_episode
 from reflexc.runs.learn import learn
+from reflexc.runs.render import render_side_by_side
 from reflexc.sim import RoverSim
-from reflexc.sim.render import render_side_by_side
+from reflexc.sim.collect import simulator_settings
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
 

@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/compile_speed.py --sizes 1000 10000 100000 --seed 1
 
-Collects max(sizes) random transitions once (not timed), then times compile_knowledge on
+Collects max(sizes) random transitions once (not timed), then times compile_records on
 each prefix (best of --repeat runs) and prints seconds, transitions per second and the
 growth exponent between sizes (1.0 = linear; n log n shows as slightly above 1).
 """
@@ -15,8 +15,8 @@ import sys
 import time
 
 from reflexc.logs.jsonl import quantize_transition
-from reflexc.plan.network import compile_knowledge
-from reflexc.runs.collect import collect
+from reflexc.pipeline import compile_records
+from reflexc.sim.collect import collect
 from reflexc.spec import load_spec
 
 
@@ -40,7 +40,7 @@ def main() -> int:
         best = math.inf
         for _ in range(args.repeat):
             t0 = time.perf_counter()
-            compile_knowledge(spec, records[:size])
+            compile_records(spec, records[:size])
             best = min(best, time.perf_counter() - t0)
         growth = ""
         if previous is not None:

@@ -3,7 +3,7 @@
     .venv/bin/python bench/decide_latency.py            # rover, 3000 transitions, seed 1
     .venv/bin/python bench/decide_latency.py --quick    # fewer repetitions, for a smoke run
 
-Compiles the rover in-process (collect -> quantize -> compile_knowledge -> emit_python) and
+Compiles the rover in-process (collect -> quantize -> compile_records -> emit_python) and
 times, per call, on one fixed set of readings drawn from the collected transitions:
 - the emitted decide() and Controller.step();
 - the in-memory Executor.decide() the emitted module must agree with;
@@ -34,10 +34,10 @@ from typing import Any
 from reflexc.emit import emit_python
 from reflexc.ir import EQ, IN, NE, Leaf, Literal, Network, Node, Split
 from reflexc.logs.jsonl import quantize_transition
+from reflexc.pipeline import compile_records
 from reflexc.plan.backward import backward_chain
 from reflexc.plan.executor import Executor
-from reflexc.plan.network import compile_knowledge
-from reflexc.runs.collect import collect
+from reflexc.sim.collect import collect
 from reflexc.spec import load_spec
 
 Readings = Mapping[str, float]
@@ -308,7 +308,7 @@ def main() -> int:
     sensors = spec.sensors_ir()
     raw = list(collect(spec, args.transitions, args.seed))
     records = [quantize_transition(sensors, t) for t in raw]
-    knowledge = compile_knowledge(spec, records)
+    knowledge = compile_records(spec, records)
     net = knowledge.network
     source = emit_python(net)
     rng = random.Random(f"bench:readings:{args.seed}")

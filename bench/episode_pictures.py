@@ -12,10 +12,10 @@ import argparse
 import sys
 
 from reflexc.logs.jsonl import quantize_transition
-from reflexc.plan.network import compile_knowledge
-from reflexc.runs.collect import EVAL_STREAM, collect, problem_seed
+from reflexc.pipeline import compile_records
 from reflexc.runs.evaluate import ModulePolicy, emitted_controller
-from reflexc.sim.render import record_episode, render_side_by_side
+from reflexc.runs.render import record_episode, render_side_by_side
+from reflexc.sim.collect import EVAL_STREAM, collect, problem_seed
 from reflexc.spec import load_spec
 
 
@@ -32,7 +32,7 @@ def main() -> int:
     raw = list(collect(spec, max(args.sizes), args.seed))
     panels = []
     for size in args.sizes:
-        knowledge = compile_knowledge(spec, [quantize_transition(sensors, t) for t in raw[:size]])
+        knowledge = compile_records(spec, [quantize_transition(sensors, t) for t in raw[:size]])
         with emitted_controller(knowledge.network) as module:
             policy = ModulePolicy(module)
             problem, trajectory, marks, episode = record_episode(

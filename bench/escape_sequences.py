@@ -18,11 +18,11 @@ import sys
 from collections.abc import Mapping, Sequence
 
 from reflexc.plan.executor import CycleGuard, Executor
-from reflexc.runs.collect import simulator_settings
 from reflexc.runs.curve import eval_seeds
 from reflexc.runs.evaluate import run_episode
 from reflexc.runs.learn import learn
 from reflexc.sim import RoverSim
+from reflexc.sim.collect import simulator_settings
 from reflexc.spec import load_spec
 
 

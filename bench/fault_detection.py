@@ -24,10 +24,11 @@ import argparse
 import sys
 from types import ModuleType
 
-from reflexc.runs.collect import TRAIN_STREAM, collect, problem_seed
+from reflexc.pipeline import compile_raw
 from reflexc.runs.evaluate import emitted_controller
-from reflexc.runs.learn import compile_raw, learn
+from reflexc.runs.learn import learn
 from reflexc.sim import FAULTS, RoverSim
+from reflexc.sim.collect import TRAIN_STREAM, collect, problem_seed
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
 

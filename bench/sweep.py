@@ -16,10 +16,11 @@ import time
 from pathlib import Path
 
 from reflexc.logs.jsonl import quantize_transition
-from reflexc.plan.network import compile_knowledge
-from reflexc.runs.collect import collect
+from reflexc.pipeline import compile_records
+from reflexc.runs import STRATEGIES
 from reflexc.runs.evaluate import ModulePolicy, emitted_controller, evaluate, random_policy
-from reflexc.runs.learn import STRATEGIES, learn
+from reflexc.runs.learn import learn
+from reflexc.sim.collect import collect
 from reflexc.spec import load_spec
 
 
@@ -63,7 +64,7 @@ def main() -> int:
             start = time.perf_counter()
             if args.mode == "random":
                 records = [quantize_transition(sensors, t) for t in raw[:size]]
-                knowledge = compile_knowledge(spec, records)
+                knowledge = compile_records(spec, records)
             else:
                 _, knowledge, _ = learn(
                     spec,

@@ -58,3 +58,23 @@ class PlanError(ReflexcError):
 
 class ControllerError(ReflexcError):
     """Readings given to a controller that it cannot use (missing, unknown or non-numeric)."""
+
+
+class MissingExtra(ReflexcError):
+    """A part of reflexc whose optional dependencies are not installed."""
+
+
+def need_extra(extra: str, what: str, *modules: str) -> None:
+    """Raise MissingExtra, naming the extra to install, when one of `modules` cannot be imported.
+
+    `pip install reflexc` alone compiles logs and emits controllers; the bundled rover
+    (extra `sim`), the plots (`plots`) and the Gymnasium wrapper (`gym`) each need more.
+    """
+    from importlib.util import find_spec
+
+    missing = [m for m in modules if find_spec(m) is None]
+    if missing:
+        raise MissingExtra(
+            f"{what} needs {', '.join(missing)}, which is not installed; "
+            f"install it with: pip install 'reflexc[{extra}]'"
+        )

@@ -246,3 +246,10 @@ class Record:
     episode: int = 0
     step: int = 0
     line: int = 0  # line in the log it came from (0: not from a file)
+
+
+def tree_size(node: Node) -> int:
+    """The number of nodes of the tree under `node`, leaves included."""
+    if isinstance(node, Leaf):
+        return 1
+    return 1 + sum(tree_size(c) for _, c in node.branches) + tree_size(node.default)

@@ -6,9 +6,9 @@ import pytest
 
 from reflexc.errors import ReflexcError
 from reflexc.runs.baselines import QLearning, oracle_policy
-from reflexc.runs.collect import EVAL_STREAM, problem_seed, simulator_settings
 from reflexc.runs.evaluate import run_episode
 from reflexc.sim import RoverSim
+from reflexc.sim.collect import EVAL_STREAM, problem_seed, simulator_settings
 from tests.sim_helpers import rover_spec_for_tests
 
 gym_env = pytest.importorskip("reflexc.sim.gym_env")

@@ -11,10 +11,12 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
+from reflexc.cli import evaluate as curve_command
+from reflexc.cli.evaluate import add_curve_arguments
 from reflexc.errors import ReflexcError
-from reflexc.logs.jsonl import write_text_atomic
-from reflexc.runs import curve, curve_command
-from reflexc.runs.collect import collect
+from reflexc.files import write_text_atomic
+from reflexc.pipeline import compile_raw
+from reflexc.runs import curve
 from reflexc.runs.curve import (
     CSV_COLUMNS,
     Checkpoint,
@@ -26,8 +28,7 @@ from reflexc.runs.curve import (
     read_curve,
     training_problems,
 )
-from reflexc.runs.curve_command import add_curve_arguments
-from reflexc.runs.learn import compile_raw
+from reflexc.sim.collect import collect
 from tests.sim_helpers import rover_spec_for_tests
 
 pytest.importorskip("reflexc.sim.gym_env")
@@ -149,7 +150,7 @@ def test_command_writes_files_and_prints_json(
     monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    monkeypatch.setattr(curve_command, "learning_curve", lambda *a, **k: straight)
+    monkeypatch.setattr(curve, "learning_curve", lambda *a, **k: straight)
     console = Console(file=io.StringIO())
     assert curve_command.run_curve(rover_spec_for_tests(), _args(tmp_path, json=True), console) == 0
     out = tmp_path / "out"
@@ -165,7 +166,7 @@ def test_command_interrupted_keeps_checkpoints_and_says_how_to_resume(
         on_checkpoint(straight[0], straight[:1])
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(curve_command, "learning_curve", interrupted)
+    monkeypatch.setattr(curve, "learning_curve", interrupted)
     text = io.StringIO()
     args = _args(tmp_path, spec="specs/rover.rfx")
     assert curve_command.run_curve(rover_spec_for_tests(), args, Console(file=text, width=300)) == 130

@@ -7,13 +7,13 @@ import random
 import types
 
 from reflexc.emit import emit_python
+from reflexc.pipeline import compile_records
 from reflexc.plan.executor import CycleGuard, Executor
-from reflexc.plan.network import compile_knowledge
 from tests.toy import toy_records, toy_spec
 
 
 def network(escape: str = "TL"):  # type: ignore[no-untyped-def]
-    net = compile_knowledge(toy_spec(), toy_records(3000, seed=1)).network
+    net = compile_records(toy_spec(), toy_records(3000, seed=1)).network
     meta = dict(net.metadata, cycle_escape=escape, cycle_escape_moves=2, cycle_repeats=3)
     return dataclasses.replace(net, metadata=meta)
 

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from reflexc.emit.commands import add_commands
+from reflexc.cli.review import add_commands
 from reflexc.emit.diff import diff_networks
 from reflexc.ir import EQ, NE, Layer, Leaf, Literal, Network, Pattern, Split, Tree
-from reflexc.plan.network import compile_knowledge
+from reflexc.pipeline import compile_records
 from reflexc.plan.store import knowledge_to_json
 from tests.test_dot import hand_toy
 from tests.toy import toy_records, toy_spec
@@ -38,8 +38,8 @@ def _tree(net: Network, i: int) -> Tree:
 
 def test_equal_networks_have_no_changes(net: Network) -> None:
     assert diff_networks(net, hand_toy().network) == []
-    compiled = compile_knowledge(toy_spec(), toy_records(600, 1)).network
-    assert diff_networks(compiled, compile_knowledge(toy_spec(), toy_records(600, 1)).network) == []
+    compiled = compile_records(toy_spec(), toy_records(600, 1)).network
+    assert diff_networks(compiled, compile_records(toy_spec(), toy_records(600, 1)).network) == []
     # Evidence counts and node ids are not behaviour.
     root = _tree(net, 1).root
     assert isinstance(root, Split) and isinstance(root.default, Leaf)

@@ -30,8 +30,9 @@ import pytest
 import reflexc
 from reflexc.emit import emit_python
 from reflexc.ir import Network, Record, SensorIR, quantize_readings
+from reflexc.pipeline import compile_records
 from reflexc.plan.executor import Executor
-from reflexc.plan.network import Knowledge, compile_knowledge
+from reflexc.plan.network import Knowledge
 from reflexc.runs.learn import learn
 from reflexc.spec import load_spec, parse_spec
 from reflexc.spec.model import Spec
@@ -119,7 +120,7 @@ def thermostat_records(n: int, seed: int) -> list[Record]:
 @pytest.fixture(scope="module")
 def thermostat(tmp_path_factory: pytest.TempPathFactory) -> Compiled:
     spec = load_spec(ROOT / "examples" / "thermostat.rfx")
-    knowledge = compile_knowledge(spec, thermostat_records(1000, seed=1))
+    knowledge = compile_records(spec, thermostat_records(1000, seed=1))
     assert knowledge.chain.complete and len(knowledge.network.layers) >= 2
     source = emit_python(knowledge.network)
     module = import_source(source, tmp_path_factory.mktemp("thermostat"), "thermostat_controller")
@@ -374,7 +375,7 @@ def test_hostile_spec_end_to_end(tmp_path: Path) -> None:
     spec = parse_spec(HOSTILE_SPEC, "hostile.rfx")
     assert '"""' in spec.description and "'''" in spec.description and "\u202e" in spec.description
     assert all(("\\" in s.description or "'''" in s.description) for s in spec.sensors)
-    knowledge = compile_knowledge(spec, hostile_records(400, seed=3))
+    knowledge = compile_records(spec, hostile_records(400, seed=3))
     assert knowledge.chain.complete
     # A knowledge.json from elsewhere may name its spec anything: give it the description.
     network = dataclasses.replace(

@@ -23,18 +23,17 @@ from typing import Any
 
 import pytest
 
-from reflexc.emit.commands import add_commands, cmd_render, load_knowledge, read_trace
+from reflexc.cli.review import add_commands, cmd_render, read_trace
 from reflexc.emit.dot import (
     implies,
     network_dot,
     plan_dot,
-    render,
     trace_dot,
     tree_dot,
     tree_file_stems,
-    write_diagrams,
 )
 from reflexc.errors import ReflexcError
+from reflexc.files import read_knowledge
 from reflexc.ir import (
     EQ,
     IN,
@@ -51,8 +50,9 @@ from reflexc.ir import (
     Tree,
 )
 from reflexc.learn.generalize import Generalization
+from reflexc.pipeline import compile_records, render, write_diagrams
 from reflexc.plan.backward import Chain, ChainStep
-from reflexc.plan.network import Knowledge, compile_knowledge
+from reflexc.plan.network import Knowledge
 from reflexc.plan.store import knowledge_to_json
 from tests.toy import NEAR, SIGN, toy_records, toy_spec
 
@@ -158,8 +158,8 @@ def test_plan_from_knowledge_json_matches_chain(toy: Knowledge) -> None:
 
 
 def test_compiled_toy_is_drawn_deterministically() -> None:
-    first = compile_knowledge(toy_spec(), toy_records(600, 1))
-    again = compile_knowledge(toy_spec(), toy_records(600, 1))
+    first = compile_records(toy_spec(), toy_records(600, 1))
+    again = compile_records(toy_spec(), toy_records(600, 1))
     assert network_dot(first.network) == network_dot(again.network)
     assert plan_dot(first.chain) == plan_dot(again.chain)
     assert plan_dot(json.loads(knowledge_to_json(first))) == plan_dot(first.chain, str(first.network.goal))
@@ -395,17 +395,17 @@ def test_cli_main_runs_render_and_reports_errors(compiled: Path, capsys: pytest.
 
 def test_missing_knowledge_says_what_to_do(tmp_path: Path) -> None:
     with pytest.raises(ReflexcError, match=r"knowledge.json: no such file; run `reflexc compile"):
-        load_knowledge(tmp_path)
+        read_knowledge(tmp_path, need_chain=True)
     (tmp_path / "knowledge.json").write_text('{"reflexc_knowledge": 1,\n "network": [}')
     with pytest.raises(ReflexcError) as info:
-        load_knowledge(tmp_path)
+        read_knowledge(tmp_path, need_chain=True)
     assert info.value.render().startswith(f"{tmp_path / 'knowledge.json'}:2:")
     (tmp_path / "knowledge.json").write_text('{"reflexc_knowledge": 99}')
     with pytest.raises(ReflexcError, match="version 99 is not supported"):
-        load_knowledge(tmp_path)
+        read_knowledge(tmp_path, need_chain=True)
     (tmp_path / "knowledge.json").write_text('{"reflexc_knowledge": 1, "network": {}}')
     with pytest.raises(ReflexcError, match="not a reflexc knowledge file"):
-        load_knowledge(tmp_path)
+        read_knowledge(tmp_path, need_chain=True)
 
 
 @pytest.mark.parametrize(

@@ -716,12 +716,12 @@ def test_invalid_networks_are_refused(make: Callable[[], Network], message: str)
 
 def compiled_dir(directory: Path) -> Path:
     """A directory as `reflexc compile` leaves it (knowledge.json and controller.py), for the toy robot."""
-    from reflexc.logs.jsonl import write_text_atomic
-    from reflexc.plan.network import compile_knowledge
+    from reflexc.files import write_text_atomic
+    from reflexc.pipeline import compile_records
     from reflexc.plan.store import knowledge_to_json
     from tests.toy import toy_records, toy_spec
 
-    knowledge = compile_knowledge(toy_spec(), toy_records(600, seed=1))
+    knowledge = compile_records(toy_spec(), toy_records(600, seed=1))
     directory.mkdir()
     write_text_atomic(directory / "knowledge.json", knowledge_to_json(knowledge))
     write_text_atomic(directory / "controller.py", emit_python(knowledge.network))
@@ -731,7 +731,7 @@ def compiled_dir(directory: Path) -> Path:
 def test_emit_command_writes_what_compile_wrote(tmp_path: Path) -> None:
     import argparse
 
-    from reflexc.emit.emit_command import add_commands, emit_controller
+    from reflexc.cli.compile import add_commands, emit_controller
 
     built = compiled_dir(tmp_path / "build")
     written = (built / "controller.py").read_bytes()
@@ -761,7 +761,7 @@ def test_emit_command_writes_what_compile_wrote(tmp_path: Path) -> None:
     ],
 )
 def test_emit_command_errors(tmp_path: Path, content: str | bytes | None, message: str) -> None:
-    from reflexc.emit.emit_command import emit_controller
+    from reflexc.cli.compile import emit_controller
     from reflexc.errors import ReflexcError
 
     if isinstance(content, str):
@@ -775,7 +775,7 @@ def test_emit_command_errors(tmp_path: Path, content: str | bytes | None, messag
 
 
 def test_emit_command_refuses_a_file_as_out(tmp_path: Path) -> None:
-    from reflexc.emit.emit_command import emit_controller
+    from reflexc.cli.compile import emit_controller
     from reflexc.errors import ReflexcError
 
     built = compiled_dir(tmp_path / "build")

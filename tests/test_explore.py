@@ -11,17 +11,16 @@ from reflexc.emit import emit_python
 from reflexc.ir import EQ, Literal, Pattern, Record
 from reflexc.learn.generalize import generalize
 from reflexc.logs.jsonl import quantize_transition
-from reflexc.plan.network import compile_knowledge
-from reflexc.runs.collect import TRAIN_STREAM, collect, problem_seed
+from reflexc.pipeline import compile_raw, compile_records
+from reflexc.runs import STRATEGIES
 from reflexc.runs.learn import (
-    STRATEGIES,
     TryCounts,
-    compile_raw,
     learn,
     measure_contradictions,
     useful_actions,
 )
 from reflexc.sim import RoverSim
+from reflexc.sim.collect import TRAIN_STREAM, collect, problem_seed
 from reflexc.spec import load_spec
 from reflexc.spec.model import LOW, Given
 from tests.toy import toy_records, toy_spec
@@ -70,12 +69,12 @@ def test_operators_can_come_from_some_records_and_everything_else_from_all():
     spec = toy_spec()
     records = toy_records(2000, seed=4)
     few = records[:300]
-    knowledge = compile_knowledge(spec, records, operators_from=few)
+    knowledge = compile_records(spec, records, operators_from=few)
     assert knowledge.generalization == generalize(spec, few)
     assert knowledge.generalization != generalize(spec, records)
     assert knowledge.transitions == len(records)
     tried = sum(layer.tree.training_rows for layer in knowledge.network.layers if layer.tree is not None)
-    alone = compile_knowledge(spec, few)
+    alone = compile_records(spec, few)
     assert tried > sum(layer.tree.training_rows for layer in alone.network.layers if layer.tree is not None)
 
 
@@ -102,7 +101,7 @@ def test_collect_with_choices_makes_only_those_moves():
 
 def test_try_counts_ask_for_the_least_tried_actions_until_each_has_enough():
     spec = toy_spec()
-    network = compile_knowledge(spec, toy_records(3000, seed=1)).network
+    network = compile_records(spec, toy_records(3000, seed=1)).network
     layer = next(layer for layer in network.layers if str(layer.subgoal) == "bump=0")
     assert layer.tree is not None
     counts = TryCounts(spec, network)

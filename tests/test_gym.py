@@ -97,7 +97,7 @@ def test_without_gymnasium_the_import_says_how_to_install(monkeypatch: pytest.Mo
 def test_reflexc_does_not_import_gymnasium_or_matplotlib_on_its_own() -> None:
     # A fresh interpreter: the simulator, collection and the CLI command module stay light.
     code = (
-        "import sys, reflexc.sim, reflexc.runs.collect, reflexc.runs.parallel, reflexc.runs.commands; "
+        "import sys, reflexc.sim, reflexc.sim.collect, reflexc.sim.parallel, reflexc.cli; "
         "print(sorted(m for m in ('gymnasium', 'matplotlib') if m in sys.modules))"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

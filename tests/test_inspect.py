@@ -11,12 +11,13 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
+from reflexc.cli import review as commands
 from reflexc.errors import ReflexcError
-from reflexc.ir import EQ, Layer, Leaf, Literal, Network, Pattern, SensorIR, Tree
-from reflexc.learn.trees import tree_size
-from reflexc.plan import commands
+from reflexc.ir import EQ, Layer, Leaf, Literal, Network, Pattern, SensorIR, Tree, tree_size
+from reflexc.pipeline import compile_records
+from reflexc.plan import explain as explaining
 from reflexc.plan.executor import Executor
-from reflexc.plan.network import Knowledge, compile_knowledge
+from reflexc.plan.network import Knowledge
 from reflexc.plan.store import knowledge_to_json
 from tests.toy import toy_records, toy_spec
 
@@ -26,7 +27,7 @@ TOY_STATES = list(itertools.product((0, 1, 2, 3, 4), (0, 1), ("-", "0", "+"), ("
 
 @pytest.fixture(scope="module")
 def knowledge() -> Knowledge:
-    return compile_knowledge(toy_spec(fallback="MB"), toy_records(600, 1))
+    return compile_records(toy_spec(fallback="MB"), toy_records(600, 1))
 
 
 @pytest.fixture(scope="module")
@@ -232,7 +233,7 @@ def test_a_directory_without_knowledge_says_to_compile_first(tmp_path: Path, com
 def test_a_broken_knowledge_file_is_an_error_not_a_traceback(tmp_path: Path) -> None:
     (tmp_path / "knowledge.json").write_text("{not json", encoding="utf-8")
     with pytest.raises(ReflexcError, match="not a reflexc knowledge file"):
-        commands.read_knowledge(tmp_path)
+        commands.read_knowledge(tmp_path, need_chain=True)
 
 
 def _eq(sensor: str, value: object) -> Literal:
@@ -253,13 +254,13 @@ def test_a_layer_whose_leaf_needs_no_action_steps_aside_and_the_fallback_is_repo
         ),
         fallback="stop",
     )
-    e = commands.explain_state(network, (0, 0))
+    e = explaining.explain_state(network, (0, 0))
     assert [v.status for v in e.verdicts] == ["stepped aside", "active", "suppressed"]
     assert e.decision.action == "go" and e.verdicts[1].reason == "go by its fixed action"
     assert e.verdicts[2].reason == "matched, but achieve b=1 comes first"
-    e = commands.explain_state(network, (0, 1))
+    e = explaining.explain_state(network, (0, 1))
     assert [v.status for v in e.verdicts] == ["stepped aside", "subgoal holds", "not matched"]
     assert e.fallback_used and e.decision.action == "stop"
-    e = commands.explain_state(network, (1, 0))
+    e = explaining.explain_state(network, (1, 0))
     assert e.verdicts[1].reason == "a=0 does not hold (a=1)"
-    assert commands.explanation_dict(e)["fallback_used"]
+    assert explaining.explanation_dict(e)["fallback_used"]

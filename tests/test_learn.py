@@ -5,9 +5,9 @@ from __future__ import annotations
 from reflexc.ir import EQ, Literal
 from reflexc.learn.generalize import generalize
 from reflexc.learn.trees import Row, learn_tree
+from reflexc.pipeline import compile_records
 from reflexc.plan.backward import backward_chain
 from reflexc.plan.executor import Executor
-from reflexc.plan.network import compile_knowledge
 from reflexc.plan.store import knowledge_to_json, load_network
 from tests.toy import step, toy_records, toy_spec
 
@@ -95,7 +95,7 @@ def test_executor_solves_the_toy_robot_from_every_start():
     import random
 
     spec = toy_spec()
-    knowledge = compile_knowledge(spec, toy_records(3000, seed=1))
+    knowledge = compile_records(spec, toy_records(3000, seed=1))
     ex = Executor(knowledge.network)
     rng = random.Random(0)
     for bump in (0, 1):
@@ -112,7 +112,7 @@ def test_executor_solves_the_toy_robot_from_every_start():
 
 def test_active_layer_suppresses_the_ones_below():
     spec = toy_spec()
-    ex = Executor(compile_knowledge(spec, toy_records(3000, seed=1)).network)
+    ex = Executor(compile_records(spec, toy_records(3000, seed=1)).network)
     d = ex.decide_state((0, 1, "+", "+"))
     assert d.layer == "achieve bump=0" and d.action == "MB"
     d = ex.decide_state((0, 0, "+", "+"))
@@ -122,7 +122,7 @@ def test_active_layer_suppresses_the_ones_below():
 
 def test_knowledge_round_trips_through_json():
     spec = toy_spec()
-    k = compile_knowledge(spec, toy_records(1000, seed=4))
+    k = compile_records(spec, toy_records(1000, seed=4))
     net = load_network(knowledge_to_json(k))
     assert net == k.network
     assert Literal("distance", EQ, ("0",)) in net.goal.literals

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from reflexc.errors import LogError
+from reflexc.files import AtomicWriter
 from reflexc.logs.jsonl import (
-    AtomicWriter,
     RawTransition,
     ReadStats,
     header,

@@ -1,4 +1,4 @@
-"""Parallel collection (reflexc.runs.parallel) and the atomic log writer behind `collect --jobs`."""
+"""Parallel collection (reflexc.sim.parallel) and the atomic log writer behind `collect --jobs`."""
 
 from __future__ import annotations
 
@@ -10,10 +10,9 @@ import pytest
 
 from reflexc.errors import ReflexcError
 from reflexc.logs.jsonl import RawTransition, header, read_log, transition_line
-from reflexc.runs import commands
-from reflexc.runs.collect import collect
-from reflexc.runs.commands import write_log
-from reflexc.runs.parallel import collect_parallel, merge, plan_shares, worker_seed
+from reflexc.sim import parallel as commands
+from reflexc.sim.collect import collect
+from reflexc.sim.parallel import collect_parallel, merge, plan_shares, worker_seed, write_log
 from reflexc.spec.model import SimulatorBinding
 from tests.sim_helpers import rover_spec_for_tests
 

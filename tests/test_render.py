@@ -1,4 +1,4 @@
-"""Episode pictures (reflexc.sim.render) and the `render-run` command: files, determinism, elements."""
+"""Episode pictures (reflexc.runs.render) and the `render-run` command: files, determinism, elements."""
 
 from __future__ import annotations
 
@@ -11,11 +11,10 @@ import matplotlib.image
 import pytest
 from matplotlib.figure import Figure
 
+from reflexc.cli.evaluate import add_commands
 from reflexc.errors import ReflexcError
-from reflexc.runs.collect import EVAL_STREAM, problem_seed
-from reflexc.runs.commands import add_commands
 from reflexc.runs.evaluate import random_policy
-from reflexc.sim.render import (
+from reflexc.runs.render import (
     LABELS,
     draw_episode,
     outcome_text,
@@ -23,6 +22,7 @@ from reflexc.sim.render import (
     render_episode,
     render_side_by_side,
 )
+from reflexc.sim.collect import EVAL_STREAM, problem_seed
 from tests.sim_helpers import ROVER_RFX, rover_spec_for_tests
 
 SPEC = rover_spec_for_tests()

@@ -1,32 +1,20 @@
 """Graphviz diagrams of a compiled controller: the network (Fig. 13), its trees (Fig. 11), the plan (Fig. 12).
 
-The `*_dot` builders are pure: they return DOT text and touch nothing. Only `render` and
-`write_diagrams` write files or run Graphviz's `dot`. Node ids come from layer positions, tree
+The `*_dot` builders are pure: they return DOT text and touch nothing; reflexc.pipeline writes
+the files and runs Graphviz's `dot`. Node ids come from layer positions, tree
 node ids and literal text, never from object identity or hash order, so the same knowledge gives
 byte-identical DOT and two versions of a controller diff line by line.
 """
 
 from __future__ import annotations
 
-import os
 import re
-import shutil
-import subprocess
-import tempfile
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
-from reflexc.errors import ReflexcError
 from reflexc.ir import EQ, IN, NE, Layer, Leaf, Literal, Network, Node, Tree, Value
 from reflexc.plan.backward import Chain
-from reflexc.plan.network import Knowledge
-from reflexc.plan.store import network_from_dict
-
-# What write_diagrams draws from: compiled Knowledge, a knowledge.json document, or a Network
-# with its chain (a Chain, or the "chain" object of knowledge.json).
-DiagramSource = Union[Knowledge, Mapping[str, Any], tuple[Network, Union[Chain, Mapping[str, Any]]]]
 
 INSTALL_HINT = "install Graphviz (apt-get install graphviz, or brew install graphviz)"
 
@@ -460,48 +448,6 @@ def plan_dot(chain: Chain | Mapping[str, Any], goal: str | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-# --- writing files ------------------------------------------------------------------------
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    """The file whole or not at all: a temp file beside it, renamed over it on success."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
-
-
-def render(
-    dot_text: str, svg_path: str | os.PathLike[str], dot: str = "dot", path: str | None = None
-) -> bool:
-    """Write `dot_text` beside `svg_path` as .dot and, when Graphviz's `dot` is found, the SVG.
-
-    `dot` is the executable's name or path and `path` the search path (None: $PATH). Returns
-    whether the SVG was written; False means `dot` was not found (the .dot file is written).
-    """
-    svg = Path(svg_path)
-    _write_atomic(svg.with_suffix(".dot"), dot_text.encode("utf-8"))
-    exe = shutil.which(dot, path=path)
-    if exe is None:
-        return False
-    try:
-        done = subprocess.run(
-            [exe, "-Tsvg"], input=dot_text.encode("utf-8"), capture_output=True, timeout=120, check=False
-        )
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        raise ReflexcError(f"{svg.with_suffix('.dot')}: running {exe} failed ({exc})") from None
-    if done.returncode != 0:
-        message = done.stderr.decode("utf-8", "replace").strip()
-        raise ReflexcError(f"{svg.with_suffix('.dot')}: {exe} -Tsvg failed: {message}")
-    _write_atomic(svg, done.stdout)
-    return True
-
-
 _FILE_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
 
 
@@ -521,60 +467,3 @@ def tree_file_stems(network: Network) -> list[tuple[Layer, str]]:
         seen.add(candidate.lower())
         out.append((layer, candidate))
     return out
-
-
-def _resolve(source: DiagramSource) -> tuple[Network, Chain | Mapping[str, Any]]:
-    if isinstance(source, Knowledge):
-        return source.network, source.chain
-    if isinstance(source, tuple):
-        return source
-    return network_from_dict(source["network"]), source
-
-
-def write_diagrams(
-    source: DiagramSource,
-    out_dir: str | os.PathLike[str],
-    warn: Callable[[str], None],
-    dot: str = "dot",
-    path: str | None = None,
-) -> list[Path]:
-    """Write network.dot/.svg, plan.dot/.svg and trees/<layer>.dot/.svg under `out_dir`.
-
-    Without `dot` only the .dot files are written, and `warn` is called once to say so.
-    Tree files left from an earlier render whose layer is gone are removed, so trees/ always
-    matches the network. Returns the files written.
-    """
-    network, chain = _resolve(source)
-    out = Path(out_dir)
-    goal = str(network.goal)
-    jobs: list[tuple[str, Path]] = [
-        (network_dot(network), out / "network.svg"),
-        (plan_dot(chain, goal), out / "plan.svg"),
-    ]
-    for layer, stem in tree_file_stems(network):
-        assert layer.tree is not None
-        jobs.append(
-            (tree_dot(layer.tree, f"layer {layer.index}: {layer.name}"), out / "trees" / f"{stem}.svg")
-        )
-    written: list[Path] = []
-    rendered = True
-    for text, svg in jobs:
-        ok = render(text, svg, dot, path)
-        rendered = rendered and ok
-        written.append(svg.with_suffix(".dot"))
-        if ok:
-            written.append(svg)
-        elif svg.exists():
-            svg.unlink()  # an SVG of an earlier version would contradict the new .dot beside it
-    trees = out / "trees"
-    if trees.is_dir():
-        keep = {p.name for p in written}
-        for stale in sorted(trees.iterdir()):
-            if stale.suffix in (".dot", ".svg") and stale.name not in keep:
-                stale.unlink()
-    if not rendered:
-        warn(
-            f"Graphviz `{dot}` not found: wrote the .dot files only, SVG rendering skipped; "
-            f"{INSTALL_HINT}, then run `reflexc render` again"
-        )
-    return written

@@ -135,9 +135,3 @@ def decide_tree(tree: Tree, state: Sequence[Value], features: Sequence[tuple[int
         else:
             node = node.default
     return node.action
-
-
-def tree_size(node: Node) -> int:
-    if isinstance(node, Leaf):
-        return 1
-    return 1 + sum(tree_size(c) for _, c in node.branches) + tree_size(node.default)

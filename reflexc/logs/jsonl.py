@@ -1,4 +1,4 @@
-"""The transition log (INTERFACES.md §1): streaming, validating reader and atomic writer."""
+"""The transition log (INTERFACES.md §1): a streaming, validating reader and the line writer."""
 
 from __future__ import annotations
 
@@ -7,7 +7,6 @@ import io
 import json
 import math
 import os
-import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -206,46 +205,3 @@ def transition_line(t: RawTransition) -> str:
     if t.solved:
         obj["solved"] = True
     return json.dumps(obj, separators=(",", ":"))
-
-
-class AtomicWriter:
-    """Write a file whole or not at all: a temp file beside the target, renamed on success."""
-
-    def __init__(self, path: str | os.PathLike[str]):
-        self.path = Path(path)
-        self._tmp: str | None = None
-        self._handle: IO[str] | None = None
-        self._raw: IO[bytes] | None = None
-
-    def __enter__(self) -> IO[str]:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, self._tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".part", dir=self.path.parent)
-        raw = os.fdopen(fd, "wb")
-        if self.path.suffix == ".gz":
-            # mtime=0 keeps gzip output byte-identical across runs.
-            gz = gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0)
-            self._raw = raw
-            self._handle = io.TextIOWrapper(gz, encoding="utf-8", newline="\n")
-        else:
-            self._raw = None
-            self._handle = io.TextIOWrapper(raw, encoding="utf-8", newline="\n")
-        return self._handle
-
-    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
-        assert self._handle is not None and self._tmp is not None
-        self._handle.close()
-        if self._raw is not None:
-            self._raw.close()
-        if exc_type is None:
-            # mkstemp makes the file private (0600); give it the mode a plain open() would.
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(self._tmp, 0o666 & ~umask)
-            os.replace(self._tmp, self.path)
-        else:
-            os.unlink(self._tmp)
-
-
-def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
-    with AtomicWriter(path) as handle:
-        handle.write(text)

@@ -1,4 +1,4 @@
-"""Step 4b: compile the subgoal chain and per-layer decision trees into a reflexion network."""
+"""Step 4b: the subgoal chain and per-layer decision trees as a reflexion network (reflexc.pipeline runs it)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ from dataclasses import dataclass
 
 from reflexc import __version__
 from reflexc.ir import Layer, Leaf, Network, Operator, Record, Tree, Value
-from reflexc.learn.generalize import Generalization, event_explains, generalize
+from reflexc.learn.generalize import Generalization, event_explains
 from reflexc.learn.trees import Row, learn_tree
-from reflexc.plan.backward import Chain, ChainStep, backward_chain
+from reflexc.plan.backward import Chain, ChainStep
 from reflexc.spec.model import LOW, Spec
 
 
@@ -100,24 +100,19 @@ def outcome_table(spec: Spec, records: Sequence[Record]) -> dict[str, list[Value
     return table
 
 
-def compile_knowledge(
-    spec: Spec, records: Sequence[Record], operators_from: Sequence[Record] | None = None
-) -> Knowledge:
-    """Generalize, chain back from the goal, learn one tree per learned layer, build the network.
+def chain_layers(
+    spec: Spec, records: Sequence[Record], chain: Chain
+) -> tuple[tuple[Layer, ...], tuple[tuple[str, str], ...]]:
+    """One layer per step of the chain, highest priority first, and a note per learned tree.
 
-    With `operators_from`, the operators are generalized from those records alone (movements
-    chosen at random), while the chain's ordering tests, the trees and the outcome table use
-    all `records`: movements chosen by the knowledge or by try counts visit states far from
-    uniformly, and the contrast tests read that as conditions (docs/learning.md).
+    A known operator's layer issues its action; a learned one's issues what its tree learned
+    in the layer's context; a given invariant has no layer (it holds through its condition's).
     """
-    gen = generalize(spec, records if operators_from is None else operators_from)
-    chain = backward_chain(spec, gen.operators, records)
     layers: list[Layer] = []
     notes: list[tuple[str, str]] = []
     for step in chain.steps:
         op: Operator = step.operator
         if op.source == "given":
-            # An invariant achieves its effect through its condition's own layers.
             continue
         name = f"achieve {step.literal}"
         if op.source == "known":
@@ -128,6 +123,12 @@ def compile_knowledge(
         tree, note = _tree_for(spec, records, step)
         notes.append((name, note))
         layers.append(Layer(len(layers), name, step.condition, step.literal, op.name, tree=tree))
+    return tuple(layers), tuple(notes)
+
+
+def assemble_network(spec: Spec, records: Sequence[Record], chain: Chain, layers: Sequence[Layer]) -> Network:
+    """The network of `layers` with what the emitted controller needs besides: the fallback,
+    the outcome table it checks movements against, and the metadata it carries."""
     fallback = str(spec.parameters["fallback"]) or None
     metadata: dict[str, object] = {
         "spec": spec.name,
@@ -145,7 +146,7 @@ def compile_knowledge(
         "check_episodes_needed": spec.parameters["check_episodes_needed"],
         "predictions": outcome_table(spec, records),
     }
-    network = Network(
+    return Network(
         sensors=spec.sensors_ir(),
         actions=spec.action_names,
         goal=spec.goal,
@@ -153,4 +154,3 @@ def compile_knowledge(
         fallback=fallback,
         metadata=metadata,
     )
-    return Knowledge(spec.name, spec.source_sha256, len(records), gen, chain, network, tuple(notes))

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 from typing import Any
 
 from reflexc.errors import Position, ReflexcError
@@ -206,23 +205,3 @@ def parse_knowledge(
 
 def load_network(text: str, source: str = "knowledge.json") -> Network:
     return parse_knowledge(text, source)[1]
-
-
-def read_knowledge(directory: str | Path, need_chain: bool = False) -> tuple[dict[str, Any], Network]:
-    """DIRECTORY/knowledge.json as its document and network, for the commands that read a
-    compiled directory; every error names the file and says to compile first."""
-    path = Path(directory) / "knowledge.json"
-    again = f"run `reflexc compile SPEC -o {directory}` first"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ReflexcError(f"{path}: no such file; {again}") from None
-    except IsADirectoryError:
-        raise ReflexcError(f"{path}: is a directory, not a knowledge file; {again}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ReflexcError(f"{path}: cannot read it ({exc}); {again}") from None
-    doc, network = parse_knowledge(text, str(path), again)
-    chain = doc.get("chain")
-    if need_chain and (not isinstance(chain, dict) or not isinstance(chain.get("steps"), list)):
-        raise ReflexcError(f"{path}: not a reflexc knowledge file (no chain section); {again}")
-    return doc, network

@@ -16,9 +16,9 @@ from typing import TYPE_CHECKING
 
 from reflexc.errors import ReflexcError
 from reflexc.ir import quantize_readings
-from reflexc.runs.collect import TRAIN_STREAM, problem_seed
 from reflexc.runs.evaluate import Policy
 from reflexc.sim import RoverSim
+from reflexc.sim.collect import TRAIN_STREAM, problem_seed
 from reflexc.sim.world import HALF_DIAGONAL, Problem
 from reflexc.spec.model import Spec
 

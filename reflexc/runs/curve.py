@@ -24,10 +24,11 @@ from typing import Any
 
 from reflexc.errors import ReflexcError
 from reflexc.logs.jsonl import RawTransition
+from reflexc.pipeline import compile_raw
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.plan.network import Knowledge
+from reflexc.runs import MODES
 from reflexc.runs.baselines import QLearning, oracle_policy
-from reflexc.runs.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed, simulator_settings
 from reflexc.runs.evaluate import (
     Episode,
     ModulePolicy,
@@ -36,11 +37,10 @@ from reflexc.runs.evaluate import (
     random_policy,
     run_episode,
 )
-from reflexc.runs.learn import compile_raw
 from reflexc.sim import RoverSim
+from reflexc.sim.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed, simulator_settings
 from reflexc.spec.model import Spec
 
-MODES = ("random", "learn")
 CURVE_FORMAT = 1
 # In mode "learn", the share of commands replaced by random ones while moving by the knowledge
 # (the default of `reflexc learn`).
@@ -513,7 +513,7 @@ def _curve_figure(
     one line per (scores, _STYLE name) against `xs`. Returns (path, figure, top, bottom)."""
     from matplotlib.figure import Figure
 
-    from reflexc.sim.render import FORMATS
+    from reflexc.runs.render import FORMATS
 
     p = Path(path)
     if p.suffix.lower() not in FORMATS:
@@ -541,7 +541,7 @@ def plot_curve(checkpoints: Sequence[Checkpoint], path: str | Path, title: str |
 
     Written atomically as .png or .svg (by suffix), with bytes that depend only on the checkpoints.
     """
-    from reflexc.sim.render import save_figure
+    from reflexc.runs.render import save_figure
 
     series = [([c.score(name) for c in checkpoints], name) for name in REFERENCES]
     xs = [c.transitions for c in checkpoints]
@@ -575,7 +575,7 @@ def plot_loop_curve(
 ) -> Path:
     """Success and movements per solved problem of each re-learned controller, against the
     transitions made so far; the fault (if any) and every discarding of the data marked."""
-    from reflexc.sim.render import save_figure
+    from reflexc.runs.render import save_figure
 
     xs = [q.spent for q in points]
     series = [([q.learned for q in points], "learned")]

@@ -15,8 +15,8 @@ from types import ModuleType
 from reflexc.emit import emit_python
 from reflexc.errors import ReflexcError
 from reflexc.ir import Network, quantize_readings
-from reflexc.runs.collect import EVAL_STREAM, problem_seed, simulator_settings
 from reflexc.sim import RoverSim
+from reflexc.sim.collect import EVAL_STREAM, problem_seed, simulator_settings
 from reflexc.spec.model import LOW, Spec
 
 Policy = Callable[[Mapping[str, float]], "str | None"]

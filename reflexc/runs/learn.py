@@ -25,21 +25,18 @@ from dataclasses import dataclass, replace
 
 from reflexc.ir import Layer, Network, State, Value, quantize_readings
 from reflexc.logs.jsonl import RawTransition, quantize_transition
+from reflexc.pipeline import compile_raw
 from reflexc.plan.executor import CycleGuard, Executor
-from reflexc.plan.network import Knowledge, compile_knowledge
-from reflexc.runs.collect import TRAIN_STREAM, CollectStats, collect, problem_seed, simulator_settings
+from reflexc.plan.network import Knowledge
+from reflexc.runs import STRATEGIES
 from reflexc.sim import RoverSim
+from reflexc.sim.collect import TRAIN_STREAM, CollectStats, collect, problem_seed, simulator_settings
 from reflexc.spec.model import LOW, Spec
 
 # Knowledge checking in the loop: the share of contradicted movements is taken over the last
 # CHECK_WINDOW checked movements, and only once CHECK_MIN of them were checked.
 CHECK_WINDOW = 50
 CHECK_MIN = 30
-
-STRATEGIES = {
-    "loop": "random movements until a complete chain exists, then by the knowledge with a share of random ones",
-    "directed": "random among useful actions, the knowledge from the first compile, untried actions first",
-}
 
 
 @dataclass(frozen=True)
@@ -54,14 +51,6 @@ class Round:
     checked: int = 0  # knowledge-chosen movements checked against the outcome table
     contradicted: int = 0  # ... and contradicted
     event: str = ""  # what happened: the fault applied, a restart and why
-
-
-def compile_raw(
-    spec: Spec, raw: Sequence[RawTransition], operators_from: Sequence[RawTransition] | None = None
-) -> Knowledge:
-    sensors = spec.sensors_ir()
-    basis = None if operators_from is None else [quantize_transition(sensors, t) for t in operators_from]
-    return compile_knowledge(spec, [quantize_transition(sensors, t) for t in raw], basis)
 
 
 def useful_actions(spec: Spec) -> Callable[[Mapping[str, float]], list[str]]:

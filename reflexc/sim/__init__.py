@@ -1,8 +1,17 @@
-"""The bundled rover simulator: a pymunk world, its sensors and actions, and the rover's path planner."""
+"""The bundled rover simulator: a pymunk world, its sensors and actions, and the rover's path planner.
 
-from reflexc.sim.planner import Obstacle, Plan, Planner
-from reflexc.sim.rover import ACTIONS, FAULTS, SETTINGS, MapMark, RoverSim, StepResult, contact_code
-from reflexc.sim.world import Problem, generate_problem, hardness, measure_hardness, solvable
+It needs the extra `sim` (pymunk, numpy); without it, importing this package says so in one line.
+"""
+
+from reflexc.errors import need_extra
+
+need_extra("sim", "the bundled rover simulator", "pymunk", "numpy")
+
+# These imports follow the check on purpose: without the extra they would fail with a traceback.
+
+from reflexc.sim.planner import Obstacle, Plan, Planner  # noqa: E402
+from reflexc.sim.rover import ACTIONS, FAULTS, SETTINGS, MapMark, RoverSim, StepResult, contact_code  # noqa: E402
+from reflexc.sim.world import Problem, generate_problem, hardness, measure_hardness, solvable  # noqa: E402
 
 __all__ = [
     "ACTIONS",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from reflexc.learn.trees import tree_size
+from reflexc.ir import tree_size
 from reflexc.plan.network import Knowledge
 
 

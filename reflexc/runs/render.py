@@ -9,15 +9,19 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Union
 
-import matplotlib
-from matplotlib.axes import Axes
-from matplotlib.figure import Figure
-from matplotlib.patches import Circle, FancyArrow, Patch, Polygon, Rectangle
+from reflexc.errors import ReflexcError, need_extra
 
-from reflexc.errors import ReflexcError
-from reflexc.sim.planner import Obstacle
-from reflexc.sim.rover import MapMark
-from reflexc.sim.world import ROVER_LENGTH, ROVER_WIDTH, Problem
+need_extra("plots", "drawing pictures", "matplotlib")
+
+# These imports follow the check on purpose: without the extra they would fail with a traceback.
+import matplotlib  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.patches import Circle, FancyArrow, Patch, Polygon, Rectangle  # noqa: E402
+
+from reflexc.sim.planner import Obstacle  # noqa: E402
+from reflexc.sim.rover import MapMark  # noqa: E402
+from reflexc.sim.world import ROVER_LENGTH, ROVER_WIDTH, Problem  # noqa: E402
 
 if TYPE_CHECKING:
     from reflexc.runs.evaluate import Episode, Policy
@@ -241,7 +245,7 @@ def draw_episode(
         ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, frameon=False)
 
 
-def save_figure(fig: Figure, path: str | os.PathLike[str], creator: str = "reflexc.sim.render") -> Path:
+def save_figure(fig: Figure, path: str | os.PathLike[str], creator: str = "reflexc.runs.render") -> Path:
     """Save `fig` as .svg or .png, whole or not at all, with bytes that depend only on what was drawn."""
     p = Path(path)
     fmt = FORMATS.get(p.suffix.lower())

@@ -1,8 +1,11 @@
-"""Random collection (Step 1) split over worker processes, merged into one deterministic log."""
+"""Random collection (Step 1) split over worker processes, merged into one deterministic log, and the
+log writer behind `reflexc collect`."""
 
 from __future__ import annotations
 
+import json
 import multiprocessing
+import os
 import queue
 import random
 import signal
@@ -11,8 +14,9 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from reflexc.errors import ReflexcError
-from reflexc.logs.jsonl import RawTransition
-from reflexc.runs.collect import CollectStats, collect
+from reflexc.files import AtomicWriter
+from reflexc.logs.jsonl import RawTransition, header, transition_line
+from reflexc.sim.collect import CollectStats, collect
 from reflexc.spec.model import Spec
 
 # Workers report progress this often (transitions); more often costs pickling, less makes a jumpy bar.
@@ -146,3 +150,50 @@ def collect_parallel(
                 p.join(5.0)
         results.close()
     return merge([parts[w] for w in range(jobs)])
+
+
+def count(stats: CollectStats, goal_sensors: tuple[str, ...], t: RawTransition) -> None:
+    """Add one transition to `stats` the way `collect` counts (problems by new episode numbers)."""
+    if stats.transitions == 0 or t.step == 0:
+        stats.problems += 1
+    stats.transitions += 1
+    stats.solved += t.solved
+    for name in goal_sensors:
+        if t.after[name] != t.before[name]:
+            per = stats.goal_values.setdefault(name, {})
+            key = str(int(t.after[name]))
+            per[key] = per.get(key, 0) + 1
+
+
+def write_log(
+    spec: Spec,
+    path: str | os.PathLike[str],
+    transitions: int,
+    seed: int,
+    jobs: int = 1,
+    progress: Progress | None = None,
+) -> CollectStats:
+    """Collect with `jobs` processes and write header + transitions to `path` whole or not at all.
+
+    jobs=1 streams `collect` straight into the file (the same bytes `reflexc collect` writes);
+    more jobs collect in memory with `collect_parallel`, then write. Any exception, Ctrl-C
+    included, leaves no file (and no temp file) behind and propagates to the caller.
+    `progress(done, total)` is called every PROGRESS_EVERY transitions and at the end.
+    """
+    goal_sensors = tuple(s.name for s in spec.sensors if s.goal)
+    stats = CollectStats()
+    with AtomicWriter(path) as handle:
+        handle.write(json.dumps(header(spec)) + "\n")
+        if jobs == 1:
+            # Streaming keeps memory flat for long single-process runs.
+            source = collect(spec, transitions, seed)
+        else:
+            source = iter(collect_parallel(spec, transitions, seed, jobs, progress))
+        for t in source:
+            handle.write(transition_line(t) + "\n")
+            count(stats, goal_sensors, t)
+            if jobs == 1 and progress is not None and stats.transitions % PROGRESS_EVERY == 0:
+                progress(stats.transitions, transitions)
+    if jobs == 1 and progress is not None and stats.transitions % PROGRESS_EVERY:
+        progress(stats.transitions, transitions)
+    return stats

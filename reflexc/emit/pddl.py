@@ -12,12 +12,10 @@ import itertools
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 from reflexc import __version__
 from reflexc.errors import ReflexcError
 from reflexc.ir import ANY, EQ, IN, NE, UNCHANGED, Literal, Operator, Pattern, State, Value
-from reflexc.logs.jsonl import write_text_atomic
 from reflexc.plan.network import Knowledge
 from reflexc.spec.model import Spec
 
@@ -323,11 +321,3 @@ def problem_pddl(spec: Spec, knowledge: Knowledge, initial_state: State | Mappin
         f"  (:goal (and {goal})))",
     ]
     return "\n".join(lines) + "\n"
-
-
-def write_pddl(spec: Spec, knowledge: Knowledge, out_dir: str | Path) -> Path:
-    """Write out_dir/domain.pddl (atomically) and return its path."""
-    path = Path(out_dir) / "domain.pddl"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(path, domain_pddl(spec, knowledge))
-    return path

@@ -1,38 +1,28 @@
-"""The inspection commands `reflexc inspect` and `reflexc explain`, registered on the CLI's subparsers.
+"""The review commands: `inspect`, `explain`, `render` and `diff` of a compiled directory.
 
-Both read only a compiled directory's knowledge.json. `explain` runs the in-memory Executor,
-so what it prints is what the network decides (docs/semantics.md), not a re-derivation.
+All four read only the directory's knowledge.json, so they work without the spec or the logs.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
-from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rich.console import Console, Group, RenderableType
+from rich.console import Group, RenderableType
 from rich.table import Table
 from rich.text import Text
 from rich.tree import Tree as RichTree
 
-from reflexc.errors import ReflexcError
-from reflexc.ir import Layer, Leaf, Network, Node, SensorIR, State, Value, quantize_readings
-from reflexc.learn.trees import tree_size
-from reflexc.plan import store
-from reflexc.plan.executor import Decision, Executor
-
-out = Console()
-
-
-def read_knowledge(directory: str | Path) -> tuple[Network, dict[str, Any]]:
-    """The network of DIR/knowledge.json and the document's chain section."""
-    doc, network = store.read_knowledge(directory, need_chain=True)
-    return network, doc["chain"]
-
+from reflexc.cli.console import console, out
+from reflexc.emit.diff import diff_networks
+from reflexc.emit.dot import trace_dot
+from reflexc.errors import Position, ReflexcError
+from reflexc.files import read_knowledge
+from reflexc.ir import Layer, Leaf, Network, Node, tree_size
+from reflexc.pipeline import render, write_diagrams
+from reflexc.plan.explain import Explanation, explain_state, explanation_dict, parse_readings, parse_state
 
 # ---- inspect ---------------------------------------------------------------------------
 
@@ -134,146 +124,13 @@ def inspect_renderables(network: Network, chain: dict[str, Any]) -> list[Rendera
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
-    network, chain = read_knowledge(args.dir)
+    doc, network = read_knowledge(args.dir, need_chain=True)
+    chain = doc["chain"]
     out.print(Group(*inspect_renderables(network, chain)))
     return 0
 
 
 # ---- explain ---------------------------------------------------------------------------
-
-
-def _items(text: str, flag: str, sensors: Sequence[SensorIR]) -> dict[str, str]:
-    """`k=v,k=v` as a dict; each sensor exactly once, every one named."""
-    names = [s.name for s in sensors]
-    listing = ", ".join(names)
-    pairs: dict[str, str] = {}
-    for item in text.split(","):
-        item = item.strip()
-        if not item:
-            raise ReflexcError(f"{flag}: an empty item in {text!r}; write k=v,k=v with one item per sensor")
-        key, sep, value = item.partition("=")
-        key, value = key.strip(), value.strip()
-        if not sep or not key or not value:
-            raise ReflexcError(f"{flag}: {item!r} is not sensor=value")
-        if key not in names:
-            raise ReflexcError(f"{flag}: unknown sensor {key!r}; the sensors are {listing}")
-        if key in pairs:
-            raise ReflexcError(f"{flag}: sensor {key!r} is given twice")
-        pairs[key] = value
-    for name in names:
-        if name not in pairs:
-            raise ReflexcError(f"{flag}: no value for sensor {name!r}; give each of {listing} once")
-    return pairs
-
-
-def _symbol(sensor: SensorIR, text: str) -> Value:
-    domain = sensor.domain
-    values = ", ".join(map(str, domain))
-    bad = ReflexcError(f"--state: sensor {sensor.name!r} has no value {text!r}; its values are {values}")
-    if all(isinstance(v, int) for v in domain):
-        try:
-            number = int(text)
-        except ValueError:
-            raise bad from None
-        if number not in domain:
-            raise bad
-        return number
-    for v in domain:
-        if str(v) == text:
-            return v
-    raise bad
-
-
-def parse_state(network: Network, text: str) -> State:
-    """A quantized state from `k=v,...`: ints for discrete and bool sensors, class labels otherwise."""
-    pairs = _items(text, "--state", network.sensors)
-    return tuple(_symbol(s, pairs[s.name]) for s in network.sensors)
-
-
-def parse_readings(network: Network, text: str) -> State:
-    """Raw numeric readings `k=x,...`, quantized by the network's sensors."""
-    pairs = _items(text, "--readings", network.sensors)
-    readings: dict[str, float] = {}
-    for name, raw in pairs.items():
-        try:
-            number = float(raw)
-        except ValueError:
-            raise ReflexcError(f"--readings: sensor {name!r}: {raw!r} is not a number") from None
-        if math.isnan(number):
-            raise ReflexcError(f"--readings: sensor {name!r}: a reading must be a number, not nan")
-        readings[name] = number
-    try:
-        return quantize_readings(network.sensors, readings)
-    except (KeyError, ValueError) as exc:
-        raise ReflexcError(f"--readings: {exc.args[0]}") from None
-
-
-@dataclass(frozen=True)
-class Verdict:
-    """What one layer did in the cycle, and why."""
-
-    index: int
-    name: str
-    status: str  # active, suppressed, stepped aside, not matched, subgoal holds, not scanned
-    reason: str
-
-
-@dataclass(frozen=True)
-class Explanation:
-    state: tuple[tuple[str, Value], ...]
-    decision: Decision
-    verdicts: tuple[Verdict, ...]
-    fallback_used: bool
-
-
-def explain_state(network: Network, state: State) -> Explanation:
-    """Run the Executor on the state and say, for every layer, why it fired or did not."""
-    decision = Executor(network).decide_state(state)
-    index = {s.name: i for i, s in enumerate(network.sensors)}
-    verdicts = []
-    for layer in network.layers:
-        failing = next(
-            (lit for lit in layer.condition.literals if not lit.holds(state[index[lit.sensor]])), None
-        )
-        if decision.goal_reached:
-            status, reason = "not scanned", f"the goal holds ({network.goal})"
-        elif failing is not None:
-            status, reason = (
-                "not matched",
-                f"{failing} does not hold ({failing.sensor}={state[index[failing.sensor]]})",
-            )
-        elif layer.subgoal.holds(state[index[layer.subgoal.sensor]]):
-            status, reason = "subgoal holds", f"subgoal already holds ({layer.subgoal})"
-        elif layer.name == decision.layer:
-            how = f"tree path {' -> '.join(decision.path)}" if decision.path else "its fixed action"
-            status, reason = "active", f"{decision.action} by {how}"
-        elif layer.name in decision.suppressed:
-            status, reason = "suppressed", f"matched, but {decision.layer} comes first"
-        else:
-            # Matched yet neither active nor suppressed: the executor went past it, which it
-            # does only when the layer's tree reaches a "no action needed" leaf.
-            status, reason = "stepped aside", "matched, but its tree says no action is needed here"
-        verdicts.append(Verdict(layer.index, layer.name, status, reason))
-    named = tuple((s.name, state[i]) for i, s in enumerate(network.sensors))
-    fallback_used = not decision.goal_reached and decision.layer is None
-    return Explanation(named, decision, tuple(verdicts), fallback_used)
-
-
-def explanation_dict(e: Explanation) -> dict[str, Any]:
-    d = e.decision
-    return {
-        "state": dict(e.state),
-        "goal_reached": d.goal_reached,
-        "action": d.action,
-        "fallback_used": e.fallback_used,
-        "layer": d.layer,
-        "subgoal": d.subgoal,
-        "path": list(d.path),
-        "suppressed": list(d.suppressed),
-        "layers": [
-            {"index": v.index, "name": v.name, "status": v.status, "reason": v.reason} for v in e.verdicts
-        ],
-    }
 
 
 def explanation_renderables(e: Explanation) -> list[RenderableType]:
@@ -307,7 +164,7 @@ def explanation_renderables(e: Explanation) -> list[RenderableType]:
 
 
 def cmd_explain(args: argparse.Namespace) -> int:
-    network, _ = read_knowledge(args.dir)
+    _, network = read_knowledge(args.dir)
     state_text = getattr(args, "state", None)
     readings_text = getattr(args, "readings", None)
     if (state_text is None) == (readings_text is None):
@@ -326,8 +183,95 @@ def cmd_explain(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---- render and diff ------------------------------------------------------------------
+
+
+def read_trace(path: str | Path, network: Network) -> tuple[list[str | None], list[bool]]:
+    """The active layer of each step of a JSON Lines trace, and whether the goal held then.
+
+    Each line is an object with "layer" (a layer name, or null when none was active), as
+    Controller(trace=...) passes them; "goal": true marks a step at the goal. Blank lines
+    are skipped. An error names the file and line.
+    """
+    names = {layer.name for layer in network.layers}
+    layers: list[str | None] = []
+    at_goal: list[bool] = []
+    try:
+        handle = open(path, encoding="utf-8")
+    except OSError as exc:
+        raise ReflexcError(f"{path}: cannot read the trace ({exc.strerror or exc})") from None
+    with handle:
+        for number, line in enumerate(handle, start=1):
+            where = Position(str(path), number, 1)
+            if not line.strip():
+                continue
+            try:
+                record = json.loads(line)
+            except json.JSONDecodeError as exc:
+                raise ReflexcError(
+                    f"not a JSON object ({exc.msg}); each line must be one step's record",
+                    Position(str(path), number, exc.colno),
+                    line,
+                ) from None
+            if not isinstance(record, dict) or "layer" not in record:
+                raise ReflexcError('a step record needs a "layer" key (a layer name or null)', where, line)
+            layer = record["layer"]
+            if layer is not None and not isinstance(layer, str):
+                raise ReflexcError(f'"layer" must be a layer name or null, not {layer!r}', where, line)
+            if layer is not None and layer not in names:
+                raise ReflexcError(
+                    f"layer {layer!r} is not in this knowledge.json; was the trace made by another controller?",
+                    where,
+                    line,
+                )
+            layers.append(layer)
+            at_goal.append(record.get("goal") is True)
+    return layers, at_goal
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    doc, network = read_knowledge(args.dir, need_chain=True)
+    directory = Path(args.dir)
+    dot = getattr(args, "dot", "dot")
+    warned: list[str] = []
+
+    def warn(message: str) -> None:
+        warned.append(message)
+        console.print(f"[yellow]warning:[/yellow] {message}", highlight=False, markup=True)
+
+    written = write_diagrams((network, doc), directory, warn, dot=dot)
+    if args.trace is not None:
+        layers, at_goal = read_trace(args.trace, network)
+        svg = directory / "trace.svg"
+        ok = render(trace_dot(network, layers, at_goal), svg, dot)
+        written.append(svg.with_suffix(".dot"))
+        if ok:
+            written.append(svg)
+        elif not warned:
+            warn(
+                f"Graphviz `{dot}` not found: wrote trace.dot only; install Graphviz (apt-get install graphviz)"
+            )
+    console.print(f"wrote {len(written)} files under {directory}", highlight=False)
+    return 0
+
+
+def cmd_diff(args: argparse.Namespace) -> int:
+    _, a = read_knowledge(args.dir_a, need_chain=True)
+    _, b = read_knowledge(args.dir_b, need_chain=True)
+    changes = diff_networks(a, b)
+    if not changes:
+        out.print(f"{args.dir_a} and {args.dir_b}: no differences", highlight=False, markup=False)
+        return 0
+    out.print(f"{len(changes)} changes from {args.dir_a} to {args.dir_b}:", highlight=False, markup=False)
+    for change in changes:
+        # Text, not markup: layer and sensor names may hold "[...]".
+        style = "green" if " added" in change else "red" if " removed" in change else "yellow"
+        out.print(Text("  " + change, style=style), highlight=False)
+    return 1
+
+
 def add_commands(sub: Any) -> None:
-    """Register `inspect` and `explain` on the subparsers object of reflexc.cli.build_parser()."""
+    """Register `inspect`, `explain`, `render` and `diff` on the `reflexc` subparsers object."""
     p = sub.add_parser(
         "inspect",
         help="print a compiled network: its layers, each layer's tree and the subgoal chain",
@@ -359,3 +303,33 @@ def add_commands(sub: Any) -> None:
     )
     p.add_argument("--json", action="store_true", help="print the explanation as JSON")
     p.set_defaults(func=cmd_explain)
+
+    p = sub.add_parser(
+        "render",
+        help="draw the network, plan and trees of a compiled directory as Graphviz .dot and .svg",
+        description=(
+            "Write network, plan and trees/<layer> diagrams (.dot, and .svg when Graphviz's dot is "
+            "installed) from DIR/knowledge.json. See docs/diagrams.md."
+        ),
+    )
+    p.add_argument("dir", metavar="DIR", help="a directory written by `reflexc compile`")
+    p.add_argument(
+        "--trace",
+        metavar="FILE.jsonl",
+        help='a JSON Lines trace, one {"layer": name or null} per step: also draw DIR/trace.dot/.svg',
+    )
+    p.set_defaults(func=cmd_render, dot="dot")
+
+    p = sub.add_parser(
+        "diff",
+        help="list what changed between two compiled controllers (exit 0: same, 1: different)",
+        description=(
+            "Compare DIR_A/knowledge.json with DIR_B/knowledge.json: layers added, removed or moved, "
+            "condition and action changes, tree changes by node path, goal and fallback. "
+            "Exit status 0 when the networks are the same, 1 when they differ (or on an error, "
+            "which is printed as `error: ...`)."
+        ),
+    )
+    p.add_argument("dir_a", metavar="DIR_A", help="the old compiled directory")
+    p.add_argument("dir_b", metavar="DIR_B", help="the new compiled directory")
+    p.set_defaults(func=cmd_diff)

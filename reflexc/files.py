@@ -1,0 +1,109 @@
+"""The files reflexc writes and reads back: atomic writes, and a compiled folder's knowledge.json.
+
+Every file reflexc writes goes through AtomicWriter: whole or not at all, with the mode a
+plain open() would give it (0644 under the usual umask), so an interrupted command never
+leaves a half-written file that looks whole.
+"""
+
+from __future__ import annotations
+
+import gzip
+import io
+import os
+import tempfile
+from pathlib import Path
+from typing import IO, Any
+
+from reflexc.errors import ReflexcError
+from reflexc.ir import Network
+from reflexc.plan.store import parse_knowledge
+
+
+class AtomicWriter:
+    """Write a text file whole or not at all: a temp file beside the target, renamed on success.
+
+    A `.gz` target is gzip-compressed with mtime 0, so its bytes are the same run to run.
+    """
+
+    def __init__(self, path: str | os.PathLike[str]):
+        self.path = Path(path)
+        self._tmp: str | None = None
+        self._handle: IO[str] | None = None
+        self._raw: IO[bytes] | None = None
+
+    def __enter__(self) -> IO[str]:
+        self._tmp, raw = _temp_beside(self.path)
+        if self.path.suffix == ".gz":
+            gz = gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0)
+            self._raw = raw
+            self._handle = io.TextIOWrapper(gz, encoding="utf-8", newline="\n")
+        else:
+            self._raw = None
+            self._handle = io.TextIOWrapper(raw, encoding="utf-8", newline="\n")
+        return self._handle
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        assert self._handle is not None and self._tmp is not None
+        self._handle.close()
+        if self._raw is not None:
+            self._raw.close()
+        if exc_type is None:
+            _publish(self._tmp, self.path)
+        else:
+            os.unlink(self._tmp)
+
+
+def _temp_beside(path: Path) -> tuple[str, IO[bytes]]:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    return tmp, os.fdopen(fd, "wb")
+
+
+def _publish(tmp: str, path: Path) -> None:
+    # mkstemp makes the file private (0600); give it the mode a plain open() would.
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    os.replace(tmp, path)
+
+
+def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
+    """`text` as UTF-8 at `path`, whole or not at all."""
+    with AtomicWriter(path) as handle:
+        handle.write(text)
+
+
+def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> None:
+    """`data` at `path`, whole or not at all."""
+    target = Path(path)
+    tmp, raw = _temp_beside(target)
+    try:
+        with raw:
+            raw.write(data)
+        _publish(tmp, target)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def read_knowledge(
+    directory: str | os.PathLike[str], need_chain: bool = False
+) -> tuple[dict[str, Any], Network]:
+    """DIRECTORY/knowledge.json as its document and network, for every command that reads a
+    compiled directory; each error names the file and says to compile first. With
+    `need_chain`, a document without its chain section is refused too."""
+    path = Path(directory) / "knowledge.json"
+    again = f"run `reflexc compile SPEC -o {directory}` first"
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ReflexcError(f"{path}: no such file; {again}") from None
+    except IsADirectoryError:
+        raise ReflexcError(f"{path}: is a directory, not a knowledge file; {again}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ReflexcError(f"{path}: cannot read it ({exc}); {again}") from None
+    doc, network = parse_knowledge(text, str(path), again)
+    chain = doc.get("chain")
+    if need_chain and (not isinstance(chain, dict) or not isinstance(chain.get("steps"), list)):
+        raise ReflexcError(f"{path}: not a reflexc knowledge file (no chain section); {again}")
+    return doc, network

@@ -1,0 +1,231 @@
+"""The compile pipeline: logs -> records -> operators -> chain -> trees -> network -> files.
+
+The one place that runs compile: `reflexc compile`, every re-learning of `reflexc learn`, the
+curves and the benches call it. Each stage is timed and counted, so `reflexc compile --timings`
+can say where the time went. Stages take the spec and plain data and return plain data; only
+`write_outputs` and the diagram writers below touch files or run Graphviz's `dot`.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Union
+
+from reflexc.emit.dot import INSTALL_HINT, network_dot, plan_dot, tree_dot, tree_file_stems
+from reflexc.emit.pddl import domain_pddl
+from reflexc.emit.python import emit_python
+from reflexc.emit.report import report_markdown
+from reflexc.errors import ReflexcError
+from reflexc.files import write_bytes_atomic, write_text_atomic
+from reflexc.ir import Network, Record
+from reflexc.learn.generalize import generalize
+from reflexc.logs.jsonl import RawTransition, ReadStats, load_records, quantize_transition
+from reflexc.plan.backward import Chain, backward_chain
+from reflexc.plan.network import Knowledge, assemble_network, chain_layers
+from reflexc.plan.store import knowledge_to_json, network_from_dict
+from reflexc.spec.model import Spec
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage of a compile: how long it took and how much it made."""
+
+    name: str
+    seconds: float
+    count: int
+    what: str  # what `count` counts
+
+
+@dataclass(frozen=True)
+class Compiled:
+    """A compile's knowledge, and what each stage cost."""
+
+    knowledge: Knowledge
+    stages: tuple[Stage, ...]
+    read: ReadStats | None = None  # the log reader's counts, when the compile read logs
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.stages: list[Stage] = []
+        self._start = time.perf_counter()
+
+    def lap(self, name: str, count: int, what: str) -> None:
+        now = time.perf_counter()
+        self.stages.append(Stage(name, now - self._start, count, what))
+        self._start = now
+
+
+def run_compile(
+    spec: Spec,
+    records: Sequence[Record],
+    operators_from: Sequence[Record] | None = None,
+    clock: _Clock | None = None,
+) -> Compiled:
+    """Generalize, chain back from the goal, learn one tree per learned layer, build the network.
+
+    With `operators_from`, the operators are generalized from those records alone (movements
+    chosen at random), while the chain's ordering tests, the trees and the outcome table use
+    all `records`: movements chosen by the knowledge or by try counts visit states far from
+    uniformly, and the contrast tests read that as conditions (docs/guides/learning.md).
+    """
+    clock = clock or _Clock()
+    gen = generalize(spec, records if operators_from is None else operators_from)
+    clock.lap("generalize", len(gen.operators), "operators")
+    chain = backward_chain(spec, gen.operators, records)
+    clock.lap("chain", len(chain.steps), "steps")
+    layers, notes = chain_layers(spec, records, chain)
+    clock.lap("trees", sum(layer.tree is not None for layer in layers), "trees")
+    network = assemble_network(spec, records, chain, layers)
+    clock.lap("network", len(network.layers), "layers")
+    knowledge = Knowledge(spec.name, spec.source_sha256, len(records), gen, chain, network, notes)
+    return Compiled(knowledge, tuple(clock.stages))
+
+
+def compile_records(
+    spec: Spec, records: Sequence[Record], operators_from: Sequence[Record] | None = None
+) -> Knowledge:
+    """run_compile's knowledge alone."""
+    return run_compile(spec, records, operators_from).knowledge
+
+
+def compile_raw(
+    spec: Spec, raw: Sequence[RawTransition], operators_from: Sequence[RawTransition] | None = None
+) -> Knowledge:
+    """compile_records of raw transitions, quantized by the spec's sensors."""
+    sensors = spec.sensors_ir()
+    basis = None if operators_from is None else [quantize_transition(sensors, t) for t in operators_from]
+    return compile_records(spec, [quantize_transition(sensors, t) for t in raw], basis)
+
+
+def compile_logs(
+    spec: Spec, logs: Sequence[str | os.PathLike[str]], skip_bad_lines: bool = False
+) -> Compiled:
+    """Read and quantize the logs (one stage), then run_compile. No transition at all is an error."""
+    clock = _Clock()
+    records, read = load_records(logs, spec, skip_bad_lines)
+    clock.lap("read", len(records), "transitions")
+    if not records:
+        raise ReflexcError(f"{', '.join(map(str, logs))}: no transitions to learn from")
+    compiled = run_compile(spec, records, clock=clock)
+    return Compiled(compiled.knowledge, compiled.stages, read)
+
+
+OUTPUTS = ("knowledge.json", "report.md", "controller.py", "domain.pddl")
+
+
+def write_outputs(
+    spec: Spec,
+    knowledge: Knowledge,
+    out_dir: str | os.PathLike[str],
+    warn: Callable[[str], None],
+    dot: str = "dot",
+) -> list[Path]:
+    """Write OUTPUTS and the diagrams (network, plan, trees/) under `out_dir`; the files written."""
+    out = Path(out_dir)
+    texts = {
+        "knowledge.json": knowledge_to_json(knowledge),
+        "report.md": report_markdown(knowledge),
+        "controller.py": emit_python(knowledge.network),
+        "domain.pddl": domain_pddl(spec, knowledge),
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name in OUTPUTS:
+        write_text_atomic(out / name, texts[name])
+        written.append(out / name)
+    return written + write_diagrams(knowledge, out, warn, dot=dot)
+
+
+# What write_diagrams draws from: compiled Knowledge, a knowledge.json document, or a Network
+# with its chain (a Chain, or the "chain" object of knowledge.json).
+DiagramSource = Union[Knowledge, Mapping[str, Any], tuple[Network, Union[Chain, Mapping[str, Any]]]]
+
+
+def render(
+    dot_text: str, svg_path: str | os.PathLike[str], dot: str = "dot", path: str | None = None
+) -> bool:
+    """Write `dot_text` beside `svg_path` as .dot and, when Graphviz's `dot` is found, the SVG.
+
+    `dot` is the executable's name or path and `path` the search path (None: $PATH). Returns
+    whether the SVG was written; False means `dot` was not found (the .dot file is written).
+    """
+    svg = Path(svg_path)
+    write_bytes_atomic(svg.with_suffix(".dot"), dot_text.encode("utf-8"))
+    exe = shutil.which(dot, path=path)
+    if exe is None:
+        return False
+    try:
+        done = subprocess.run(
+            [exe, "-Tsvg"], input=dot_text.encode("utf-8"), capture_output=True, timeout=120, check=False
+        )
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise ReflexcError(f"{svg.with_suffix('.dot')}: running {exe} failed ({exc})") from None
+    if done.returncode != 0:
+        message = done.stderr.decode("utf-8", "replace").strip()
+        raise ReflexcError(f"{svg.with_suffix('.dot')}: {exe} -Tsvg failed: {message}")
+    write_bytes_atomic(svg, done.stdout)
+    return True
+
+
+def _resolve(source: DiagramSource) -> tuple[Network, Chain | Mapping[str, Any]]:
+    if isinstance(source, Knowledge):
+        return source.network, source.chain
+    if isinstance(source, tuple):
+        return source
+    return network_from_dict(source["network"]), source
+
+
+def write_diagrams(
+    source: DiagramSource,
+    out_dir: str | os.PathLike[str],
+    warn: Callable[[str], None],
+    dot: str = "dot",
+    path: str | None = None,
+) -> list[Path]:
+    """Write network.dot/.svg, plan.dot/.svg and trees/<layer>.dot/.svg under `out_dir`.
+
+    Without `dot` only the .dot files are written, and `warn` is called once to say so.
+    Tree files left from an earlier render whose layer is gone are removed, so trees/ always
+    matches the network. Returns the files written.
+    """
+    network, chain = _resolve(source)
+    out = Path(out_dir)
+    goal = str(network.goal)
+    jobs: list[tuple[str, Path]] = [
+        (network_dot(network), out / "network.svg"),
+        (plan_dot(chain, goal), out / "plan.svg"),
+    ]
+    for layer, stem in tree_file_stems(network):
+        assert layer.tree is not None
+        jobs.append(
+            (tree_dot(layer.tree, f"layer {layer.index}: {layer.name}"), out / "trees" / f"{stem}.svg")
+        )
+    written: list[Path] = []
+    rendered = True
+    for text, svg in jobs:
+        ok = render(text, svg, dot, path)
+        rendered = rendered and ok
+        written.append(svg.with_suffix(".dot"))
+        if ok:
+            written.append(svg)
+        elif svg.exists():
+            svg.unlink()  # an SVG of an earlier version would contradict the new .dot beside it
+    trees = out / "trees"
+    if trees.is_dir():
+        keep = {p.name for p in written}
+        for stale in sorted(trees.iterdir()):
+            if stale.suffix in (".dot", ".svg") and stale.name not in keep:
+                stale.unlink()
+    if not rendered:
+        warn(
+            f"Graphviz `{dot}` not found: wrote the .dot files only, SVG rendering skipped; "
+            f"{INSTALL_HINT}, then run `reflexc render` again"
+        )
+    return written
