@@ -11,10 +11,10 @@ import pytest
 from rich.console import Console
 from rich.table import Table
 
+from reflexc.cli.check import summary_renderables
 from reflexc.ir import ANY, EQ, IN, NE, UNCHANGED, Literal, Pattern, Quantization
 from reflexc.spec import load_spec, parse_spec
 from reflexc.spec.model import BOOL, CONTINUOUS, DISCRETE, HIGH, LOW, PARAMETERS, Spec
-from reflexc.spec.summary import summary_renderables
 
 ROOT = Path(__file__).resolve().parent.parent
 ROVER = ROOT / "specs" / "rover.rfx"

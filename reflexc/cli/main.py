@@ -1,4 +1,4 @@
-"""The `reflexc` command line: the parser, `check`, and the one place errors become one line."""
+"""The `reflexc` command line: the parser, and the one place errors become one line."""
 
 from __future__ import annotations
 
@@ -7,23 +7,13 @@ import sys
 from collections.abc import Sequence
 
 from reflexc import __version__
+from reflexc.cli import check as check_commands
 from reflexc.cli import compile as compile_commands
 from reflexc.cli import evaluate as evaluate_commands
 from reflexc.cli import learn as learn_commands
 from reflexc.cli import review as review_commands
-from reflexc.cli.console import console, out
+from reflexc.cli.console import console
 from reflexc.errors import ReflexcError
-from reflexc.spec import load_spec
-
-
-def cmd_check(args: argparse.Namespace) -> int:
-    from reflexc.spec.summary import summary_renderables
-
-    spec = load_spec(args.spec)
-    for renderable in summary_renderables(spec):
-        out.print(renderable)
-    out.print(f"[green]{args.spec}: ok[/green]")
-    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -38,11 +28,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"reflexc {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("check", help="parse and check a .rfx spec, print its summary")
-    p.add_argument("spec", help="the .rfx spec file")
-    p.set_defaults(func=cmd_check)
-
-    # In the order `reflexc --help` lists them: make, learn, measure, review.
+    # In the order `reflexc --help` lists them: check, make, learn, measure, review.
+    check_commands.add_commands(sub)
     compile_commands.add_commands(sub)
     learn_commands.add_commands(sub)
     evaluate_commands.add_commands(sub)

@@ -1,11 +1,16 @@
-"""What a loaded spec says, as rich renderables (tables and text); building them prints nothing."""
+"""`reflexc check`: a spec parsed and checked, and what it says as rich tables (built without printing)."""
 
 from __future__ import annotations
+
+import argparse
+from typing import Any
 
 from rich.table import Table
 from rich.text import Text
 
+from reflexc.cli.console import out
 from reflexc.ir import Pattern
+from reflexc.spec import load_spec
 from reflexc.spec.model import CONTINUOUS, HIGH, PARAMETERS, Sensor, Spec
 
 
@@ -113,3 +118,18 @@ def _spelled(value: object) -> str:
     if isinstance(value, str):
         return f'"{value}"'
     return str(value)
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    spec = load_spec(args.spec)
+    for renderable in summary_renderables(spec):
+        out.print(renderable)
+    out.print(f"[green]{args.spec}: ok[/green]")
+    return 0
+
+
+def add_commands(sub: Any) -> None:
+    """Register `check` on the `reflexc` subparsers object."""
+    p = sub.add_parser("check", help="parse and check a .rfx spec, print its summary")
+    p.add_argument("spec", help="the .rfx spec file")
+    p.set_defaults(func=cmd_check)
