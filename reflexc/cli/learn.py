@@ -101,7 +101,7 @@ def learn_into(spec: Spec, args: argparse.Namespace, out_dir: Path) -> Knowledge
             f"controller.py flags a changed robot past {knowledge.network.metadata['relearn_fraction']:.1%} "
             f"contradicted movements per episode (driving {calibration['problems']} more problems alone it "
             f"contradicted {float(calibration['episode_mean']):.1%} per problem; relearn_ratio "
-            f"{spec.parameters['relearn_ratio']} x that, at least relearn_floor {spec.parameters['relearn_floor']:.0%})",
+            f"{spec.settings.relearn_ratio} x that, at least relearn_floor {spec.settings.relearn_floor:.0%})",
             highlight=False,
             markup=False,
         )

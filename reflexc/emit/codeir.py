@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from typing import Mapping, Union
 
 from reflexc.ir import ANY, EQ, NE, OPS, UNCHANGED, Leaf, Literal, Network, Pattern, Split, Value
+from reflexc.spec.model import DEFAULTS
 
 DISCRETE = "discrete"  # the raw reading is an integer in the domain
 SIGN = "sign"  # "-", "0" or "+" around a dead band
@@ -426,17 +427,19 @@ def lower(network: Network) -> Program:
         if key != "predictions":
             metadata[str.__str__(key)] = _datum(network.metadata[key], f"metadata {key!r}")
     metadata["layer_count"] = len(layers)
-    fraction = _number(network.metadata.get("restart_fraction", 0.3), "metadata 'restart_fraction'")
+    fraction = _number(
+        network.metadata.get("restart_fraction", DEFAULTS.restart_fraction), "metadata 'restart_fraction'"
+    )
     escape = network.metadata.get("cycle_escape") or None
     if escape is not None and escape not in lowering.actions:
         raise ValueError(f"metadata 'cycle_escape' {escape!r} is not one of the network's actions")
-    moves = network.metadata.get("cycle_escape_moves", 2)
-    repeats = network.metadata.get("cycle_repeats", 3)
+    moves = network.metadata.get("cycle_escape_moves", DEFAULTS.cycle_escape_moves)
+    repeats = network.metadata.get("cycle_repeats", DEFAULTS.cycle_repeats)
     relearn = network.metadata.get("relearn_fraction")
     relearn_fraction = None if relearn is None else _number(relearn, "metadata 'relearn_fraction'")
-    episodes = network.metadata.get("check_episodes", 10)
-    episode_min = network.metadata.get("check_episode_min", 5)
-    needed = network.metadata.get("check_episodes_needed", 5)
+    episodes = network.metadata.get("check_episodes", DEFAULTS.check_episodes)
+    episode_min = network.metadata.get("check_episode_min", DEFAULTS.check_episode_min)
+    needed = network.metadata.get("check_episodes_needed", DEFAULTS.check_episodes_needed)
     for name, value in (
         ("cycle_escape_moves", moves),
         ("cycle_repeats", repeats),

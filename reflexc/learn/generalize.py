@@ -197,17 +197,16 @@ def _preconditions(
     without it, and enough tries lacked it that a success among them was to be expected had
     it not mattered (`expected_successes`); otherwise the data cannot tell, and it is dropped.
     """
-    params = spec.parameters
-    share_min = float(params["precondition_share"])
-    ratio_min = float(params["rate_ratio"])
-    noise = int(params["noise_positives"])
+    share_min = spec.settings.precondition_share
+    ratio_min = spec.settings.rate_ratio
+    noise = spec.settings.noise_positives
     candidates: list[Candidate] = []
     pre: list[Literal] = []
     for j, sj in enumerate(spec.sensors):
         if j == k or sj.history or sj.name in excluded:
             continue
         literals = [Literal(sj.name, EQ, (u,)) for u in sj.domain]
-        if len(sj.domain) > 2 and params["not_literals"]:
+        if len(sj.domain) > 2 and spec.settings.not_literals:
             literals += [Literal(sj.name, NE, (u,)) for u in sj.domain]
         for lit in literals:
             holding = sum(lit.holds(r.before[j]) for r in positives)
@@ -222,7 +221,7 @@ def _preconditions(
             rate_without = sum(without) / len(without) if without else 0.0
             if not contrast:
                 kept, reason = True, "held by the positives (dropping rule)"
-            elif rate_with * len(without) < float(params["expected_successes"]):
+            elif rate_with * len(without) < spec.settings.expected_successes:
                 kept, reason = False, f"untested: {len(without)} tries lacked it, too few to tell"
             elif rate_without == 0.0 or rate_with / rate_without >= ratio_min:
                 kept, reason = True, "the change is much likelier with it"
@@ -246,17 +245,21 @@ def _safety_literals(
 
     Success alone cannot show them: turning in place with no room to turn still changes the
     angle, but it also bumps into what is beside the rover and so loses "no contact". A
-    literal whose absence makes the movement lose one of its conditions (or "no contact",
-    which every movement needs to keep) `safety_ratio` times as often is added, and reported
-    as a safety condition.
+    literal whose absence makes the movement lose one of its conditions (or a known event's
+    precondition, such as "no contact", which every movement needs to keep) `safety_ratio`
+    times as often is added, and reported as a safety condition.
     """
     names = spec.sensor_names
-    ratio = float(spec.parameters["safety_ratio"])
-    min_loss = float(spec.parameters["safety_min_loss"])
-    min_tries = int(spec.parameters["safety_min_tries"])
+    ratio = spec.settings.safety_ratio
+    min_loss = spec.settings.safety_min_loss
+    min_tries = spec.settings.safety_min_tries
     watch = list(pre)
-    if "tactile" in names and all(lit.sensor != "tactile" for lit in watch):
-        watch.append(Literal("tactile", EQ, (0,)))
+    # A movement that sets off a known event (bumping into something) has lost that event's
+    # preconditions too ("no contact"): every movement needs to keep them.
+    for event in spec.events:
+        for lit in event.transition.pre.literals:
+            if all(w.sensor != lit.sensor for w in watch):
+                watch.append(lit)
     index = [names.index(lit.sensor) for lit in watch]
     held = [r for r, _ in tries if all(lit.holds(r.before[j]) for lit, j in zip(watch, index))]
 
@@ -304,7 +307,8 @@ def _generalize_group(
     excluded: set[str],
     designer: dict[str, tuple[str | None, list[Literal]]],
 ) -> GroupReport | None:
-    params = spec.parameters
+    """What the records say about the change to sensor k = v: the operator that makes it (or
+    why there is none), with the evidence for each condition."""
     sensors = spec.sensors
     name = group_name(sensors[k].name, v)
     positives = [r for r, ex in zip(records, explained) if not ex and r.before[k] != v and r.after[k] == v]
@@ -313,7 +317,7 @@ def _generalize_group(
     counts = Counter(r.action for r in positives)
     actions = tuple(
         sorted(
-            (a for a, c in counts.items() if c >= max(2, float(params["min_action_share"]) * len(positives))),
+            (a for a, c in counts.items() if c >= max(2, spec.settings.min_action_share * len(positives))),
             key=lambda a: (-counts[a], a),
         )
     ) or tuple(sorted(counts, key=lambda a: (-counts[a], a)))
@@ -322,66 +326,18 @@ def _generalize_group(
         for r, ex in zip(records, explained)
         if r.before[k] != v and r.action in actions
     ]
-    contrast = params["generalizer"] == "contrast"
     notes: list[str] = []
-    if not contrast:
-        pre, candidates = _preconditions(spec, k, positives, tries, excluded, contrast)
+    if spec.settings.generalizer != "contrast":
+        pre, candidates = _preconditions(spec, k, positives, tries, excluded, False)
     else:
-        # Different movements make the same change from different states (forward onto a
-        # target ahead, back onto one behind); pooling them hides what each needs. Each
-        # action gets its own conditions, and the chain uses those of the action that,
-        # under its conditions, makes the change most reliably. An action with fewer than
-        # `min_support` positives competes only when none has that many: conditions from two
-        # positives hold in both by chance (backing up "turned to the target" only when at
-        # it, seen twice in 400 random movements, took the turning layer over).
-        best: tuple[float, int, str, list[Literal], list[Candidate]] | None = None
-        supported = any(counts[a] >= int(params["min_support"]) for a in actions)
-        for action in actions:
-            pos_a = [r for r in positives if r.action == action]
-            tries_a = [(r, ok) for r, ok in tries if r.action == action]
-            pre_a, cand_a = _preconditions(spec, k, pos_a, tries_a, excluded, contrast)
-            if params["safety_conditions"]:
-                safe, cand_s = _safety_literals(spec, k, tries_a, pre_a, excluded)
-                pre_a, cand_a = pre_a + safe, cand_a + cand_s
-            held = [ok for r, ok in tries_a if Pattern(tuple(pre_a)).holds(spec.sensor_names, r.before)]
-            rate = sum(held) / len(held) if held else 0.0
-            notes.append(f"{action}: {len(pos_a)} positives, rate {rate:.2f} under {Pattern(tuple(pre_a))}")
-            key = rate
-            if supported and len(pos_a) < int(params["min_support"]):
-                key = rate - 2.0  # below every supported action
-            if designer.get(name, (None, []))[0] == action:
-                key = 2.0  # the designer named this movement: above every other
-            if best is None or (key, len(pos_a)) > (best[0], best[1]):
-                best = (key, len(pos_a), action, pre_a, cand_a)
-        assert best is not None
-        pre, candidates = best[3], best[4]
-        named = designer.get(name, (None, []))[0]
-        if named is not None and named not in actions:
-            # The designer's movement made none of these changes (say, after a fault): the
-            # chain still relies on it, with the designer's conditions alone.
-            pre, candidates = [], []
-            notes.append(f"chain uses {named}, which the designer named; it made none of these changes")
-            actions = (named,) + actions
-        else:
-            notes.append(f"chain uses the conditions of {best[2]}")
-            actions = (best[2],) + tuple(a for a in actions if a != best[2])
+        pre, candidates, actions = _conditions_per_action(
+            spec, k, name, positives, tries, actions, counts, excluded, designer, notes
+        )
     for lit in designer.get(name, (None, []))[1]:
         pre = [p for p in pre if p.sensor != lit.sensor] + [lit]
     order = {s.name: i for i, s in enumerate(sensors)}
     pre.sort(key=lambda lit: order[lit.sensor])
-
-    post: list[Literal] = [Literal(sensors[k].name, EQ, (v,))]
-    for j, sj in enumerate(sensors):
-        if j == k or sj.history:
-            continue
-        same = sum(r.after[j] == r.before[j] for r in positives) / len(positives)
-        top, top_count = Counter(r.after[j] for r in positives).most_common(1)[0]
-        if same >= float(params["consequence_share"]):
-            post.append(Literal(sj.name, UNCHANGED))
-        elif top_count / len(positives) >= float(params["consequence_share"]):
-            post.append(Literal(sj.name, EQ, (top,)))
-        else:
-            post.append(Literal(sj.name, ANY))
+    post = _consequences(spec, k, v, positives)
 
     # Contradictions: the same quantized state and action that made the change once and not another time.
     outcome: dict[tuple[object, str], set[bool]] = {}
@@ -389,14 +345,121 @@ def _generalize_group(
         outcome.setdefault((r.before, r.action), set()).add(ok)
     contradictions = sum(1 for seen in outcome.values() if len(seen) > 1)
 
-    min_support = int(params["min_support"])
+    operator, warning = _group_operator(
+        spec, k, v, positives, tries, pre, post, actions, contradictions, notes, designer
+    )
+    return GroupReport(
+        name,
+        len(positives),
+        len(tries),
+        tuple((a, counts[a]) for a in sorted(counts, key=lambda a: (-counts[a], a))),
+        tuple(candidates),
+        operator,
+        warning,
+    )
+
+
+def _conditions_per_action(
+    spec: Spec,
+    k: int,
+    name: str,
+    positives: Sequence[Record],
+    tries: Sequence[tuple[Record, bool]],
+    actions: tuple[str, ...],
+    counts: Counter[str],
+    excluded: set[str],
+    designer: dict[str, tuple[str | None, list[Literal]]],
+    notes: list[str],
+) -> tuple[list[Literal], list[Candidate], tuple[str, ...]]:
+    """The contrast generalizer's conditions of a change: those of the action that makes it most
+    reliably under its own conditions; and the group's actions, the chosen one first. What
+    each action showed is added to `notes`."""
+    # Different movements make the same change from different states (forward onto a
+    # target ahead, back onto one behind); pooling them hides what each needs. Each
+    # action gets its own conditions, and the chain uses those of the action that,
+    # under its conditions, makes the change most reliably. An action with fewer than
+    # `min_support` positives competes only when none has that many: conditions from two
+    # positives hold in both by chance (backing up "turned to the target" only when at
+    # it, seen twice in 400 random movements, took the turning layer over).
+    best: tuple[float, int, str, list[Literal], list[Candidate]] | None = None
+    supported = any(counts[a] >= spec.settings.min_support for a in actions)
+    for action in actions:
+        pos_a = [r for r in positives if r.action == action]
+        tries_a = [(r, ok) for r, ok in tries if r.action == action]
+        pre_a, cand_a = _preconditions(spec, k, pos_a, tries_a, excluded, True)
+        if spec.settings.safety_conditions:
+            safe, cand_s = _safety_literals(spec, k, tries_a, pre_a, excluded)
+            pre_a, cand_a = pre_a + safe, cand_a + cand_s
+        held = [ok for r, ok in tries_a if Pattern(tuple(pre_a)).holds(spec.sensor_names, r.before)]
+        rate = sum(held) / len(held) if held else 0.0
+        notes.append(f"{action}: {len(pos_a)} positives, rate {rate:.2f} under {Pattern(tuple(pre_a))}")
+        key = rate
+        if supported and len(pos_a) < spec.settings.min_support:
+            key = rate - 2.0  # below every supported action
+        if designer.get(name, (None, []))[0] == action:
+            key = 2.0  # the designer named this movement: above every other
+        if best is None or (key, len(pos_a)) > (best[0], best[1]):
+            best = (key, len(pos_a), action, pre_a, cand_a)
+    assert best is not None
+    pre, candidates = best[3], best[4]
+    named = designer.get(name, (None, []))[0]
+    if named is not None and named not in actions:
+        # The designer's movement made none of these changes (say, after a fault): the
+        # chain still relies on it, with the designer's conditions alone.
+        pre, candidates = [], []
+        notes.append(f"chain uses {named}, which the designer named; it made none of these changes")
+        actions = (named,) + actions
+    else:
+        notes.append(f"chain uses the conditions of {best[2]}")
+        actions = (best[2],) + tuple(a for a in actions if a != best[2])
+    return pre, candidates, actions
+
+
+def _consequences(spec: Spec, k: int, v: Value, positives: Sequence[Record]) -> list[Literal]:
+    """The post of the change to sensor k = v: each other sensor unchanged, always one value,
+    or anything, as the positives agree."""
+    sensors = spec.sensors
+    post: list[Literal] = [Literal(sensors[k].name, EQ, (v,))]
+    for j, sj in enumerate(sensors):
+        if j == k or sj.history:
+            continue
+        same = sum(r.after[j] == r.before[j] for r in positives) / len(positives)
+        top, top_count = Counter(r.after[j] for r in positives).most_common(1)[0]
+        if same >= spec.settings.consequence_share:
+            post.append(Literal(sj.name, UNCHANGED))
+        elif top_count / len(positives) >= spec.settings.consequence_share:
+            post.append(Literal(sj.name, EQ, (top,)))
+        else:
+            post.append(Literal(sj.name, ANY))
+    return post
+
+
+def _group_operator(
+    spec: Spec,
+    k: int,
+    v: Value,
+    positives: Sequence[Record],
+    tries: Sequence[tuple[Record, bool]],
+    pre: list[Literal],
+    post: list[Literal],
+    actions: tuple[str, ...],
+    contradictions: int,
+    notes: list[str],
+    designer: dict[str, tuple[str | None, list[Literal]]],
+) -> tuple[Operator | None, str]:
+    """The learned operator of a change, or None with why there is none: too few positives,
+    unless the designer named its movement (then its conditions are the designer's alone)."""
+    sensors = spec.sensors
+    name = group_name(sensors[k].name, v)
+    order = {s.name: i for i, s in enumerate(sensors)}
+    min_support = spec.settings.min_support
     warning = ""
     operator: Operator | None = None
     given_action, given_pre = designer.get(name, (None, []))
     if given_action is not None:
         # The designer vouches for the movement, so a few positives suffice to add what
         # else it needs (the evidence test stays as strict as ever).
-        min_support = min(min_support, int(params["designer_min_support"]))
+        min_support = min(min_support, spec.settings.designer_min_support)
     if len(positives) < min_support and given_action is not None:
         # Too little data to learn conditions, but the designer said which movement makes
         # this change and when: use exactly that until the data catch up.
@@ -430,12 +493,4 @@ def _generalize_group(
             contradictions=contradictions,
             notes=tuple(notes),
         )
-    return GroupReport(
-        name,
-        len(positives),
-        len(tries),
-        tuple((a, counts[a]) for a in sorted(counts, key=lambda a: (-counts[a], a))),
-        tuple(candidates),
-        operator,
-        warning,
-    )
+    return operator, warning

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from reflexc.ir import Leaf, Node, Split, Tree, Value
+from reflexc.spec.model import DEFAULTS
 
 
 @dataclass(frozen=True)
@@ -30,9 +31,10 @@ def _entropy(counts: Counter[str]) -> float:
     return -sum(c / total * math.log2(c / total) for c in counts.values() if c)
 
 
-# Weight (in tries) of the node's overall success rate in each action's smoothed rate: an
-# action tried a handful of times without success must not outrank one that often works.
-PRIOR_TRIES = 3.0  # the default of the spec parameter tree_prior_tries
+# tree_prior_tries: the weight (in tries) of the node's overall success rate in each action's
+# smoothed rate, so that an action tried a handful of times without success does not outrank
+# one that often works.
+PRIOR_TRIES = DEFAULTS.tree_prior_tries
 
 
 def _best_action(
@@ -50,9 +52,9 @@ def _best_action(
     return best, wins[best]
 
 
-# A split must gain at least this much information (bits) to be made: smaller gains are
-# what sampling noise alone produces on a few hundred rows.
-MIN_GAIN = 0.01  # the default of the spec parameter tree_min_gain
+# tree_min_gain: the information (bits) a split must gain to be made; smaller gains are what
+# sampling noise alone produces on a few hundred rows.
+MIN_GAIN = DEFAULTS.tree_min_gain
 
 
 def learn_tree(

@@ -93,8 +93,8 @@ def restores_itself(spec: Spec, records: Sequence[Record], op: Operator, lit: Li
     # Where actions were tried too rarely in context, the comparison says nothing. The share
     # is below 1: the best other action is often the plain reverse of the movement that broke
     # the precondition, which restores it in one step and hands the parent the same state.
-    min_tries = int(spec.parameters["restore_min_tries"])
-    share = float(spec.parameters["restore_share"])
+    min_tries = spec.settings.restore_min_tries
+    share = spec.settings.restore_share
     rates = {a: sum(t) / len(t) for a, t in tries.items() if len(t) >= min_tries}
     if own not in rates or len(rates) < 2:
         return False, ""
@@ -117,13 +117,25 @@ def backward_chain(spec: Spec, operators: Sequence[Operator], records: Sequence[
     (measured on `records`) is achieved first; otherwise discovery order decides. Layer i's
     condition is what its operator needs plus what the layers above it still need.
     """
+    problems: list[str] = []
+    steps, missing = _discover(spec, operators, records, problems)
+    plan = _order(spec, steps, records, problems)
+    ordered = _regress(spec, steps, plan, problems)
+    return Chain(tuple(ordered), tuple(missing), tuple(problems))
+
+
+def _discover(
+    spec: Spec, operators: Sequence[Operator], records: Sequence[Record], problems: list[str]
+) -> tuple[dict[str, ChainStep], list[tuple[Literal, str | None]]]:
+    """Breadth first from the goal: each subgoal's operator and the literals it needs (its
+    learned preconditions that nothing restores, or that its own movement restores, dropped
+    and reported in `problems`); and the subgoals no operator achieves."""
     queue: list[tuple[Literal, str | None, int]] = [
         (lit, None, 0) for lit in spec.goal.literals if lit.op not in (ANY, UNCHANGED)
     ]
     steps: dict[str, ChainStep] = {}
     missing: list[tuple[Literal, str | None]] = []
     seen_missing: set[str] = set()
-    problems: list[str] = []
     while queue:
         lit, parent, depth = queue.pop(0)
         key = str(lit)
@@ -155,7 +167,15 @@ def backward_chain(spec: Spec, operators: Sequence[Operator], records: Sequence[
         needs = Pattern(tuple(kept))
         steps[key] = ChainStep(lit, op, needs, depth, parent, len(steps))
         queue.extend((c, key, depth + 1) for c in needs.literals)
+    return steps, missing
 
+
+def _order(
+    spec: Spec, steps: dict[str, ChainStep], records: Sequence[Record], problems: list[str]
+) -> list[str]:
+    """The subgoals in layer order, nearest the goal first: each achieved after what it needs
+    (cycles broken at the latest-discovered need), then by measured disturbance, then by
+    discovery order."""
     # Achievement order: an edge b -> a means "b is achieved before a".
     graph: nx.DiGraph = nx.DiGraph()
     graph.add_nodes_from(steps)
@@ -178,7 +198,7 @@ def backward_chain(spec: Spec, operators: Sequence[Operator], records: Sequence[
             for b in learned_or_known[i + 1 :]:
                 ab = clobber_rate(spec, records, steps[a], steps[b].literal)
                 ba = clobber_rate(spec, records, steps[b], steps[a].literal)
-                if abs(ab - ba) > float(spec.parameters["clobber_margin"]):
+                if abs(ab - ba) > spec.settings.clobber_margin:
                     first, then = (a, b) if ab > ba else (b, a)
                     pairs.append((abs(ab - ba), first, then, max(ab, ba), min(ab, ba)))
         for _, first, then, hi, lo in sorted(pairs, key=lambda p: (-p[0], p[1], p[2])):
@@ -194,8 +214,14 @@ def backward_chain(spec: Spec, operators: Sequence[Operator], records: Sequence[
             if sa.literal.sensor == sb.literal.sensor and str(sa.literal) < str(sb.literal):
                 problems.append(f"self-defeating subgoals: {sa.literal} and {sb.literal} are both needed")
     achieve = list(nx.lexicographical_topological_sort(graph, key=lambda k: -steps[k].discovered))
-    plan = list(reversed(achieve))  # nearest the goal first
+    return list(reversed(achieve))  # nearest the goal first
 
+
+def _regress(
+    spec: Spec, steps: dict[str, ChainStep], plan: list[str], problems: list[str]
+) -> list[ChainStep]:
+    """The goal regressed through the plan: each layer's condition is what its operator needs
+    plus what the layers above it still need."""
     # Regress the goal through the plan: what must hold when each layer acts.
     needed: list[Literal] = [lit for lit in spec.goal.literals if lit.op not in (ANY, UNCHANGED)]
     ordered: list[ChainStep] = []
@@ -224,4 +250,4 @@ def backward_chain(spec: Spec, operators: Sequence[Operator], records: Sequence[
             )
         )
         needed = condition
-    return Chain(tuple(ordered), tuple(missing), tuple(problems))
+    return ordered

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 from reflexc import __version__
 from reflexc.ir import Layer, Leaf, Network, Operator, Record, Tree, Value
@@ -49,8 +49,7 @@ def _tree_for(spec: Spec, records: Sequence[Record], step: ChainStep) -> tuple[T
     operator was learned from (its conditions are what the chain relies on); a tree learned
     over all states instead answered with whatever made the change elsewhere (backing onto
     a target behind, when the layer had just faced the target ahead)."""
-    params = spec.parameters
-    min_samples = int(params["tree_min_samples"])
+    min_samples = spec.settings.tree_min_samples
     features = [(i, s.name) for i, s in enumerate(spec.sensors)]
     rows = _layer_rows(spec, records, step)
     default = step.operator.actions[0] if step.operator.actions else None
@@ -63,11 +62,11 @@ def _tree_for(spec: Spec, records: Sequence[Record], step: ChainStep) -> tuple[T
         str(step.literal),
         features,
         rows,
-        int(params["tree_max_depth"]),
+        spec.settings.tree_max_depth,
         min_samples,
         default,
-        float(params["tree_min_gain"]),
-        float(params["tree_prior_tries"]),
+        spec.settings.tree_min_gain,
+        spec.settings.tree_prior_tries,
     )
     return tree, f"learned from {len(rows)} tries in the layer's context"
 
@@ -92,9 +91,9 @@ def outcome_table(spec: Spec, records: Sequence[Record]) -> dict[str, list[Value
         counts.items(), key=lambda kv: (kv[0][0], kv[0][1], str(kv[0][2]))
     ):
         total = sum(seen.values())
-        if total < int(spec.parameters["prediction_min_tries"]):
+        if total < spec.settings.prediction_min_tries:
             continue
-        share = float(spec.parameters["prediction_min_share"])
+        share = spec.settings.prediction_min_share
         allowed = [v for v, c in seen.items() if c >= 2 and c / total >= share]
         table[f"{action}|{spec.sensors[j].name}|{before}"] = sorted(allowed, key=str)
     return table
@@ -129,21 +128,22 @@ def chain_layers(
 def assemble_network(spec: Spec, records: Sequence[Record], chain: Chain, layers: Sequence[Layer]) -> Network:
     """The network of `layers` with what the emitted controller needs besides: the fallback,
     the outcome table it checks movements against, and the metadata it carries."""
-    fallback = str(spec.parameters["fallback"]) or None
+    settings = spec.settings
+    fallback = settings.fallback or None
     metadata: dict[str, object] = {
         "spec": spec.name,
         "spec_sha256": spec.source_sha256,
         "transitions": len(records),
         "reflexc_version": __version__,
-        "parameters": {k: v for k, v in sorted(spec.parameters.resolved().items())},
+        "parameters": dict(sorted(asdict(settings).items())),
         "complete_chain": chain.complete,
-        "restart_fraction": spec.parameters["restart_fraction"],
-        "cycle_escape": spec.parameters["cycle_escape"],
-        "cycle_escape_moves": spec.parameters["cycle_escape_moves"],
-        "cycle_repeats": spec.parameters["cycle_repeats"],
-        "check_episodes": spec.parameters["check_episodes"],
-        "check_episode_min": spec.parameters["check_episode_min"],
-        "check_episodes_needed": spec.parameters["check_episodes_needed"],
+        "restart_fraction": settings.restart_fraction,
+        "cycle_escape": settings.cycle_escape,
+        "cycle_escape_moves": settings.cycle_escape_moves,
+        "cycle_repeats": settings.cycle_repeats,
+        "check_episodes": settings.check_episodes,
+        "check_episode_min": settings.check_episode_min,
+        "check_episodes_needed": settings.check_episodes_needed,
         "predictions": outcome_table(spec, records),
     }
     return Network(

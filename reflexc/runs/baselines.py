@@ -184,7 +184,7 @@ class QLearning:
         sensors = spec.sensors_ir()
         index = [{v: i for i, v in enumerate(s.domain)} for s in sensors]
         actions = spec.action_names
-        default = self.default_action or str(spec.parameters["fallback"])
+        default = self.default_action or spec.settings.fallback
         q = self.q_
 
         def decide(readings: Mapping[str, float]) -> str:

@@ -136,8 +136,8 @@ def learn(
     """
     settings = simulator_settings(spec)
     budget = int(settings.get("step_budget", 200))  # type: ignore[call-overload]
-    threshold = float(spec.parameters["restart_fraction"])
-    check_from = int(spec.parameters["check_from"])
+    threshold = spec.settings.restart_fraction
+    check_from = spec.settings.check_from
     rng = random.Random(f"reflexc:explore:{seed}")
     sim = RoverSim(spec, settings)
     raw: list[RawTransition] = []
@@ -146,14 +146,14 @@ def learn(
     episode = 0
     faulty = False
     window: list[bool] = []
-    freeze = bool(spec.parameters["check_first_table"])
+    freeze = spec.settings.check_first_table
     reference: dict[str, list[object]] | None = None  # with freeze: the table movements are checked against
     random_left = min(random_first, transitions)
     knowledge: Knowledge | None = None
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown strategy {strategy!r}; one of {', '.join(STRATEGIES)}")
     directed = strategy == "directed"
-    wanted = int(spec.parameters["explore_tries"])
+    wanted = spec.settings.explore_tries
     useful = useful_actions(spec) if directed else None
     sensors = spec.sensors_ir()
     at_random: list[bool] = []  # per kept transition: made in a random phase
@@ -307,7 +307,7 @@ def measure_contradictions(
     budget = int(simulator_settings(spec).get("step_budget", 200))  # type: ignore[call-overload]
     table = knowledge.network.metadata.get("predictions", {})
     assert isinstance(table, dict)
-    minimum = int(spec.parameters["check_episode_min"])
+    minimum = spec.settings.check_episode_min
     guard = CycleGuard(Executor(knowledge.network))
     checked = wrong = 0
     shares: list[float] = []
@@ -347,7 +347,7 @@ def calibrate(spec: Spec, knowledge: Knowledge, sim: RoverSim, seed: int, first_
     `restart_fraction`. With no problems, or no checked movement, the module has no
     per-episode test; its test of all checks against `restart_fraction` stays either way.
     """
-    problems = int(spec.parameters["calibrate_problems"])
+    problems = spec.settings.calibrate_problems
     if problems <= 0:
         return knowledge
     seeds = [problem_seed(TRAIN_STREAM, seed, first_episode + i) for i in range(problems)]
@@ -355,9 +355,9 @@ def calibrate(spec: Spec, knowledge: Knowledge, sim: RoverSim, seed: int, first_
     if measured.episode_mean is None:
         return knowledge
     mean = round(measured.episode_mean, 4)  # as METADATA records it
-    fraction = float(spec.parameters["relearn_ratio"]) * mean
-    fraction = max(float(spec.parameters["relearn_floor"]), fraction)
-    fraction = min(float(spec.parameters["restart_fraction"]), fraction)
+    fraction = spec.settings.relearn_ratio * mean
+    fraction = max(spec.settings.relearn_floor, fraction)
+    fraction = min(spec.settings.restart_fraction, fraction)
     metadata = dict(knowledge.network.metadata)
     metadata["relearn_fraction"] = round(fraction, 4)
     metadata["calibration"] = {

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Mapping, Union
+from dataclasses import dataclass, field, fields
+from functools import cached_property
+from typing import Any, Mapping, Union, cast
 
 from reflexc.errors import Position
 from reflexc.ir import Literal, Pattern, Quantization, SensorIR, Value
@@ -83,102 +84,122 @@ class Given:
     position: Position | None = None
 
 
-# Every learning parameter, its default and what it means; the spec's `learning` block
-# may set any of them and nothing else. Documented in docs/spec-language.md.
-PARAMETERS: Mapping[str, tuple[ParamValue, str]] = {
-    "generalizer": (
-        "contrast",
-        "'contrast' (positives against failed tries) or 'dropping' (the paper's rule)",
-    ),
-    "min_support": (10, "fewest positive records for a learned transition group to be used"),
-    "precondition_share": (0.9, "a literal must hold in at least this share of a group's positives"),
-    "noise_positives": (0, "positives that may lack a precondition however few the positives are"),
-    "safety_conditions": (
-        False,
-        "add conditions under which a movement stops undoing its own conditions (measured worse; off)",
-    ),
-    "rate_ratio": (2.0, "...and make the change at least this many times likelier than its absence"),
-    "not_literals": (
+def _setting(default: ParamValue, doc: str) -> Any:
+    return field(default=default, metadata={"doc": doc})
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Every learning parameter with the value in force, typed: what the stages take.
+
+    The spec's `learning` block may set any of them and nothing else (docs/reference/spec-language.md);
+    `Spec.settings` is built once from it. A field's metadata "doc" says what it means.
+    """
+
+    generalizer: str = _setting(
+        "contrast", "'contrast' (positives against failed tries) or 'dropping' (the paper's rule)"
+    )
+    min_support: int = _setting(10, "fewest positive records for a learned transition group to be used")
+    precondition_share: float = _setting(
+        0.9, "a literal must hold in at least this share of a group's positives"
+    )
+    noise_positives: int = _setting(0, "positives that may lack a precondition however few the positives are")
+    safety_conditions: bool = _setting(
+        False, "add conditions under which a movement stops undoing its own conditions (measured worse; off)"
+    )
+    rate_ratio: float = _setting(
+        2.0, "...and make the change at least this many times likelier than its absence"
+    )
+    not_literals: bool = _setting(
         False,
         "let learned preconditions use `s != v` (off: on skewed data they mostly add conflicting subgoals)",
-    ),
-    "expected_successes": (
+    )
+    expected_successes: float = _setting(
         3.0,
         "a literal is untested (dropped) unless the tries lacking it would have been expected to succeed this often",
-    ),
-    "designer_min_support": (
-        3,
-        "fewest positives to learn more conditions of a change whose movement is given",
-    ),
-    "min_action_share": (0.05, "an action joins a group when it made at least this share of its changes"),
-    "consequence_share": (
-        0.95,
-        "a consequence is 'unchanged' or 'always v' when this share of positives agree",
-    ),
-    "clobber_margin": (
-        0.02,
-        "sibling subgoals are ordered by disturbance only when the rates differ by more",
-    ),
-    "restore_share": (
+    )
+    designer_min_support: int = _setting(
+        3, "fewest positives to learn more conditions of a change whose movement is given"
+    )
+    min_action_share: float = _setting(
+        0.05, "an action joins a group when it made at least this share of its changes"
+    )
+    consequence_share: float = _setting(
+        0.95, "a consequence is 'unchanged' or 'always v' when this share of positives agree"
+    )
+    clobber_margin: float = _setting(
+        0.02, "sibling subgoals are ordered by disturbance only when the rates differ by more"
+    )
+    restore_share: float = _setting(
         0.5,
         "a movement restores a precondition by itself when it does so this share as often as the best other action",
-    ),
-    "restore_min_tries": (10, "tries per action in context before the self-restoring test compares actions"),
-    "safety_ratio": (
-        3.0,
-        "a safety condition must cut the loss of a movement's own conditions this many times",
-    ),
-    "safety_min_loss": (0.1, "...from a loss rate of at least this"),
-    "safety_min_tries": (20, "...seen on at least this many tries each way"),
-    "tree_max_depth": (6, "deepest decision tree"),
-    "tree_min_samples": (15, "fewest rows a tree node needs before it is split"),
-    "tree_min_gain": (0.01, "least information gain (bits) a split must bring"),
-    "tree_prior_tries": (
-        3.0,
-        "weight, in tries, of a node's overall success rate in each action's smoothed rate",
-    ),
-    "prediction_min_tries": (
-        20,
-        "tries from one (action, sensor, value) before the knowledge check predicts it",
-    ),
-    "prediction_min_share": (0.02, "share of those tries an outcome needs to count as predicted"),
-    "relearn_on_discrepancy": (
-        True,
-        "re-run generalization, trees and compilation on a contradicted movement",
-    ),
-    "restart_fraction": (0.3, "share of contradicted movements past which the data are discarded"),
-    "check_episodes": (
-        10,
-        "Controller.needs_relearning averages the contradicted shares of this many recent episodes",
-    ),
-    "check_episode_min": (5, "...each with at least this many checked movements"),
-    "check_episodes_needed": (5, "...once this many episodes had them"),
-    "relearn_ratio": (
+    )
+    restore_min_tries: int = _setting(
+        10, "tries per action in context before the self-restoring test compares actions"
+    )
+    safety_ratio: float = _setting(
+        3.0, "a safety condition must cut the loss of a movement's own conditions this many times"
+    )
+    safety_min_loss: float = _setting(0.1, "...from a loss rate of at least this")
+    safety_min_tries: int = _setting(20, "...seen on at least this many tries each way")
+    tree_max_depth: int = _setting(6, "deepest decision tree")
+    tree_min_samples: int = _setting(15, "fewest rows a tree node needs before it is split")
+    tree_min_gain: float = _setting(0.01, "least information gain (bits) a split must bring")
+    tree_prior_tries: float = _setting(
+        3.0, "weight, in tries, of a node's overall success rate in each action's smoothed rate"
+    )
+    prediction_min_tries: int = _setting(
+        20, "tries from one (action, sensor, value) before the knowledge check predicts it"
+    )
+    prediction_min_share: float = _setting(
+        0.02, "share of those tries an outcome needs to count as predicted"
+    )
+    relearn_on_discrepancy: bool = _setting(
+        True, "re-run generalization, trees and compilation on a contradicted movement"
+    )
+    restart_fraction: float = _setting(
+        0.3, "share of contradicted movements past which the data are discarded"
+    )
+    check_episodes: int = _setting(
+        10, "Controller.needs_relearning averages the contradicted shares of this many recent episodes"
+    )
+    check_episode_min: int = _setting(5, "...each with at least this many checked movements")
+    check_episodes_needed: int = _setting(5, "...once this many episodes had them")
+    relearn_ratio: float = _setting(
         3.0,
         "reflexc learn: Controller.needs_relearning's per-episode threshold is this many times the share its calibration problems contradicted",
-    ),
-    "relearn_floor": (0.12, "...but never below this"),
-    "calibrate_problems": (
+    )
+    relearn_floor: float = _setting(0.12, "...but never below this")
+    calibrate_problems: int = _setting(
         20,
         "reflexc learn: problems the final controller drives alone to measure that share (0: no per-episode test)",
-    ),
-    "check_first_table": (
+    )
+    check_first_table: bool = _setting(
         True,
         "reflexc learn checks movements against the first outcome table learned from check_from transitions, not the latest",
-    ),
-    "check_from": (
+    )
+    check_from: int = _setting(
         1500,
         "transitions the knowledge must be learned from before reflexc learn checks movements against it",
-    ),
-    "explore_tries": (
+    )
+    explore_tries: int = _setting(
         3,
         "reflexc learn --strategy directed: tries of each action per layer and subgoal-sensor value before its tree is followed",
-    ),
-    "fallback": ("", "action when no layer matches and the goal does not hold ('' = none)"),
-    "cycle_escape": ("", "action Controller.act issues to break a limit cycle ('' = none)"),
-    "cycle_escape_moves": (2, "how many times in a row Controller.act issues it"),
-    "cycle_repeats": (3, "repeats of a (state, action) sequence of period <= 4 that make a limit cycle"),
+    )
+    fallback: str = _setting("", "action when no layer matches and the goal does not hold ('' = none)")
+    cycle_escape: str = _setting("", "action Controller.act issues to break a limit cycle ('' = none)")
+    cycle_escape_moves: int = _setting(2, "how many times in a row Controller.act issues it")
+    cycle_repeats: int = _setting(
+        3, "repeats of a (state, action) sequence of period <= 4 that make a limit cycle"
+    )
+
+
+# Every learning parameter, its default and what it means, from Settings: the checker and the
+# summaries read this table.
+PARAMETERS: Mapping[str, tuple[ParamValue, str]] = {
+    f.name: (cast(ParamValue, f.default), str(f.metadata["doc"])) for f in fields(Settings)
 }
+DEFAULTS = Settings()
 
 
 @dataclass(frozen=True)
@@ -193,6 +214,13 @@ class Parameters:
     def resolved(self) -> dict[str, ParamValue]:
         """Every parameter with the value in force (spec value or default)."""
         return {name: self[name] for name in PARAMETERS}
+
+    def settings(self) -> Settings:
+        """The values in force as typed Settings."""
+        # The checker gives each value its parameter's type; plain Parameters made in code may hold
+        # an int where a float is meant, so each value takes its default's type here, once.
+        typed = {name: type(PARAMETERS[name][0])(value) for name, value in self.values.items()}
+        return Settings(**typed)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -237,6 +265,11 @@ class Spec:
             if a.name == name:
                 return a
         raise KeyError(name)
+
+    @cached_property
+    def settings(self) -> Settings:
+        """The learning parameters in force, typed; built once."""
+        return self.parameters.settings()
 
     def sensors_ir(self) -> tuple[SensorIR, ...]:
         return tuple(s.to_ir() for s in self.sensors)
