@@ -134,159 +134,231 @@ def learn(
     fault (reflexc.sim.FAULTS) once `fault_at` movements have been made. `on_knowledge` is
     called with (transitions made in all, the knowledge) after every compilation.
     """
-    settings = simulator_settings(spec)
-    budget = int(settings.get("step_budget", 200))  # type: ignore[call-overload]
-    threshold = spec.settings.restart_fraction
-    check_from = spec.settings.check_from
-    rng = random.Random(f"reflexc:explore:{seed}")
-    sim = RoverSim(spec, settings)
-    raw: list[RawTransition] = []
-    rounds: list[Round] = []
-    spent = 0
-    episode = 0
-    faulty = False
-    window: list[bool] = []
-    freeze = spec.settings.check_first_table
-    reference: dict[str, list[object]] | None = None  # with freeze: the table movements are checked against
-    random_left = min(random_first, transitions)
-    knowledge: Knowledge | None = None
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown strategy {strategy!r}; one of {', '.join(STRATEGIES)}")
-    directed = strategy == "directed"
-    wanted = spec.settings.explore_tries
-    useful = useful_actions(spec) if directed else None
-    sensors = spec.sensors_ir()
-    at_random: list[bool] = []  # per kept transition: made in a random phase
-
-    def pick(readings: Mapping[str, float]) -> str:
-        return rng.choice(spec.action_names if useful is None else useful(readings))
-
-    def compile_now() -> Knowledge:
-        basis = [t for t, r in zip(raw, at_random) if r] if directed else None
-        return compile_raw(spec, raw, basis)
-
-    def fault_now() -> str | None:
-        return fault if fault is not None and fault_at is not None and spent >= fault_at else None
-
-    while spent < transitions:
-        event = ""
-        if fault_now() and not faulty:
-            faulty = True
-            sim.set_fault(fault)
-            event = f"fault {fault} applied at {spent} transitions"
-        size = min(round_size if knowledge is not None else random_left, transitions - spent)
-        if fault is not None and fault_at is not None and not faulty and spent < fault_at < spent + size:
-            size = fault_at - spent  # apply the fault exactly where asked
-        by_knowledge = knowledge is not None and (knowledge.chain.complete or (directed and random_left == 0))
-        if not by_knowledge:
-            stats = CollectStats()
-            # The first random movements use the seed itself, so a loop's start is `collect`'s log.
-            batch_seed = seed if spent == 0 else seed * 7919 + spent
-            more = list(collect(spec, size, batch_seed, stats=stats, fault=fault_now(), choices=useful))
-            for t in more:
-                at_random.append(True)
-                raw.append(
-                    RawTransition(t.episode + episode, t.step, t.before, t.action, t.after, t.ticks, t.solved)
-                )
-            episode += stats.problems
-            spent += len(more)
-            random_left = max(random_left - len(more), 0)
-            rounds.append(Round(len(raw), False, 0, 0, spent, event=event))
-        else:
-            assert knowledge is not None
-            executor = Executor(knowledge.network)
-            guard = CycleGuard(executor)
-            counts = TryCounts(spec, knowledge.network)
-            by_name = {layer.name: layer for layer in knowledge.network.layers}
-            if directed:
-                for t in raw:
-                    counts.add(quantize_transition(sensors, t).before, t.action)
-            predictions = knowledge.network.metadata.get("predictions", {})
-            assert isinstance(predictions, dict)
-            if freeze and knowledge.transitions >= check_from:
-                # Check against the first table learned from check_from transitions: the later
-                # ones are learned from the movements being checked, and take a fault in.
-                reference = predictions = reference if reference is not None else predictions
-            moves = solved = checked = bad = 0
-            done = 0
-            restart = ""
-            while done < size and not restart:
-                readings = sim.reset(problem_seed(TRAIN_STREAM, seed, episode))
-                guard.reset()
-                for step in range(budget):
-                    if done >= size:
-                        break
-                    chosen: str | None = None
-                    untried: list[str] = []
-                    layer: Layer | None = None
-                    if directed:
-                        state = executor.quantize(readings)
-                        layer = by_name.get(executor.decide_state(state).layer or "")
-                        if layer is not None and layer.tree is not None:
-                            untried = counts.least_tried(layer, state, wanted)
-                    if untried:
-                        action = rng.choice(untried)
-                    elif directed and layer is None:
-                        action = pick(readings)  # beyond what the (partial) chain knows
-                    else:
-                        # A known action's layer (a high-level action) is never explored.
-                        known = layer is not None and layer.tree is None
-                        chosen = guard(readings) if known or rng.random() >= explore else None
-                        action = chosen if chosen is not None else pick(readings)
-                    result = sim.execute(action)
-                    t = RawTransition(
-                        episode, step, result.before, action, result.after, result.ticks, result.solved
-                    )
-                    raw.append(t)
-                    at_random.append(False)
-                    if directed:
-                        counts.add(quantize_transition(sensors, t).before, action)
-                    done += 1
-                    spent += 1
-                    readings = result.after
-                    if chosen is not None and knowledge.transitions >= check_from:
-                        moves += 1
-                        verdict = contradicted(spec, predictions, t)
-                        if verdict is not None:
-                            checked += 1
-                            bad += verdict
-                            window.append(verdict)
-                            del window[:-CHECK_WINDOW]
-                            share = sum(window) / len(window)
-                            if len(window) >= CHECK_MIN and share > threshold:
-                                restart = (
-                                    f"restart at {spent} transitions: {share:.0%} of the last {len(window)} "
-                                    f"checked movements contradicted the knowledge (> {threshold:.0%}); "
-                                    f"{len(raw)} transitions discarded"
-                                )
-                                break
-                    if sim.solved:
-                        solved += 1
-                        break
-                episode += 1
-            if restart:
-                reference = None
-                raw = []
-                at_random = []
-                window = []
-                random_left = min(random_first, transitions - spent)
-                event = "; ".join(e for e in (event, restart) if e)
-            rounds.append(
-                Round(len(raw), knowledge.chain.complete, moves, solved, spent, checked, bad, event)
-            )
-            if restart:
-                knowledge = None
-                if on_round is not None:
-                    on_round(rounds[-1])
-                continue
-        knowledge = compile_now() if raw else None
-        if knowledge is not None and on_knowledge is not None:
-            on_knowledge(spent, knowledge)
+    loop = _Loop(spec, transitions, seed, random_first, round_size, explore, fault, fault_at, strategy)
+    while loop.spent < transitions:
+        event = loop.apply_fault()
+        size = loop.round_size()
+        if not loop.by_knowledge():
+            loop.random_round(size, event)
+        elif loop.knowledge_round(size, event):
+            if on_round is not None:
+                on_round(loop.rounds[-1])
+            continue  # restarted: the data are gone, and random movements come next
+        loop.knowledge = loop.compile() if loop.raw else None
+        if loop.knowledge is not None and on_knowledge is not None:
+            on_knowledge(loop.spent, loop.knowledge)
         if on_round is not None:
-            on_round(rounds[-1])
-    if knowledge is None:
-        knowledge = compile_now()
-    return raw, calibrate(spec, knowledge, sim, seed, episode), rounds
+            on_round(loop.rounds[-1])
+    knowledge = loop.knowledge if loop.knowledge is not None else loop.compile()
+    return loop.raw, calibrate(spec, knowledge, loop.sim, seed, loop.episode), loop.rounds
+
+
+class _Loop:
+    """One run of the learning loop: the robot, the data kept, the knowledge, the check window."""
+
+    def __init__(
+        self,
+        spec: Spec,
+        transitions: int,
+        seed: int,
+        random_first: int,
+        round_size: int,
+        explore: float,
+        fault: str | None,
+        fault_at: int | None,
+        strategy: str,
+    ):
+        self.spec, self.transitions, self.seed = spec, transitions, seed
+        self.random_first, self.size, self.explore = random_first, round_size, explore
+        self.fault, self.fault_at = fault, fault_at
+        settings = simulator_settings(spec)
+        self.budget = int(settings.get("step_budget", 200))  # type: ignore[call-overload]
+        self.sim = RoverSim(spec, settings)
+        self.rng = random.Random(f"reflexc:explore:{seed}")
+        self.directed = strategy == "directed"
+        self.useful = useful_actions(spec) if self.directed else None
+        self.sensors = spec.sensors_ir()
+        self.raw: list[RawTransition] = []
+        self.at_random: list[bool] = []  # per kept transition: made in a random phase
+        self.rounds: list[Round] = []
+        self.spent = 0  # transitions made in all, discarded ones included
+        self.episode = 0
+        self.faulty = False
+        self.window: list[bool] = []  # the last CHECK_WINDOW verdicts
+        # With check_first_table: the table movements are checked against.
+        self.reference: dict[str, list[object]] | None = None
+        self.random_left = min(random_first, transitions)
+        self.knowledge: Knowledge | None = None
+
+    def fault_now(self) -> str | None:
+        if self.fault is not None and self.fault_at is not None and self.spent >= self.fault_at:
+            return self.fault
+        return None
+
+    def apply_fault(self) -> str:
+        """Give the robot its fault once it is due; what happened, for the round's event."""
+        fault = self.fault_now()
+        if fault is None or self.faulty:
+            return ""
+        self.faulty = True
+        self.sim.set_fault(fault)
+        return f"fault {fault} applied at {self.spent} transitions"
+
+    def round_size(self) -> int:
+        size = min(
+            self.size if self.knowledge is not None else self.random_left, self.transitions - self.spent
+        )
+        at = self.fault_at
+        if (
+            self.fault is not None
+            and at is not None
+            and not self.faulty
+            and self.spent < at < self.spent + size
+        ):
+            size = at - self.spent  # apply the fault exactly where asked
+        return size
+
+    def by_knowledge(self) -> bool:
+        k = self.knowledge
+        return k is not None and (k.chain.complete or (self.directed and self.random_left == 0))
+
+    def compile(self) -> Knowledge:
+        basis = [t for t, r in zip(self.raw, self.at_random) if r] if self.directed else None
+        return compile_raw(self.spec, self.raw, basis)
+
+    def pick(self, readings: Mapping[str, float]) -> str:
+        return self.rng.choice(self.spec.action_names if self.useful is None else self.useful(readings))
+
+    def random_round(self, size: int, event: str) -> None:
+        stats = CollectStats()
+        # The first random movements use the seed itself, so a loop's start is `collect`'s log.
+        batch_seed = self.seed if self.spent == 0 else self.seed * 7919 + self.spent
+        more = list(
+            collect(self.spec, size, batch_seed, stats=stats, fault=self.fault_now(), choices=self.useful)
+        )
+        for t in more:
+            self.at_random.append(True)
+            self.raw.append(
+                RawTransition(
+                    t.episode + self.episode, t.step, t.before, t.action, t.after, t.ticks, t.solved
+                )
+            )
+        self.episode += stats.problems
+        self.spent += len(more)
+        self.random_left = max(self.random_left - len(more), 0)
+        self.rounds.append(Round(len(self.raw), False, 0, 0, self.spent, event=event))
+
+    def knowledge_round(self, size: int, event: str) -> bool:
+        """`size` movements by the knowledge, each it chose checked; whether it restarted."""
+        knowledge = self.knowledge
+        assert knowledge is not None
+        mover = _Mover(self, knowledge)
+        predictions = knowledge.network.metadata.get("predictions", {})
+        assert isinstance(predictions, dict)
+        checking = knowledge.transitions >= self.spec.settings.check_from
+        if self.spec.settings.check_first_table and checking:
+            # Check against the first table learned from check_from transitions: the later
+            # ones are learned from the movements being checked, and take a fault in.
+            self.reference = predictions = self.reference if self.reference is not None else predictions
+        moves = solved = checked = bad = done = 0
+        restart = ""
+        while done < size and not restart:
+            readings = self.sim.reset(problem_seed(TRAIN_STREAM, self.seed, self.episode))
+            mover.guard.reset()
+            for step in range(self.budget):
+                if done >= size:
+                    break
+                action, chosen = mover.choose(readings)
+                result = self.sim.execute(action)
+                t = RawTransition(
+                    self.episode, step, result.before, action, result.after, result.ticks, result.solved
+                )
+                self.raw.append(t)
+                self.at_random.append(False)
+                mover.tried(t)
+                done += 1
+                self.spent += 1
+                readings = result.after
+                if chosen is not None and checking:
+                    moves += 1
+                    verdict = contradicted(self.spec, predictions, t)
+                    if verdict is not None:
+                        checked += 1
+                        bad += verdict
+                        restart = self.check(verdict)
+                        if restart:
+                            break
+                if self.sim.solved:
+                    solved += 1
+                    break
+            self.episode += 1
+        if restart:
+            self.reference = None
+            self.raw, self.at_random, self.window = [], [], []
+            self.random_left = min(self.random_first, self.transitions - self.spent)
+            event = "; ".join(e for e in (event, restart) if e)
+        self.rounds.append(
+            Round(len(self.raw), knowledge.chain.complete, moves, solved, self.spent, checked, bad, event)
+        )
+        if restart:
+            self.knowledge = None
+        return bool(restart)
+
+    def check(self, verdict: bool) -> str:
+        """Add a checked movement to the window; why the data must go, or "" while they may stay."""
+        window = self.window
+        window.append(verdict)
+        del window[:-CHECK_WINDOW]
+        share = sum(window) / len(window)
+        threshold = self.spec.settings.restart_fraction
+        if len(window) < CHECK_MIN or share <= threshold:
+            return ""
+        return (
+            f"restart at {self.spent} transitions: {share:.0%} of the last {len(window)} "
+            f"checked movements contradicted the knowledge (> {threshold:.0%}); "
+            f"{len(self.raw)} transitions discarded"
+        )
+
+
+class _Mover:
+    """How one knowledge round picks each movement: untried actions first in a learned layer's
+    context (directed), random beyond what a partial chain knows (directed), else the knowledge
+    out of limit cycles with a share `explore` of random commands."""
+
+    def __init__(self, loop: _Loop, knowledge: Knowledge):
+        self.loop = loop
+        self.executor = Executor(knowledge.network)
+        self.guard = CycleGuard(self.executor)
+        self.counts = TryCounts(loop.spec, knowledge.network)
+        self.by_name = {layer.name: layer for layer in knowledge.network.layers}
+        if loop.directed:
+            for t in loop.raw:
+                self.counts.add(quantize_transition(loop.sensors, t).before, t.action)
+
+    def choose(self, readings: Mapping[str, float]) -> tuple[str, str | None]:
+        """The action, and the knowledge's own choice when it is that (None: explored)."""
+        loop = self.loop
+        untried: list[str] = []
+        layer: Layer | None = None
+        if loop.directed:
+            state = self.executor.quantize(readings)
+            layer = self.by_name.get(self.executor.decide_state(state).layer or "")
+            if layer is not None and layer.tree is not None:
+                untried = self.counts.least_tried(layer, state, loop.spec.settings.explore_tries)
+        if untried:
+            return loop.rng.choice(untried), None
+        if loop.directed and layer is None:
+            return loop.pick(readings), None  # beyond what the (partial) chain knows
+        # A known action's layer (a high-level action) is never explored.
+        known = layer is not None and layer.tree is None
+        chosen = self.guard(readings) if known or loop.rng.random() >= loop.explore else None
+        return (chosen if chosen is not None else loop.pick(readings)), chosen
+
+    def tried(self, t: RawTransition) -> None:
+        if self.loop.directed:
+            self.counts.add(quantize_transition(self.loop.sensors, t).before, t.action)
 
 
 @dataclass(frozen=True)
