@@ -266,6 +266,8 @@ class _Lowering:
                 raise ValueError(f"{where}: unknown quantization {q.kind!r}")
         return tuple(out)
 
+    # Long on purpose: one walk over the tree with an explicit stack (no tree is too deep for it)
+    # that numbers the nodes and checks each as it lowers it.
     def tree(self, pattern: str, root: Split | Leaf, where: str) -> TreeCode:
         """Flatten a tree into preorder without recursion, so no depth breaks the compiler."""
         # Work items: (node, depth, parent position, slot in the parent: branch number or -1, branch value).

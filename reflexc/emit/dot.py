@@ -158,34 +158,55 @@ def _network_lines(network: Network, annotation: _Annotation | None) -> list[str
             'edge [fontname="Helvetica", fontsize=9];',
         ],
     )
-    steps = annotation.steps if annotation is not None else {}
+    lines += _network_nodes(network, annotation)
+    lines += _suppression_edges(network, annotation)
+    lines += _activation_edges(network, annotation)
+    lines += _trace_edges(annotation)
+    legend = [
+        "red tee edge: suppresses the layers below",
+        "blue dashed edge: activates the layer that achieves that condition",
+    ]
+    if annotation is not None:
+        legend.append("green numbered edges: the order in which layers were active")
+    lines.append(f'  "legend" {_attrs(shape="plaintext", fontsize="9", label=_label(*legend))};')
+    lines.append("}")
+    return lines
 
-    def active(node_id: str) -> list[str]:
-        if annotation is None:
-            return []
-        n = steps.get(node_id, 0)
-        return [f"active {n} step{'' if n == 1 else 's'}"]
 
-    goal_lines = ["GOAL", str(network.goal), *active(GOAL_ID)]
-    lines.append(f"  {GOAL_ID} {_attrs(shape='doubleoctagon', label=_label(*goal_lines))};")
+def _active(annotation: _Annotation | None, node_id: str) -> list[str]:
+    """On a trace, the line saying how many steps the node was active."""
+    if annotation is None:
+        return []
+    n = annotation.steps.get(node_id, 0)
+    return [f"active {n} step{'' if n == 1 else 's'}"]
+
+
+def _network_nodes(network: Network, annotation: _Annotation | None) -> list[str]:
+    """The goal, one record per layer (its subgoal, condition and action or tree), the fallback."""
+    goal_lines = ["GOAL", str(network.goal), *_active(annotation, GOAL_ID)]
+    lines = [f"  {GOAL_ID} {_attrs(shape='doubleoctagon', label=_label(*goal_lines))};"]
     for i, layer in enumerate(network.layers):
         fill = SOURCE_FILL["known"] if layer.action is not None else SOURCE_FILL["learned"]
         label = _record(
             [f"{i}  achieve {layer.subgoal}"],
             [f"IF {layer.condition}"],
-            [_how(layer), *active(_layer_id(i))],
+            [_how(layer), *_active(annotation, _layer_id(i))],
         )
         lines.append(
             f"  {_layer_id(i)} {_attrs(shape='record', style='filled', fillcolor=_label(fill), label=label)};"
         )
     if network.fallback is not None or annotation is not None:
         what = f"fallback {network.fallback}" if network.fallback is not None else "no action (no fallback)"
-        label = _label("no layer matched", what, *active(NONE_ID))
+        label = _label("no layer matched", what, *_active(annotation, NONE_ID))
         lines.append(f"  {NONE_ID} {_attrs(shape='note', label=label)};")
+    return lines
 
+
+def _suppression_edges(network: Network, annotation: _Annotation | None) -> list[str]:
     # Priority runs top to bottom: goal, layer 0, ..., the fallback. The suppression chain
     # carries the layout; a layer suppresses every layer below it, which the chain shows once
     # between neighbours (suppression is transitive) instead of as n^2 crossing edges.
+    lines = []
     order = [GOAL_ID] + [_layer_id(i) for i in range(len(network.layers))]
     if len(order) > 1:
         lines.append(f"  {GOAL_ID} -> {order[1]} {_attrs(style='invis', weight='10')};")
@@ -204,12 +225,17 @@ def _network_lines(network: Network, annotation: _Annotation | None) -> list[str
         )
     if network.fallback is not None or annotation is not None:
         lines.append(f"  {order[-1]} -> {NONE_ID} {_attrs(style='dotted', arrowhead='none', weight='10')};")
+    return lines
 
-    # Activation: a layer (or the goal) activates the layers that achieve its conditions.
-    # On a trace the path is the point; the activation edges step back.
+
+def _activation_edges(network: Network, annotation: _Annotation | None) -> list[str]:
+    """A layer (or the goal) activates the layers that achieve its conditions. On a trace the
+    path is the point; the activation edges step back."""
     activation = ACTIVATION_COLOR if annotation is None else "#a8bfd8"
-
-    def activations(source: str, literals: Sequence[Literal]) -> None:
+    sources = [(GOAL_ID, network.goal.literals)]
+    sources += [(_layer_id(i), layer.condition.literals) for i, layer in enumerate(network.layers)]
+    lines = []
+    for source, literals in sources:
         for lit in literals:
             for j, other in enumerate(network.layers):
                 if implies(other.subgoal, lit, network):
@@ -224,36 +250,28 @@ def _network_lines(network: Network, annotation: _Annotation | None) -> list[str
                         )
                         + ";"
                     )
+    return lines
 
-    activations(GOAL_ID, network.goal.literals)
-    for i, layer in enumerate(network.layers):
-        activations(_layer_id(i), layer.condition.literals)
 
-    if annotation is not None and annotation.path:
-        lines.append(f'  "start" {_attrs(shape="point", width="0.12")};')
-        previous = '"start"'
-        for number, node in enumerate(annotation.path, start=1):
-            lines.append(
-                f"  {previous} -> {node} "
-                + _attrs(
-                    color=_label(TRACE_COLOR),
-                    fontcolor=_label(TRACE_COLOR),
-                    penwidth="2",
-                    label=f'"{number}"',
-                    constraint="false",
-                )
-                + ";"
+def _trace_edges(annotation: _Annotation | None) -> list[str]:
+    """On a trace, numbered edges through the layers in the order they were active."""
+    if annotation is None or not annotation.path:
+        return []
+    lines = [f'  "start" {_attrs(shape="point", width="0.12")};']
+    previous = '"start"'
+    for number, node in enumerate(annotation.path, start=1):
+        lines.append(
+            f"  {previous} -> {node} "
+            + _attrs(
+                color=_label(TRACE_COLOR),
+                fontcolor=_label(TRACE_COLOR),
+                penwidth="2",
+                label=f'"{number}"',
+                constraint="false",
             )
-            previous = node
-
-    legend = [
-        "red tee edge: suppresses the layers below",
-        "blue dashed edge: activates the layer that achieves that condition",
-    ]
-    if annotation is not None:
-        legend.append("green numbered edges: the order in which layers were active")
-    lines.append(f'  "legend" {_attrs(shape="plaintext", fontsize="9", label=_label(*legend))};')
-    lines.append("}")
+            + ";"
+        )
+        previous = node
     return lines
 
 

@@ -111,6 +111,8 @@ def _check_sensors(spec: Spec, op: Operator) -> None:
             )
 
 
+# Long on purpose: one operator's way to STRIPS in the order a reader checks it (allowed values,
+# the variants they expand to, what the operator sets, the names); each step feeds the next.
 def _operator_actions(spec: Spec, op: Operator, used: set[str]) -> tuple[list[PddlAction], str | None]:
     """The STRIPS actions of one operator, or none and the reason why, for the domain's comment."""
     _check_sensors(spec, op)

@@ -6,6 +6,7 @@ from reflexc.ir import tree_size
 from reflexc.plan.network import Knowledge
 
 
+# Long on purpose: the page, written top to bottom in the order report.md reads.
 def report_markdown(k: Knowledge) -> str:
     gen, chain, net = k.generalization, k.chain, k.network
     lines = [

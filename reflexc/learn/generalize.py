@@ -234,6 +234,8 @@ def _preconditions(
     return pre, candidates
 
 
+# Long on purpose: one contrast test (the loss of the movement's own conditions with a literal
+# and without it), with the evidence it reports built where it is measured.
 def _safety_literals(
     spec: Spec,
     k: int,

@@ -57,6 +57,8 @@ def _best_action(
 MIN_GAIN = DEFAULTS.tree_min_gain
 
 
+# Long on purpose: ID3 is one recursive `grow` over the rows with its leaf rule beside it; split
+# apart, the stopping tests and the leaves they make would no longer read together.
 def learn_tree(
     pattern: str,
     features: Sequence[tuple[int, str]],

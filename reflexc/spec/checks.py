@@ -203,6 +203,8 @@ class _Builder:
 
     # ---- the whole spec ----------------------------------------------------------------
 
+    # Long on purpose: the spec is assembled in the order of the grammar, each declaration
+    # checked with its position before the next one may refer to it.
     def build(self, declarations: Sequence[Declaration]) -> Spec:
         robots = [d for d in declarations if isinstance(d, RawRobot)]
         goals = [d for d in declarations if isinstance(d, RawGoal)]
@@ -320,6 +322,8 @@ class _Builder:
 
     # ---- sensors -------------------------------------------------------------------------
 
+    # Long on purpose: one positioned check per clause of a sensor declaration, in the order the
+    # grammar gives the clauses, so each error names the clause the designer wrote.
     def sensor(self, d: RawSensor) -> Sensor:
         self.declare(d.name, "sensor")
         index = None
