@@ -3,7 +3,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test lint bench clean
+.PHONY: install demo test lint bench results clean
 
 $(STAMP): pyproject.toml
 	@command -v dot >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
@@ -24,6 +24,9 @@ test: $(STAMP)
 	$(VENV)/bin/ruff format --check reflexc tests
 	$(VENV)/bin/mypy reflexc
 	$(VENV)/bin/pytest -q
+
+results: $(STAMP)
+	$(PY) docs/results.py
 
 bench: $(STAMP)
 	$(VENV)/bin/pytest -q -m slow

@@ -6,7 +6,7 @@ Prints, in one run: transitions/s for each job count side by side (per wall seco
 and per CPU second), what starting the worker processes costs, the time of one bare pymunk
 step and of one simulator tick (physics plus the sensor reads that decide whether the action
 has ended), and the top cProfile entries of a one-process collection.
-The target is 1,000 transitions/s per core. Results: docs/performance-sim.md.
+The target is 1,000 transitions/s per core. Results: docs/results.md.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ times, per call, on one fixed set of readings drawn from the collected transitio
 - (d) backward chaining (reflexc.plan.backward.backward_chain) from the current state every
   cycle, then the layer's tree, without the records (with them it is far slower still).
 Every alternative is checked against decide() on all readings, so the figures compare the same
-answers. Results are printed as a Markdown table (docs/performance-emit.md holds one run).
+answers. Results are printed as a Markdown table (docs/results.md holds one run).
 """
 
 from __future__ import annotations

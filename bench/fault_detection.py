@@ -11,7 +11,7 @@ restart_fraction.
 
 `--strategy directed` takes the knowledge from `reflexc learn` instead (its defaults: 400
 random movements, directed rounds of 100, then the calibration that sets the module's
-per-episode RELEARN_FRACTION, docs/controller.md). The Controller is reset() at every
+per-episode RELEARN_FRACTION, docs/reference/controller.md). The Controller is reset() at every
 problem, so each problem is one episode. The last column averages per problem: each
 problem's own share (problems with at least 5 checks), the largest mean over 10 problems in
 a row. Contradictions come in bursts within a problem (one obstacle, one limit cycle); a

@@ -1,4 +1,4 @@
-"""The emitted controller.py against the in-memory Executor, and against INTERFACES.md section 2.
+"""The emitted controller.py against the in-memory Executor, and against docs/reference/interfaces.md section 2.
 
 Two learned networks are compiled once per module: the rover (by `reflexc.runs.learn.learn`,
 1500 transitions, seed 2) and the thermostat of examples/thermostat.rfx, which has no simulator,
@@ -264,7 +264,7 @@ def test_trace_reports_what_the_counters_count(rover: Compiled) -> None:
     assert checks > 1000 and discrepancies > 0
 
 
-# ---------------------------------------------------------------- INTERFACES.md section 2
+# ---------------------------------------------------------------- docs/reference/interfaces.md section 2
 
 
 FORBIDDEN = {"eval", "exec", "compile", "__import__"}

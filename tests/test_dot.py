@@ -1,7 +1,7 @@
 """Tests of the Graphviz diagrams (reflexc/emit/dot.py) and the `render` command.
 
 The golden files tests/golden/toy_network.dot, toy_tree.dot and toy_plan.dot are the diagrams
-of `hand_toy()`: the toy robot's network and chain as docs/semantics.md states them, built by
+of `hand_toy()`: the toy robot's network and chain as docs/reference/semantics.md states them, built by
 hand so that a change in the learner does not move them (the compiled toy is still drawn, and
 checked for determinism). After an intended change of the output, regenerate them with
 
@@ -66,7 +66,7 @@ def _lit(sensor: str, value: object, op: str = EQ) -> Literal:
 
 
 def hand_toy() -> Knowledge:
-    """The toy robot of tests/toy.py as docs/semantics.md gives its network:
+    """The toy robot of tests/toy.py as docs/reference/semantics.md gives its network:
     0 achieve distance=0 IF bump=0, angle=0 (MF); 1 achieve angle=0 IF bump=0 (TL/TR by the
     angle's sign); 2 achieve bump=0 in any state (MB); distance=0 needs both, angle=0 bump=0."""
     bump, angle, distance = _lit("bump", 0), _lit("angle", "0"), _lit("distance", "0")

@@ -136,7 +136,7 @@ def test_explain_json_is_what_the_executor_decides(
 @pytest.mark.parametrize(
     ("state", "layer", "action", "path"),
     [
-        # The two examples of docs/semantics.md.
+        # The two examples of docs/reference/semantics.md.
         ((0, 1, "+", "+"), "achieve bump=0", "MB", None),
         ((0, 0, "+", "+"), "achieve angle=0", "TL", "angle=+"),
     ],

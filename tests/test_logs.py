@@ -1,4 +1,4 @@
-"""The transition log reader and writer (INTERFACES.md §1): validation errors, gzip, atomic writes."""
+"""The transition log reader and writer (docs/reference/interfaces.md section 1): validation errors, gzip, atomic writes."""
 
 from __future__ import annotations
 

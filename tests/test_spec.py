@@ -301,7 +301,7 @@ def test_summary_renderables_is_pure_and_complete(rover: Spec, capsys: pytest.Ca
 
 
 def test_docs_parameter_table_matches_the_model() -> None:
-    docs = (ROOT / "docs" / "spec-language.md").read_text(encoding="utf-8")
+    docs = (ROOT / "docs" / "reference" / "spec-language.md").read_text(encoding="utf-8")
     rows = {}
     for line in docs.split("\n"):
         cells = [c.strip() for c in line.strip().strip("|").split("|")]

@@ -205,7 +205,7 @@ def add_commands(sub: Any) -> None:
             "knowledge (untried actions first in each layer's situation, some at random), re-learning "
             "from all data after every round and checking every knowledge-chosen movement; when too many "
             "contradict the knowledge, the data are discarded and learning starts again "
-            "(docs/learning.md). Writes the log, knowledge.json, report.md, controller.py and diagrams; "
+            "(docs/guides/learning.md). Writes the log, knowledge.json, report.md, controller.py and diagrams; "
             "with --curve, the success of each re-learned controller."
         ),
     )

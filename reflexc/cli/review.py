@@ -286,7 +286,7 @@ def add_commands(sub: Any) -> None:
         description=(
             "Run the compiled network of DIR/knowledge.json on one state and print the active layer, "
             "its subgoal, the tree path to the action, the suppressed layers, and why every other layer "
-            "did not match (docs/semantics.md)."
+            "did not match (docs/reference/semantics.md)."
         ),
     )
     p.add_argument("dir", metavar="DIR", help="a directory written by `reflexc compile`")
@@ -309,7 +309,7 @@ def add_commands(sub: Any) -> None:
         help="draw the network, plan and trees of a compiled directory as Graphviz .dot and .svg",
         description=(
             "Write network, plan and trees/<layer> diagrams (.dot, and .svg when Graphviz's dot is "
-            "installed) from DIR/knowledge.json. See docs/diagrams.md."
+            "installed) from DIR/knowledge.json. See docs/guides/diagrams.md."
         ),
     )
     p.add_argument("dir", metavar="DIR", help="a directory written by `reflexc compile`")

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from reflexc.ir import ANY, EQ, NE, UNCHANGED, Literal, Operator, Pattern, Record, Value, sensor_index
 from reflexc.spec.model import HIGH, LOW, Spec
 
-# Thresholds are spec parameters (reflexc.spec.model.PARAMETERS, docs/spec-language.md).
+# Thresholds are spec parameters (reflexc.spec.model.PARAMETERS, docs/reference/spec-language.md).
 
 
 @dataclass(frozen=True)

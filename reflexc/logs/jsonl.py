@@ -1,4 +1,4 @@
-"""The transition log (INTERFACES.md §1): a streaming, validating reader and the line writer."""
+"""The transition log (docs/reference/interfaces.md section 1): a streaming, validating reader and the line writer."""
 
 from __future__ import annotations
 

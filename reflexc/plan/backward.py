@@ -75,7 +75,7 @@ def clobber_rate(spec: Spec, records: Sequence[Record], actor: ChainStep, victim
 
 def restores_itself(spec: Spec, records: Sequence[Record], op: Operator, lit: Literal) -> tuple[bool, str]:
     """Whether the operator's own movement restores a lost two-valued precondition at least as
-    often as any other action does, in the operator's context (LEARNING-LESSONS cause 6):
+    often as any other action does, in the operator's context (docs/guides/learning.md, step 4):
     then pursuing it separately only undoes the operator's progress (e.g. backing off an
     obstacle passed while driving to the target, then driving on into it again)."""
     names = spec.sensor_names
@@ -111,7 +111,7 @@ def backward_chain(spec: Spec, operators: Sequence[Operator], records: Sequence[
     """Chain back from the goal, order the subgoals into one plan, and regress the goal
     through it, so each layer's condition holds exactly what the rest of the plan needs.
 
-    docs/semantics.md states the rules: every literal an operator needs becomes a subgoal
+    docs/reference/semantics.md states the rules: every literal an operator needs becomes a subgoal
     (breadth first from the goal); a subgoal is achieved after the subgoals it needs; of two
     subgoals that do not need each other, the one whose pursuit disturbs the other more
     (measured on `records`) is achieved first; otherwise discovery order decides. Layer i's

@@ -75,7 +75,7 @@ def outcome_table(spec: Spec, records: Sequence[Record]) -> dict[str, list[Value
     """Per (low-level action, sensor, value before): the values seen after it.
 
     The emitted Controller checks each movement against this table; a value outside it is a
-    contradicted movement (LEARNING-LESSONS: such a table flagged a swapped-turn fault best).
+    contradicted movement (docs/decisions.md: such a table flagged a swapped-turn fault best).
     """
     low = {a.name for a in spec.actions if a.level == LOW}
     counts: dict[tuple[str, int, Value], Counter[Value]] = {}

@@ -3,7 +3,7 @@
 Neither learns what reflexc learns; they bracket it. The scripted rover (`oracle_policy`)
 shows what the seven actions achieve when the decisions are made well, tabular Q-learning
 (`QLearning`) what a standard learner makes of the same quantized states, actions and amount
-of experience (docs/evaluation.md).
+of experience (docs/guides/evaluation.md).
 """
 
 from __future__ import annotations

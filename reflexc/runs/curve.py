@@ -4,7 +4,7 @@ Training runs over a stream of random training problems; every `every` problems 
 knowledge is compiled from all records so far, emitted as a controller.py, imported and run
 on the evaluation problems, next to three references on the same problems: the uniformly
 random controller, the scripted rover that reads the true state (`oracle_policy`) and tabular
-Q-learning trained on as many transitions (docs/evaluation.md).
+Q-learning trained on as many transitions (docs/guides/evaluation.md).
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ action whose known precondition fails does nothing); the knowledge is used from 
 compile on, complete chain or not (where no layer is active, it moves at random); in a
 learned layer's context, an action tried fewer than `explore_tries` times from the current
 value of the layer's subgoal sensor is tried before the layer's tree is followed; and the
-operators are generalized from the random movements alone (docs/learning.md).
+operators are generalized from the random movements alone (docs/guides/learning.md).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Step 1: random movements in the bundled simulator, logged as INTERFACES.md §1 transitions."""
+"""Step 1: random movements in the bundled simulator, logged as docs/reference/interfaces.md section 1 transitions."""
 
 from __future__ import annotations
 

@@ -434,7 +434,7 @@ class Planner:
 
         The first vertex qualifies by construction (the graph search only starts along clear
         segments to vertices beyond the arrival radius); a later one shortcuts the path.
-        Points between vertices were tried as subgoals and measured worse (docs/simulator.md).
+        Points between vertices were tried as subgoals and measured worse (docs/guides/simulator.md).
         """
         for q in reversed(path[1:]):
             if math.dist(p, q) >= self.arrival and self.clear(p, q):

@@ -20,7 +20,7 @@ from reflexc.sim.world import (
 )
 from reflexc.spec.model import Spec
 
-# Every setting the simulator takes: name -> (default, description). Documented in docs/simulator.md.
+# Every setting the simulator takes: name -> (default, description). Documented in docs/guides/simulator.md.
 SETTINGS: Mapping[str, tuple[object, str]] = {
     "field": (3.0, "side of the square walled field, m"),
     "known_obstacles": (2, "obstacles on the rover's map"),
@@ -206,7 +206,7 @@ def check_spec(spec: Spec) -> None:
 
 
 class RoverSim:
-    """The bundled rover simulator (Sec. 3.1 of the paper); see docs/simulator.md for every decision.
+    """The bundled rover simulator (Sec. 3.1 of the paper); see docs/guides/simulator.md for every decision.
 
     `reset(seed)` draws a problem, `execute(action)` runs one action, `readings()` gives the
     raw sensor readings. Everything random comes from the seed, so the same spec, settings,
@@ -365,7 +365,7 @@ class RoverSim:
         tx, ty = self.current_target
         d = math.hypot(tx - x, ty - y)
         theta = _wrap(math.atan2(ty - y, tx - x) - h) if d > 0 else 0.0
-        # Cross-track miss of the heading line; a forward move keeps it constant (docs/simulator.md).
+        # Cross-track miss of the heading line; a forward move keeps it constant (docs/guides/simulator.md).
         angle = d * math.sin(theta) if abs(theta) < math.pi / 2 else math.copysign(d, theta)
         tactile = -1 if self._stuck else self._code
         pending = 1 if self._pending else 0
@@ -401,7 +401,7 @@ class RoverSim:
     # ---- actions -----------------------------------------------------------------------------
 
     def execute(self, action: str) -> StepResult:
-        """Run one action and report it (see docs/simulator.md for what each action does)."""
+        """Run one action and report it (see docs/guides/simulator.md for what each action does)."""
         if action not in ACTIONS:
             raise SimulatorError(f"unknown action {action!r}; the rover simulator has {', '.join(ACTIONS)}")
         before = self.readings()

@@ -191,7 +191,7 @@ def route_blocked(a: Point, b: Point, obstacles: Iterable[Obstacle]) -> bool:
 
 
 def hardness(problems: Sequence[Problem]) -> dict[str, float]:
-    """Fractions of problems that are hard the paper's way (see docs/simulator.md).
+    """Fractions of problems that are hard the paper's way (see docs/guides/simulator.md).
 
     - ball_blocked: the ball is not straight-line reachable from the start (all obstacles).
     - goal_blocked: the goal is not straight-line reachable from the ball (all obstacles).
