@@ -37,6 +37,7 @@ RANK = {
     "files": 6,
     "pipeline": 7,
     "sim": 8,
+    "robots": 8,
     "runs": 9,
     "cli": 10,
 }
