@@ -3,7 +3,7 @@
     .venv/bin/python bench/adaptation.py --transitions 5000 --fault-at 2000 --seed 1 \
         --problems 40 --json docs/data/adaptation.json --plot docs/img/adaptation.svg
 
-For each fault of reflexc.sim.FAULTS (and a healthy run for reference) it runs the learning
+For each fault of reflexc.robots.rover.FAULTS (and a healthy run for reference) it runs the learning
 loop (`reflexc learn --fault NAME --fault-at N`), and after every re-learning emits the
 controller module, imports it and drives the rover with it on `--problems` fresh problems,
 on the robot as it is at that moment (with the fault from `--fault-at` on). It prints, per
@@ -21,9 +21,9 @@ import sys
 
 from reflexc.files import write_text_atomic
 from reflexc.plan.network import Knowledge
+from reflexc.robots.rover import FAULTS
 from reflexc.runs.curve import eval_seeds, learned_score
 from reflexc.runs.learn import learn
-from reflexc.sim import FAULTS
 from reflexc.spec import load_spec
 
 TARGET = 0.95

@@ -20,13 +20,12 @@ import json
 import sys
 from pathlib import Path
 
-from reflexc.runs.baselines import oracle_policy
+from reflexc.robots.rover import RoverSim
+from reflexc.robots.rover.reference import oracle_policy
 from reflexc.runs.curve import eval_seeds
 from reflexc.runs.evaluate import MAX_COMMANDS, Episode, ModulePolicy, emitted_controller, run_episode
 from reflexc.runs.learn import learn
 from reflexc.runs.render import render_side_by_side
-from reflexc.sim import RoverSim
-from reflexc.sim.collect import simulator_settings
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
 
@@ -110,7 +109,7 @@ def main() -> int:
     )
     args = ap.parse_args()
     spec = load_spec(args.spec)
-    settings = simulator_settings(spec)
+    settings = dict(spec.simulator.settings) if spec.simulator is not None else {}
     if args.draw:
         return draw(spec, settings, args.draw, args.output, args.max_commands)
     if args.retry:

@@ -20,9 +20,9 @@ import resource
 import sysconfig
 import time
 
-from reflexc.sim import RoverSim
-from reflexc.sim.collect import collect
-from reflexc.sim.parallel import collect_parallel
+from reflexc.robots.collect import collect
+from reflexc.robots.parallel import collect_parallel
+from reflexc.robots.rover import RoverSim
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
 

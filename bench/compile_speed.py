@@ -16,7 +16,7 @@ import time
 
 from reflexc.logs.jsonl import quantize_transition
 from reflexc.pipeline import compile_records
-from reflexc.sim.collect import collect
+from reflexc.robots.collect import collect
 from reflexc.spec import load_spec
 
 

@@ -37,7 +37,7 @@ from reflexc.logs.jsonl import quantize_transition
 from reflexc.pipeline import compile_records
 from reflexc.plan.backward import backward_chain
 from reflexc.plan.executor import Executor
-from reflexc.sim.collect import collect
+from reflexc.robots.collect import collect
 from reflexc.spec import load_spec
 
 Readings = Mapping[str, float]

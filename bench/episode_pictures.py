@@ -13,9 +13,9 @@ import sys
 
 from reflexc.logs.jsonl import quantize_transition
 from reflexc.pipeline import compile_records
+from reflexc.robots.collect import EVAL_STREAM, collect, problem_seed
 from reflexc.runs.evaluate import ModulePolicy, emitted_controller
 from reflexc.runs.render import record_episode, render_side_by_side
-from reflexc.sim.collect import EVAL_STREAM, collect, problem_seed
 from reflexc.spec import load_spec
 
 

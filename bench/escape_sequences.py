@@ -18,11 +18,10 @@ import sys
 from collections.abc import Mapping, Sequence
 
 from reflexc.plan.executor import CycleGuard, Executor
+from reflexc.robots.rover import RoverSim
 from reflexc.runs.curve import eval_seeds
 from reflexc.runs.evaluate import run_episode
 from reflexc.runs.learn import learn
-from reflexc.sim import RoverSim
-from reflexc.sim.collect import simulator_settings
 from reflexc.spec import load_spec
 
 
@@ -70,7 +69,7 @@ def main() -> int:
         row = []
         for escape in args.escapes:
             guard = RotatingEscape(executor, escape.split("+"))
-            sim = RoverSim(spec, simulator_settings(spec))
+            sim = RoverSim(spec)
             solved = sum(run_episode(spec, sim, guard, s).solved for s in eval_seeds(seed, args.problems))
             row.append(f"{solved:>4}/{args.problems}")
         print(f"{seed:>4} " + " ".join(f"{r:>8}" for r in row), flush=True)

@@ -4,7 +4,7 @@
         --checkpoints 1000 2000 3000 --json docs/data/fault_ceiling.json
 
 `reflexc learn` (the directed strategy: 400 random movements, rounds of 100) runs on a rover
-that has the fault (reflexc.sim.FAULTS) from the start; at each checkpoint the emitted
+that has the fault (reflexc.robots.rover.FAULTS) from the start; at each checkpoint the emitted
 controller is run on 40 fresh problems with the same fault. This is the most that
 re-learning after a restart can give back: after a fault is noticed, the loop discards its
 data and learns again from nothing on the faulty robot, which is this run.
@@ -18,9 +18,9 @@ import sys
 from pathlib import Path
 
 from reflexc.plan.network import Knowledge
+from reflexc.robots.rover import FAULTS
 from reflexc.runs.curve import eval_seeds, learned_score
 from reflexc.runs.learn import learn
-from reflexc.sim import FAULTS
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
 

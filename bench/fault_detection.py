@@ -4,7 +4,7 @@
 
 Compiles knowledge from random movements of the healthy rover, emits its controller.py,
 then drives the rover with that module's own `Controller.act` on the same training problems,
-healthy and with each fault of reflexc.sim.FAULTS. It prints the Controller's own counts
+healthy and with each fault of reflexc.robots.rover.FAULTS. It prints the Controller's own counts
 (`checks`, `discrepancies`) and after how many movements its `needs_relearning` first held.
 A fault is detectable where its share stands clear of the healthy one and of the spec's
 restart_fraction.
@@ -25,10 +25,10 @@ import sys
 from types import ModuleType
 
 from reflexc.pipeline import compile_raw
+from reflexc.robots.collect import TRAIN_STREAM, collect, problem_seed
+from reflexc.robots.rover import FAULTS, RoverSim
 from reflexc.runs.evaluate import emitted_controller
 from reflexc.runs.learn import learn
-from reflexc.sim import FAULTS, RoverSim
-from reflexc.sim.collect import TRAIN_STREAM, collect, problem_seed
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
 

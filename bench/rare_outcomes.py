@@ -35,9 +35,9 @@ from dataclasses import dataclass, field
 from reflexc.ir import Network, Record, Value
 from reflexc.logs.jsonl import RawTransition, quantize_transition
 from reflexc.plan.executor import CycleGuard, Executor
+from reflexc.robots.collect import TRAIN_STREAM, problem_seed
+from reflexc.robots.rover import FAULTS, RoverSim
 from reflexc.runs.learn import learn
-from reflexc.sim import FAULTS, RoverSim
-from reflexc.sim.collect import TRAIN_STREAM, problem_seed
 from reflexc.spec import load_spec
 from reflexc.spec.model import LOW, Spec
 

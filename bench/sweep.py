@@ -17,10 +17,10 @@ from pathlib import Path
 
 from reflexc.logs.jsonl import quantize_transition
 from reflexc.pipeline import compile_records
+from reflexc.robots.collect import collect
 from reflexc.runs import STRATEGIES
 from reflexc.runs.evaluate import ModulePolicy, emitted_controller, evaluate, random_policy
 from reflexc.runs.learn import learn
-from reflexc.sim.collect import collect
 from reflexc.spec import load_spec
 
 

@@ -57,7 +57,7 @@ COMMANDS = {
     "    --jobs 2 --json docs/data/adaptation.json --plot docs/img/adaptation.svg",
 }
 
-# What each simulated fault is (reflexc.sim.FAULTS, as `reflexc learn --help` words it).
+# What each simulated fault is (reflexc.robots.rover.FAULTS, as `reflexc learn --help` words it).
 FAULTS = {
     "swap_turns": "TL and TR wired the wrong way round",
     "dead_touch": "the front-left touch sensor (contact codes 1 and 2) reports nothing",

@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Mapping
 
 from reflexc.ir import Literal, Pattern, Quantization
-from reflexc.sim import Obstacle, Problem, RoverSim
+from reflexc.robots.rover import Obstacle, Problem, RoverSim
 from reflexc.spec.model import HIGH, LOW, Action, Event, KnownTransition, Sensor, SimulatorBinding, Spec
 
 ROVER_RFX = Path(__file__).resolve().parent.parent / "specs" / "rover.rfx"

@@ -5,18 +5,19 @@ from __future__ import annotations
 import pytest
 
 from reflexc.errors import ReflexcError
-from reflexc.runs.baselines import QLearning, oracle_policy
+from reflexc.robots.collect import EVAL_STREAM, problem_seed
+from reflexc.robots.rover import RoverSim
+from reflexc.robots.rover.reference import oracle_policy
+from reflexc.runs.baselines import QLearning
 from reflexc.runs.evaluate import run_episode
-from reflexc.sim import RoverSim
-from reflexc.sim.collect import EVAL_STREAM, problem_seed, simulator_settings
 from tests.sim_helpers import rover_spec_for_tests
 
-gym_env = pytest.importorskip("reflexc.sim.gym_env")
+gym_env = pytest.importorskip("reflexc.robots.gym_env")
 
 
 def test_scripted_rover_solves_nearly_every_problem() -> None:
     spec = rover_spec_for_tests()
-    sim = RoverSim(spec, simulator_settings(spec))
+    sim = RoverSim(spec)
     policy = oracle_policy(spec, sim)
     episodes = [run_episode(spec, sim, policy, problem_seed(EVAL_STREAM, 1, i)) for i in range(20)]
     assert sum(e.solved for e in episodes) >= 18
@@ -27,7 +28,7 @@ def test_scripted_rover_solves_nearly_every_problem() -> None:
 def test_scripted_rover_does_not_depend_on_the_problems_before() -> None:
     spec = rover_spec_for_tests()
     seeds = [problem_seed(EVAL_STREAM, 3, i) for i in range(3)]
-    sim = RoverSim(spec, simulator_settings(spec))
+    sim = RoverSim(spec)
     policy = oracle_policy(spec, sim)
     in_a_row = [run_episode(spec, sim, policy, s) for s in seeds]
     alone = run_episode(spec, sim, oracle_policy(spec, sim), seeds[2])
@@ -36,7 +37,7 @@ def test_scripted_rover_does_not_depend_on_the_problems_before() -> None:
 
 def _trained(transitions: int, seed: int) -> QLearning:
     spec = rover_spec_for_tests()
-    return QLearning().train(gym_env.RoverEnv(spec, simulator_settings(spec)), transitions, seed)
+    return QLearning().train(gym_env.RobotEnv(spec), transitions, seed)
 
 
 def test_q_learning_uses_exactly_the_given_transitions_and_is_deterministic() -> None:
@@ -52,7 +53,7 @@ def test_q_learning_policy_answers_every_state_with_an_action() -> None:
     spec = rover_spec_for_tests()
     learner = _trained(200, 1)
     policy = learner.policy()
-    sim = RoverSim(spec, simulator_settings(spec))
+    sim = RoverSim(spec)
     readings = sim.reset(problem_seed(EVAL_STREAM, 1, 0))
     assert policy(readings) in spec.action_names
     # A state training never met gets the fixed default (the spec's fallback).
@@ -67,7 +68,7 @@ def test_q_learning_policy_needs_training_first() -> None:
 
 def test_an_episode_stops_at_its_command_budget() -> None:
     spec = rover_spec_for_tests()
-    sim = RoverSim(spec, simulator_settings(spec))
+    sim = RoverSim(spec)
     seed = problem_seed(EVAL_STREAM, 1, 0)
     whole = run_episode(spec, sim, oracle_policy(spec, sim), seed)
     assert whole.solved and whole.commands > 5

@@ -16,6 +16,7 @@ from reflexc.cli.evaluate import add_curve_arguments
 from reflexc.errors import ReflexcError
 from reflexc.files import write_text_atomic
 from reflexc.pipeline import compile_raw
+from reflexc.robots.collect import collect
 from reflexc.runs import curve
 from reflexc.runs.curve import (
     CSV_COLUMNS,
@@ -28,10 +29,9 @@ from reflexc.runs.curve import (
     read_curve,
     training_problems,
 )
-from reflexc.sim.collect import collect
 from tests.sim_helpers import rover_spec_for_tests
 
-pytest.importorskip("reflexc.sim.gym_env")
+pytest.importorskip("reflexc.robots.gym_env")
 
 EVERY, PROBLEMS = 2, 3
 

@@ -12,6 +12,8 @@ from reflexc.ir import EQ, Literal, Pattern, Record
 from reflexc.learn.generalize import generalize
 from reflexc.logs.jsonl import quantize_transition
 from reflexc.pipeline import compile_raw, compile_records
+from reflexc.robots.collect import TRAIN_STREAM, collect, problem_seed
+from reflexc.robots.rover import RoverSim
 from reflexc.runs import STRATEGIES
 from reflexc.runs.learn import (
     TryCounts,
@@ -19,8 +21,6 @@ from reflexc.runs.learn import (
     measure_contradictions,
     useful_actions,
 )
-from reflexc.sim import RoverSim
-from reflexc.sim.collect import TRAIN_STREAM, collect, problem_seed
 from reflexc.spec import load_spec
 from reflexc.spec.model import LOW, Given
 from tests.toy import toy_records, toy_spec

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from reflexc.sim.collect import collect
-from reflexc.sim.parallel import write_log
+from reflexc.robots.collect import collect
+from reflexc.robots.parallel import write_log
 from reflexc.spec import load_spec
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -6,8 +6,8 @@ import pytest
 
 from reflexc.errors import SimulatorError
 from reflexc.logs.jsonl import RawTransition
+from reflexc.robots.rover import FAULTS, RoverSim
 from reflexc.runs.learn import contradicted
-from reflexc.sim import FAULTS, RoverSim
 from reflexc.spec import load_spec
 
 SPEC = load_spec("specs/rover.rfx")

@@ -1,4 +1,4 @@
-"""The Gymnasium wrapper (reflexc.sim.gym_env): the env checker, spaces, rewards, truncation, no-gymnasium."""
+"""The Gymnasium wrapper (reflexc.robots.gym_env): the env checker, spaces, rewards, truncation, no-gymnasium."""
 
 from __future__ import annotations
 
@@ -13,14 +13,14 @@ gymnasium = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 from reflexc.errors import ReflexcError  # noqa: E402
-from reflexc.sim.gym_env import RoverEnv  # noqa: E402
+from reflexc.robots.gym_env import RobotEnv  # noqa: E402
 from tests.sim_helpers import designer_action, rover_spec_for_tests  # noqa: E402
 
 SPEC = rover_spec_for_tests()
 
 
 def test_passes_the_gymnasium_env_checker() -> None:
-    env = RoverEnv(SPEC)
+    env = RobotEnv(SPEC)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env, skip_render_check=True)
@@ -29,7 +29,7 @@ def test_passes_the_gymnasium_env_checker() -> None:
 
 
 def test_spaces_follow_the_spec() -> None:
-    env = RoverEnv(SPEC)
+    env = RobotEnv(SPEC)
     assert list(env.observation_space.nvec) == [len(s.domain) for s in SPEC.sensors]
     assert env.action_space.n == len(SPEC.action_names)
     obs, info = env.reset(seed=5)
@@ -40,7 +40,7 @@ def test_spaces_follow_the_spec() -> None:
 
 
 def test_seeded_reset_and_problem_seed_option_repeat_the_problem() -> None:
-    env = RoverEnv(SPEC)
+    env = RobotEnv(SPEC)
     _, info = env.reset(seed=11)
     first = env.sim.problem
     env.reset(seed=12)
@@ -50,7 +50,7 @@ def test_seeded_reset_and_problem_seed_option_repeat_the_problem() -> None:
 
 
 def test_random_rollout_truncates_at_the_step_budget() -> None:
-    env = RoverEnv(SPEC, {"step_budget": 25})
+    env = RobotEnv(SPEC, {"step_budget": 25})
     env.reset(seed=3)
     env.action_space.seed(3)
     steps = 0
@@ -64,7 +64,7 @@ def test_random_rollout_truncates_at_the_step_budget() -> None:
 
 
 def test_designer_controller_solves_with_step_costs_then_reward_one() -> None:
-    env = RoverEnv(SPEC, step_cost=0.01)
+    env = RobotEnv(SPEC, step_cost=0.01)
     obs, _ = env.reset(seed=0)
     rewards = []
     for _ in range(env.step_budget):
@@ -79,7 +79,7 @@ def test_designer_controller_solves_with_step_costs_then_reward_one() -> None:
 
 
 def test_bad_actions_and_step_before_reset() -> None:
-    env = RoverEnv(SPEC)
+    env = RobotEnv(SPEC)
     with pytest.raises(ReflexcError, match="before reset"):
         env.step(0)
     env.reset(seed=1)
@@ -89,15 +89,15 @@ def test_bad_actions_and_step_before_reset() -> None:
 
 def test_without_gymnasium_the_import_says_how_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "gymnasium", None)  # makes `import gymnasium` fail
-    monkeypatch.delitem(sys.modules, "reflexc.sim.gym_env")
+    monkeypatch.delitem(sys.modules, "reflexc.robots.gym_env")
     with pytest.raises(ReflexcError, match="pip install gymnasium"):
-        importlib.import_module("reflexc.sim.gym_env")
+        importlib.import_module("reflexc.robots.gym_env")
 
 
 def test_reflexc_does_not_import_gymnasium_or_matplotlib_on_its_own() -> None:
     # A fresh interpreter: the simulator, collection and the CLI command module stay light.
     code = (
-        "import sys, reflexc.sim, reflexc.sim.collect, reflexc.sim.parallel, reflexc.cli; "
+        "import sys, reflexc.robots.rover, reflexc.robots.collect, reflexc.robots.parallel, reflexc.cli; "
         "print(sorted(m for m in ('gymnasium', 'matplotlib') if m in sys.modules))"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

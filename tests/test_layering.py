@@ -1,7 +1,7 @@
 """The pipeline runs one way: every module's imports, read with `ast`, against the layering rules.
 
 Stages, lowest first: errors, ir -> spec -> logs -> learn -> plan -> emit -> files -> pipeline ->
-sim -> runs -> cli. A module imports only from its own stage and the stages before it, imports
+robots -> runs -> cli. A module imports only from its own stage and the stages before it, imports
 inside functions included. Besides: learn and plan never import the simulator, emit never
 imports learn, spec imports only the IR and the errors, and runtime imports nothing at all (its
 files are pasted into controller.py). Also: every package under reflexc/ is one pyproject.toml
@@ -36,15 +36,14 @@ RANK = {
     "emit": 5,
     "files": 6,
     "pipeline": 7,
-    "sim": 8,
     "robots": 8,
     "runs": 9,
     "cli": 10,
 }
 # What each stage must never import, whatever its rank allows.
 NEVER = {
-    "learn": {"sim"},
-    "plan": {"sim"},
+    "learn": {"robots"},
+    "plan": {"robots"},
     "emit": {"learn"},
     "spec": {stage for stage in RANK if stage not in ("spec", "ir", "errors")},
 }

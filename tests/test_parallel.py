@@ -1,4 +1,4 @@
-"""Parallel collection (reflexc.sim.parallel) and the atomic log writer behind `collect --jobs`."""
+"""Parallel collection (reflexc.robots.parallel) and the atomic log writer behind `collect --jobs`."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import pytest
 
 from reflexc.errors import ReflexcError
 from reflexc.logs.jsonl import RawTransition, header, read_log, transition_line
-from reflexc.sim import parallel as commands
-from reflexc.sim.collect import collect
-from reflexc.sim.parallel import collect_parallel, merge, plan_shares, worker_seed, write_log
+from reflexc.robots.collect import collect
+from reflexc.robots.parallel import collect_parallel, merge, plan_shares, worker_seed, write_log
+from reflexc.robots import parallel as commands
 from reflexc.spec.model import SimulatorBinding
 from tests.sim_helpers import rover_spec_for_tests
 

@@ -19,7 +19,7 @@ from reflexc.ir import ANY, EQ, IN, NE, UNCHANGED, Literal, Operator, Pattern, S
 from reflexc.pipeline import compile_raw, compile_records, write_outputs
 from reflexc.plan.backward import Chain
 from reflexc.plan.network import Knowledge
-from reflexc.sim.collect import collect
+from reflexc.robots.collect import collect
 from reflexc.spec import load_spec
 from reflexc.spec.model import DISCRETE, Sensor, Spec
 from tests.toy import toy_records, toy_spec

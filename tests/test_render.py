@@ -13,6 +13,7 @@ from matplotlib.figure import Figure
 
 from reflexc.cli.evaluate import add_commands
 from reflexc.errors import ReflexcError
+from reflexc.robots.collect import EVAL_STREAM, problem_seed
 from reflexc.runs.evaluate import random_policy
 from reflexc.runs.render import (
     LABELS,
@@ -22,7 +23,6 @@ from reflexc.runs.render import (
     render_episode,
     render_side_by_side,
 )
-from reflexc.sim.collect import EVAL_STREAM, problem_seed
 from tests.sim_helpers import ROVER_RFX, rover_spec_for_tests
 
 SPEC = rover_spec_for_tests()

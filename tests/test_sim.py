@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from reflexc.errors import SimulatorError
-from reflexc.sim import (
+from reflexc.robots.rover import (
     SETTINGS,
     Obstacle,
     Planner,
@@ -20,8 +20,8 @@ from reflexc.sim import (
     generate_problem,
     solvable,
 )
-from reflexc.sim.planner import inflated_vertices, segment_clear, segments_distances
-from reflexc.sim.world import HALF_DIAGONAL, measure_hardness, rover_bounds
+from reflexc.robots.rover.planner import inflated_vertices, segment_clear, segments_distances
+from reflexc.robots.rover.world import HALF_DIAGONAL, measure_hardness, rover_bounds
 from reflexc.spec.model import Sensor
 from tests.sim_helpers import box, hand_rover_spec, problem, rover_spec_for_tests, run_designer
 

@@ -8,7 +8,9 @@ from typing import Any
 from rich.table import Table
 from rich.text import Text
 
-from reflexc.cli.console import out
+from reflexc.cli.console import note, out
+from reflexc.cli.options import add_robot_options
+from reflexc.errors import MissingExtra
 from reflexc.ir import Pattern
 from reflexc.spec import load_spec
 from reflexc.spec.model import CONTINUOUS, HIGH, PARAMETERS, Sensor, Spec
@@ -120,10 +122,31 @@ def _spelled(value: object) -> str:
     return str(value)
 
 
+def robot_table(cls: Any) -> Table:
+    """What a robot declares: its settings (with defaults) and faults."""
+    table = Table(title=f"robot {cls.NAME}: settings and faults", title_justify="left")
+    for column in ("", "name", "default", "meaning"):
+        table.add_column(column)
+    for name, setting in cls.SETTINGS.items():
+        table.add_row("setting", Text(name), Text(str(setting.default)), Text(setting.doc))
+    for name, what in getattr(cls, "FAULTS", {}).items():
+        table.add_row("fault", Text(name), "", Text(what))
+    return table
+
+
 def cmd_check(args: argparse.Namespace) -> int:
+    from reflexc.robots.registry import check_robot
+
     spec = load_spec(args.spec)
     for renderable in summary_renderables(spec):
         out.print(renderable)
+    if spec.simulator is not None or args.robot is not None:
+        try:
+            cls = check_robot(spec, args.robot)
+        except MissingExtra as exc:
+            note(f"the robot is not checked: {exc.message}")
+        else:
+            out.print(robot_table(cls))
     out.print(f"[green]{args.spec}: ok[/green]")
     return 0
 
@@ -132,4 +155,5 @@ def add_commands(sub: Any) -> None:
     """Register `check` on the `reflexc` subparsers object."""
     p = sub.add_parser("check", help="parse and check a .rfx spec, print its summary")
     p.add_argument("spec", help="the .rfx spec file")
+    add_robot_options(p, fault=False)
     p.set_defaults(func=cmd_check)

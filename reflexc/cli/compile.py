@@ -10,6 +10,7 @@ from typing import Any
 from rich.table import Table
 
 from reflexc.cli.console import console, note, out, progress_bar
+from reflexc.cli.options import add_robot_options
 from reflexc.emit.python import emit_python
 from reflexc.errors import ReflexcError
 from reflexc.files import read_knowledge, write_text_atomic
@@ -21,9 +22,11 @@ from reflexc.spec.model import Spec
 # ---- collect ---------------------------------------------------------------------------
 
 
-def collect_to(spec: Spec, path: Path, transitions: int, seed: int, jobs: int = 1) -> None:
+def collect_to(
+    spec: Spec, path: Path, transitions: int, seed: int, jobs: int = 1, robot: str | None = None
+) -> None:
     """Collect `transitions` random movements into the log at `path`, with a progress bar."""
-    from reflexc.sim.parallel import write_log
+    from reflexc.robots.parallel import write_log
 
     start = time.perf_counter()
     with progress_bar() as progress:
@@ -34,7 +37,7 @@ def collect_to(spec: Spec, path: Path, transitions: int, seed: int, jobs: int = 
             progress.update(task, completed=done, info=f"{rate:.0f} transitions/s")
 
         try:
-            stats = write_log(spec, path, transitions, seed, jobs, on_progress)
+            stats = write_log(spec, path, transitions, seed, jobs, on_progress, robot)
         except KeyboardInterrupt:
             console.print(f"[yellow]interrupted: nothing written to {path}[/yellow]")
             raise SystemExit(130) from None
@@ -55,7 +58,7 @@ def collect_to(spec: Spec, path: Path, transitions: int, seed: int, jobs: int = 
 
 def cmd_collect(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
-    collect_to(spec, Path(args.output), args.transitions, args.seed, args.jobs)
+    collect_to(spec, Path(args.output), args.transitions, args.seed, args.jobs, args.robot)
     return 0
 
 
@@ -102,12 +105,13 @@ def cmd_compile(args: argparse.Namespace) -> int:
     out_dir = Path(args.output)
     logs = list(args.logs or [])
     if not logs:
-        if spec.simulator is None:
+        if spec.simulator is None and args.robot is None:
             raise ReflexcError(
-                f"{args.spec}: no --logs given and the spec binds no simulator to collect them"
+                f"{args.spec}: no --logs given and the spec binds no robot to collect them "
+                "(`simulator NAME {}` in the spec, or --robot)"
             )
         path = out_dir / "transitions.jsonl"
-        collect_to(spec, path, args.transitions, args.seed)
+        collect_to(spec, path, args.transitions, args.seed, robot=args.robot)
         logs = [str(path)]
     with console.status("learning from the logs"):
         compiled = compile_logs(spec, logs, args.skip_bad_lines)
@@ -163,7 +167,7 @@ def add_commands(sub: Any) -> None:
     """Register `collect`, `compile` and `emit` on the `reflexc` subparsers object."""
     p = sub.add_parser(
         "collect",
-        help="make random movements in the spec's simulator and write a transition log",
+        help="make random movements with the spec's robot and write a transition log",
         description="Pick actions uniformly at random (the paper's Step 1) and log each transition as JSON Lines.",
     )
     p.add_argument("spec")
@@ -171,6 +175,7 @@ def add_commands(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1; output depends on it)")
     p.add_argument("-o", "--output", required=True, help="log file to write (.jsonl or .jsonl.gz)")
+    add_robot_options(p, fault=False)
     p.set_defaults(func=cmd_collect)
 
     p = sub.add_parser(
@@ -192,6 +197,7 @@ def add_commands(sub: Any) -> None:
         help="print each stage's time and count (read, generalize, chain, trees, network)",
     )
     p.add_argument("-o", "--output", required=True, help="output directory")
+    add_robot_options(p, fault=False)
     p.set_defaults(func=cmd_compile)
 
     p = sub.add_parser(

@@ -16,7 +16,8 @@ from rich.table import Table
 
 from reflexc.cli.console import console, progress_bar
 from reflexc.cli.console import out as stdout
-from reflexc.errors import MissingExtra, ReflexcError
+from reflexc.cli.options import add_robot_options
+from reflexc.errors import ReflexcError
 from reflexc.files import write_text_atomic
 from reflexc.runs import MODES
 from reflexc.spec import load_spec
@@ -217,7 +218,13 @@ def _print_summaries(summaries: Sequence[Summary], as_json: bool) -> None:
 
 
 def evaluate_controller(
-    spec: Spec, controller_dir: Path, problems: int, seed: int, as_json: bool, fault: str | None = None
+    spec: Spec,
+    controller_dir: Path,
+    problems: int,
+    seed: int,
+    as_json: bool,
+    fault: str | None = None,
+    robot: str | None = None,
 ) -> None:
     """The learned controller and a random one on the same fresh problems, as a table or JSON."""
     from reflexc.runs.evaluate import ModulePolicy, Policy, evaluate, load_controller, random_policy
@@ -230,7 +237,13 @@ def evaluate_controller(
     with progress_bar() as progress:
         task = progress.add_task("evaluating", total=problems * len(policies), info="")
         summaries = evaluate(
-            spec, policies, problems, seed, on_episode=lambda name, ep: progress.advance(task), fault=fault
+            spec,
+            policies,
+            problems,
+            seed,
+            on_episode=lambda name, ep: progress.advance(task),
+            fault=fault,
+            robot=robot,
         )
     _print_summaries(summaries, as_json)
 
@@ -239,7 +252,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
     if args.controller is None:
         return run_curve(spec, args, console)
-    evaluate_controller(spec, Path(args.controller), args.problems, args.seed, args.json, args.fault)
+    evaluate_controller(
+        spec, Path(args.controller), args.problems, args.seed, args.json, args.fault, args.robot
+    )
     return 0
 
 
@@ -264,9 +279,9 @@ def _controller_policy(spec: Spec, directory: str) -> tuple[Any, str]:
 
 def cmd_render_run(args: argparse.Namespace) -> int:
     """Draw one episode of an emitted controller (or a random one) on a fresh problem."""
+    from reflexc.robots.collect import EVAL_STREAM, problem_seed
     from reflexc.runs.evaluate import random_policy
     from reflexc.runs.render import FORMATS, outcome_text, record_episode, render_episode
-    from reflexc.sim.collect import EVAL_STREAM, problem_seed
 
     out = Path(args.output)
     if out.suffix.lower() not in FORMATS:
@@ -274,6 +289,11 @@ def cmd_render_run(args: argparse.Namespace) -> int:
     if args.problem < 0:
         raise ReflexcError(f"--problem must be 0 or more, not {args.problem}")
     spec = load_spec(args.spec)
+    from reflexc.robots.registry import check_robot
+
+    robot = check_robot(spec, args.robot)
+    if not hasattr(robot, "trajectory"):
+        raise ReflexcError(f"robot {robot.NAME} does not draw its episodes; render-run draws the rover's")
     if args.random:
         policy, who = random_policy(spec, args.seed), "uniformly random controller"
     else:
@@ -288,20 +308,6 @@ def cmd_render_run(args: argparse.Namespace) -> int:
     say = f"{who} on problem {args.problem} (evaluation seed {args.seed}): {outcome}\nwrote {out}"
     stdout.print(say, highlight=False, markup=False, soft_wrap=True)
     return 0
-
-
-def add_fault_option(p: argparse.ArgumentParser) -> None:
-    """--fault, with the bundled rover's faults as its choices (none without the extra `sim`)."""
-    try:
-        from reflexc.sim import FAULTS
-    except MissingExtra:
-        p.add_argument("--fault", help="give the simulated robot a fault (needs the extra `sim`)")
-        return
-    p.add_argument(
-        "--fault",
-        choices=sorted(FAULTS),
-        help="give the simulated robot a fault: " + "; ".join(f"{k}: {v}" for k, v in sorted(FAULTS.items())),
-    )
 
 
 def add_commands(sub: Any) -> None:
@@ -319,7 +325,7 @@ def add_commands(sub: Any) -> None:
     p.add_argument("--problems", type=int, default=40, help="fresh random problems (default 40)")
     p.add_argument("--seed", type=int, default=1, help="evaluation seed (default 1)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
-    add_fault_option(p)
+    add_robot_options(p)
     add_curve_arguments(p)
     p.set_defaults(func=cmd_evaluate)
 
@@ -343,4 +349,5 @@ def add_commands(sub: Any) -> None:
     )
     p.add_argument("--problem", type=int, default=0, help="which of those problems, from 0 (default 0)")
     p.add_argument("-o", "--output", required=True, help="picture to write (.svg or .png)")
+    add_robot_options(p, fault=False)
     p.set_defaults(func=cmd_render_run)

@@ -11,7 +11,8 @@ from rich.table import Table
 
 from reflexc.cli.compile import check_chain, write_compiled
 from reflexc.cli.console import console, progress_bar
-from reflexc.cli.evaluate import add_fault_option, evaluate_controller
+from reflexc.cli.evaluate import evaluate_controller
+from reflexc.cli.options import add_robot_options
 from reflexc.errors import ReflexcError
 from reflexc.files import AtomicWriter, write_text_atomic
 from reflexc.logs.jsonl import header, transition_line
@@ -44,6 +45,7 @@ def learn_into(spec: Spec, args: argparse.Namespace, out_dir: Path) -> Knowledge
     from reflexc.runs.learn import Round, learn
 
     fault, fault_at = getattr(args, "fault", None), getattr(args, "fault_at", None)
+    robot = getattr(args, "robot", None)
     curve_problems = int(getattr(args, "curve", 0) or 0)
     points: list[LoopPoint] = []
     with progress_bar() as progress:
@@ -63,7 +65,7 @@ def learn_into(spec: Spec, args: argparse.Namespace, out_dir: Path) -> Knowledge
             progress.update(task, info=f"measuring the controller at {spent} on {curve_problems} problems")
             faulty = fault is not None and fault_at is not None and spent >= fault_at
             score = learned_score(
-                spec, knowledge, eval_seeds(args.seed, curve_problems), fault if faulty else None
+                spec, knowledge, eval_seeds(args.seed, curve_problems), fault if faulty else None, robot
             )
             points.append(LoopPoint(spent, knowledge.transitions, faulty, score))
 
@@ -79,6 +81,7 @@ def learn_into(spec: Spec, args: argparse.Namespace, out_dir: Path) -> Knowledge
             fault_at,
             args.strategy,
             on_knowledge,
+            robot,
         )
     for r in rounds:
         if r.event:
@@ -145,7 +148,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     out_dir = Path(args.output)
     args.allow_partial = True
     learn_into(spec, args, out_dir)
-    evaluate_controller(spec, out_dir, args.problems, args.seed, as_json=False)
+    evaluate_controller(spec, out_dir, args.problems, args.seed, as_json=False, robot=args.robot)
     return 0
 
 
@@ -211,7 +214,7 @@ def add_commands(sub: Any) -> None:
     )
     p.add_argument("spec")
     _add_learning_options(p, 3000)
-    add_fault_option(p)
+    add_robot_options(p)
     p.add_argument(
         "--fault-at", type=int, default=0, help="with --fault: after this many transitions (default 0)"
     )
@@ -228,6 +231,7 @@ def add_commands(sub: Any) -> None:
     )
     p.add_argument("spec")
     _add_learning_options(p, 3000, curve=20)
+    add_robot_options(p, fault=False)
     p.add_argument("--problems", type=int, default=40, help="fresh problems to evaluate on (default 40)")
     p.add_argument("-o", "--output", default="build/demo", help="output directory (default build/demo)")
     p.set_defaults(func=cmd_demo)

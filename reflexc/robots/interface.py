@@ -10,7 +10,7 @@ against it without building one; an instance runs problems:
         SETTINGS = {"slip": Setting(0.05, "chance per move that a held block slips")}
         FAULTS = {"weak_grip": "the jaw closes on nothing half the time"}   # optional
 
-        def problem(self, seed): ...           # a problem, drawn from the seed alone
+        def new_problem(self, seed): ...       # a problem, drawn from the seed alone
         def start(self, problem): ...          # set it up; the readings
         def step(self, action): ...            # one primitive step of an action; the readings
 
@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Protocol
 
 from reflexc.errors import SimulatorError
 from reflexc.ir import quantize_readings
@@ -67,6 +67,19 @@ class Movement:
         return self.ended == GOAL
 
 
+class Drivable(Protocol):
+    """What a run needs of a robot: problems, a reset, movements and whether the task is done."""
+
+    @property
+    def solved(self) -> bool: ...
+
+    def new_problem(self, seed: int) -> Any: ...
+
+    def reset(self, problem: Any) -> Mapping[str, float]: ...
+
+    def execute(self, action: str) -> Movement: ...
+
+
 class Robot:
     """The interface every robot offers reflexc; subclass StepRobot rather than this for a new one."""
 
@@ -88,7 +101,7 @@ class Robot:
     def step_budget(self) -> int:
         return int(self.settings.get("step_budget", self.STEP_BUDGET))
 
-    def problem(self, seed: int) -> Any:
+    def new_problem(self, seed: int) -> Any:
         """A problem drawn from `seed` alone: the same seed, the same problem."""
         raise NotImplementedError
 
@@ -139,7 +152,7 @@ def goal_test(spec: Spec) -> Callable[[Readings], bool]:
 class StepRobot(Robot):
     """A robot given by one primitive step; reflexc runs the movement loop.
 
-    Implement `problem(seed)`, `start(problem)` and `step(action)`; `execute` repeats `step`
+    Implement `new_problem(seed)`, `start(problem)` and `step(action)`; `execute` repeats `step`
     until a quantized sensor that is not a history sensor changes (`ended` "changed"), the
     goal holds ("goal"; `at_goal` says, by default the spec's goal), or MAX_TICKS steps ran
     ("time"). A history sensor (say, the last action) may change at the first step without

@@ -27,8 +27,10 @@ from reflexc.logs.jsonl import RawTransition
 from reflexc.pipeline import compile_raw
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.plan.network import Knowledge
+from reflexc.robots.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed
+from reflexc.robots.registry import CheckedRobot, open_robot
 from reflexc.runs import MODES
-from reflexc.runs.baselines import QLearning, oracle_policy
+from reflexc.runs.baselines import QLearning
 from reflexc.runs.evaluate import (
     Episode,
     ModulePolicy,
@@ -37,8 +39,6 @@ from reflexc.runs.evaluate import (
     random_policy,
     run_episode,
 )
-from reflexc.sim import RoverSim
-from reflexc.sim.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed, simulator_settings
 from reflexc.spec.model import Spec
 
 CURVE_FORMAT = 1
@@ -117,25 +117,30 @@ def eval_seeds(seed: int, problems: int) -> list[int]:
 
 
 def _run(
-    spec: Spec, make: Callable[[RoverSim], Policy], seeds: Sequence[int], fault: str | None = None
+    spec: Spec,
+    make: Callable[[CheckedRobot], Policy],
+    seeds: Sequence[int],
+    fault: str | None = None,
+    robot: str | None = None,
 ) -> Score:
-    sim = RoverSim(spec, simulator_settings(spec))
-    sim.set_fault(fault)
+    sim = open_robot(spec, robot, fault)
     policy = make(sim)
     return score([run_episode(spec, sim, policy, s) for s in seeds])
 
 
-def learned_score(spec: Spec, knowledge: Knowledge, seeds: Sequence[int], fault: str | None = None) -> Score:
+def learned_score(
+    spec: Spec, knowledge: Knowledge, seeds: Sequence[int], fault: str | None = None, robot: str | None = None
+) -> Score:
     """Emit the knowledge, import the emitted file in isolation, and run that (on a robot with
-    `fault`, reflexc.sim.FAULTS, when one is given)."""
+    `fault`, one of its FAULTS, when one is given; `robot` overrides the spec's)."""
     with emitted_controller(knowledge.network) as module:
-        return _run(spec, lambda sim: ModulePolicy(module), seeds, fault)
+        return _run(spec, lambda sim: ModulePolicy(module), seeds, fault, robot)
 
 
 def qlearning_score(spec: Spec, transitions: int, seed: int, seeds: Sequence[int]) -> Score:
-    from reflexc.sim.gym_env import RoverEnv  # Gymnasium is optional for the rest of reflexc
+    from reflexc.robots.gym_env import RobotEnv  # Gymnasium is optional for the rest of reflexc
 
-    learner = QLearning().train(RoverEnv(spec, simulator_settings(spec)), transitions, seed)
+    learner = QLearning().train(RobotEnv(spec), transitions, seed)
     return _run(spec, lambda sim: learner.policy(), seeds)
 
 
@@ -173,8 +178,15 @@ def _references(spec: Spec, seed: int, problems: int) -> tuple[Score, Score]:
     seeds = eval_seeds(seed, problems)
     return (
         _run(spec, lambda sim: random_policy(spec, seed), seeds),
-        _run(spec, lambda sim: oracle_policy(spec, sim), seeds),
+        _run(spec, _reference, seeds),
     )
+
+
+def _reference(sim: CheckedRobot) -> Policy:
+    policy = sim.reference()
+    if policy is None:
+        raise ReflexcError(f"robot {sim.name} has no scripted reference policy for the curve's reference row")
+    return policy
 
 
 def _worker_init() -> None:
@@ -195,9 +207,8 @@ def training_problems(
     """
     if mode not in MODES:
         raise ReflexcError(f"unknown curve mode {mode!r}; choose one of {', '.join(MODES)}")
-    settings = simulator_settings(spec)
-    budget = int(settings.get("step_budget", 200))  # type: ignore[call-overload]
-    sim = RoverSim(spec, settings)
+    sim = open_robot(spec)
+    budget = sim.step_budget
     actions = spec.action_names
     rng = random.Random(f"reflexc:actions:{seed}")
     explore_rng = random.Random(f"reflexc:explore:{seed}")
@@ -206,7 +217,7 @@ def training_problems(
     solved = 0
     problem = 0
     while True:
-        readings = sim.reset(problem_seed(TRAIN_STREAM, seed, problem))
+        readings = sim.reset(sim.new_problem(problem_seed(TRAIN_STREAM, seed, problem)))
         if executor is not None:
             executor.reset()
         for step in range(budget):

@@ -15,8 +15,9 @@ from types import ModuleType
 from reflexc.emit import emit_python
 from reflexc.errors import ReflexcError
 from reflexc.ir import Network, quantize_readings
-from reflexc.sim import RoverSim
-from reflexc.sim.collect import EVAL_STREAM, problem_seed, simulator_settings
+from reflexc.robots.collect import EVAL_STREAM, problem_seed
+from reflexc.robots.interface import Drivable
+from reflexc.robots.registry import open_robot
 from reflexc.spec.model import LOW, Spec
 
 Policy = Callable[[Mapping[str, float]], "str | None"]
@@ -118,14 +119,14 @@ def random_policy(spec: Spec, seed: int) -> Policy:
 
 
 def run_episode(
-    spec: Spec, sim: RoverSim, policy: Policy, seed: int, max_commands: int = MAX_COMMANDS
+    spec: Spec, sim: Drivable, policy: Policy, seed: int, max_commands: int = MAX_COMMANDS
 ) -> Episode:
     low = {a.name for a in spec.actions if a.level == LOW}
     sensors = spec.sensors_ir()
     reset = getattr(policy, "reset", None)
     if reset is not None:
         reset()  # a stateful controller starts each problem afresh
-    readings = sim.reset(seed)
+    readings = sim.reset(sim.new_problem(seed))
     commands = movements = 0
     unchanged = 0
     history: list[tuple[object, str]] = []
@@ -155,11 +156,11 @@ def evaluate(
     seed: int,
     on_episode: Callable[[str, Episode], None] | None = None,
     fault: str | None = None,
+    robot: str | None = None,
 ) -> list[Summary]:
     """Every policy on the same `problems` fresh problems (the evaluation seed stream), on a
-    robot with `fault` (reflexc.sim.FAULTS) when one is given."""
-    sim = RoverSim(spec, simulator_settings(spec))
-    sim.set_fault(fault)
+    robot with `fault` (one of its FAULTS) when one is given; `robot` overrides the spec's."""
+    sim = open_robot(spec, robot, fault)
     seeds = [problem_seed(EVAL_STREAM, seed, i) for i in range(problems)]
     out = []
     for name, policy in policies.items():

@@ -28,9 +28,9 @@ from reflexc.logs.jsonl import RawTransition, quantize_transition
 from reflexc.pipeline import compile_raw
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.plan.network import Knowledge
+from reflexc.robots.collect import TRAIN_STREAM, CollectStats, collect, problem_seed
+from reflexc.robots.registry import CheckedRobot, open_robot
 from reflexc.runs import STRATEGIES
-from reflexc.sim import RoverSim
-from reflexc.sim.collect import TRAIN_STREAM, CollectStats, collect, problem_seed, simulator_settings
 from reflexc.spec.model import LOW, Spec
 
 # Knowledge checking in the loop: the share of contradicted movements is taken over the last
@@ -123,6 +123,7 @@ def learn(
     fault_at: int | None = None,
     strategy: str = "loop",
     on_knowledge: Callable[[int, Knowledge], None] | None = None,
+    robot: str | None = None,
 ) -> tuple[list[RawTransition], Knowledge, list[Round]]:
     """Make `transitions` movements in all: `random_first` at random, then rounds of `round_size`,
     the way `strategy` (STRATEGIES) says.
@@ -131,12 +132,13 @@ def learn(
     than the spec's `restart_fraction` of the last CHECK_WINDOW checked ones were contradicted,
     the robot or its world has changed: the data are discarded and learning starts again
     with random movements (the paper's Fig. 9). With `fault`, the simulated robot gets that
-    fault (reflexc.sim.FAULTS) once `fault_at` movements have been made. `on_knowledge` is
-    called with (transitions made in all, the knowledge) after every compilation.
+    fault (one of the robot's FAULTS) once `fault_at` movements have been made. `on_knowledge` is
+    called with (transitions made in all, the knowledge) after every compilation. `robot`
+    overrides the spec's robot (--robot).
     """
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown strategy {strategy!r}; one of {', '.join(STRATEGIES)}")
-    loop = _Loop(spec, transitions, seed, random_first, round_size, explore, fault, fault_at, strategy)
+    loop = _Loop(spec, transitions, seed, random_first, round_size, explore, fault, fault_at, strategy, robot)
     while loop.spent < transitions:
         event = loop.apply_fault()
         size = loop.round_size()
@@ -169,13 +171,16 @@ class _Loop:
         fault: str | None,
         fault_at: int | None,
         strategy: str,
+        robot: str | None,
     ):
         self.spec, self.transitions, self.seed = spec, transitions, seed
         self.random_first, self.size, self.explore = random_first, round_size, explore
         self.fault, self.fault_at = fault, fault_at
-        settings = simulator_settings(spec)
-        self.budget = int(settings.get("step_budget", 200))  # type: ignore[call-overload]
-        self.sim = RoverSim(spec, settings)
+        self.robot = robot
+        self.sim = open_robot(spec, robot)
+        if fault is not None and fault not in self.sim.faults:
+            self.sim.set_fault(fault)  # an unknown fault is an error before any movement
+        self.budget = self.sim.step_budget
         self.rng = random.Random(f"reflexc:explore:{seed}")
         self.directed = strategy == "directed"
         self.useful = useful_actions(spec) if self.directed else None
@@ -236,7 +241,15 @@ class _Loop:
         # The first random movements use the seed itself, so a loop's start is `collect`'s log.
         batch_seed = self.seed if self.spent == 0 else self.seed * 7919 + self.spent
         more = list(
-            collect(self.spec, size, batch_seed, stats=stats, fault=self.fault_now(), choices=self.useful)
+            collect(
+                self.spec,
+                size,
+                batch_seed,
+                stats=stats,
+                fault=self.fault_now(),
+                choices=self.useful,
+                robot=self.robot,
+            )
         )
         for t in more:
             self.at_random.append(True)
@@ -265,7 +278,9 @@ class _Loop:
         moves = solved = checked = bad = done = 0
         restart = ""
         while done < size and not restart:
-            readings = self.sim.reset(problem_seed(TRAIN_STREAM, self.seed, self.episode))
+            readings = self.sim.reset(
+                self.sim.new_problem(problem_seed(TRAIN_STREAM, self.seed, self.episode))
+            )
             mover.guard.reset()
             for step in range(self.budget):
                 if done >= size:
@@ -372,11 +387,11 @@ class Calibration:
 
 
 def measure_contradictions(
-    spec: Spec, knowledge: Knowledge, sim: RoverSim, seeds: Sequence[int]
+    spec: Spec, knowledge: Knowledge, sim: CheckedRobot, seeds: Sequence[int]
 ) -> Calibration:
     """Drive `sim` by the knowledge alone (with the limit-cycle guard, as Controller.act) on the
     problems of `seeds`, checking every low-level movement against its outcome table."""
-    budget = int(simulator_settings(spec).get("step_budget", 200))  # type: ignore[call-overload]
+    budget = sim.step_budget
     table = knowledge.network.metadata.get("predictions", {})
     assert isinstance(table, dict)
     minimum = spec.settings.check_episode_min
@@ -384,7 +399,7 @@ def measure_contradictions(
     checked = wrong = 0
     shares: list[float] = []
     for problem in seeds:
-        readings = sim.reset(problem)
+        readings = sim.reset(sim.new_problem(problem))
         guard.reset()
         here = bad = 0
         for step in range(budget):
@@ -406,7 +421,9 @@ def measure_contradictions(
     return Calibration(len(seeds), checked, wrong, mean)
 
 
-def calibrate(spec: Spec, knowledge: Knowledge, sim: RoverSim, seed: int, first_episode: int) -> Knowledge:
+def calibrate(
+    spec: Spec, knowledge: Knowledge, sim: CheckedRobot, seed: int, first_episode: int
+) -> Knowledge:
     """The knowledge with the emitted Controller's per-episode threshold (RELEARN_FRACTION) set
     from what the robot, as it is now, contradicts when the final controller drives it.
 

@@ -19,9 +19,9 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Circle, FancyArrow, Patch, Polygon, Rectangle  # noqa: E402
 
-from reflexc.sim.planner import Obstacle  # noqa: E402
-from reflexc.sim.rover import MapMark  # noqa: E402
-from reflexc.sim.world import ROVER_LENGTH, ROVER_WIDTH, Problem  # noqa: E402
+from reflexc.robots.rover.planner import Obstacle  # noqa: E402
+from reflexc.robots.rover.rover import MapMark  # noqa: E402
+from reflexc.robots.rover.world import ROVER_LENGTH, ROVER_WIDTH, Problem  # noqa: E402
 
 if TYPE_CHECKING:
     from reflexc.runs.evaluate import Episode, Policy
@@ -316,9 +316,9 @@ def record_episode(
     The settings default to the spec's own `simulator rover` block, as in `reflexc evaluate`.
     """
     # Imported here: the runs package builds on the simulator, not the other way round, and a
-    # module-level import would tie reflexc.sim to it.
+    # module-level import would tie reflexc.robots.rover to it.
+    from reflexc.robots.rover.rover import RoverSim
     from reflexc.runs.evaluate import run_episode
-    from reflexc.sim.rover import RoverSim
 
     sim = RoverSim(spec, settings)
     episode = run_episode(spec, sim, policy, seed)

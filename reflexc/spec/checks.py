@@ -730,8 +730,12 @@ class _Builder:
 
     def simulator(self, block: RawSettings) -> SimulatorBinding:
         assert block.name is not None
-        settings = {key: value for key, (value, _) in self.unique_settings(block, "simulator").items()}
-        return SimulatorBinding(block.name.text, settings, block.name.pos)
+        given = self.unique_settings(block, "simulator")
+        settings = {key: value for key, (value, _) in given.items()}
+        positions = {key: s.key.pos for key, (_, s) in given.items()}
+        name = block.name
+        text = str(unescape(name, self.lines)) if name.text.startswith('"') else name.text
+        return SimulatorBinding(text, settings, name.pos, positions)
 
     # ---- the goal must be reachable ------------------------------------------------------
 

@@ -225,11 +225,12 @@ class Parameters:
 
 @dataclass(frozen=True)
 class SimulatorBinding:
-    """Which bundled simulator gathers data for this spec, and its world settings."""
+    """Which robot gathers data for this spec, and its settings."""
 
-    name: str
+    name: str  # a registered robot's name, or "path/to/robot.py:Robot" / "module:Robot"
     settings: Mapping[str, ParamValue] = field(default_factory=dict)
-    position: Position | None = None
+    position: Position | None = None  # of the name
+    positions: Mapping[str, Position] = field(default_factory=dict)  # of each setting's key
 
 
 @dataclass(frozen=True)

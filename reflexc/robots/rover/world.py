@@ -10,7 +10,7 @@ from typing import Iterable, Sequence
 import pymunk
 
 from reflexc.errors import SimulatorError
-from reflexc.sim.planner import Obstacle, Planner, Point, segment_clear
+from reflexc.robots.rover.planner import Obstacle, Planner, Point, segment_clear
 
 # The rover body (Sec. 3.1, Fig. 4): a 0.30 m x 0.20 m rectangle, x forward, y to the left.
 ROVER_LENGTH = 0.30

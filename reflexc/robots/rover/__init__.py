@@ -9,9 +9,9 @@ need_extra("sim", "the bundled rover simulator", "pymunk", "numpy")
 
 # These imports follow the check on purpose: without the extra they would fail with a traceback.
 
-from reflexc.sim.planner import Obstacle, Plan, Planner  # noqa: E402
-from reflexc.sim.rover import ACTIONS, FAULTS, SETTINGS, MapMark, RoverSim, StepResult, contact_code  # noqa: E402
-from reflexc.sim.world import Problem, generate_problem, hardness, measure_hardness, solvable  # noqa: E402
+from reflexc.robots.rover.planner import Obstacle, Plan, Planner  # noqa: E402
+from reflexc.robots.rover.rover import ACTIONS, FAULTS, SETTINGS, MapMark, RoverSim, StepResult, contact_code  # noqa: E402
+from reflexc.robots.rover.world import Problem, generate_problem, hardness, measure_hardness, solvable  # noqa: E402
 
 __all__ = [
     "ACTIONS",

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Callable, Mapping
 
 from reflexc.errors import SimulatorError
 from reflexc.ir import Quantization, quantize_readings
-from reflexc.sim.planner import Obstacle, Plan, Planner, Point
-from reflexc.sim.world import (
+from reflexc.robots.interface import CHANGED, GOAL, TIME, Movement, Setting
+from reflexc.robots.rover.planner import Obstacle, Plan, Planner, Point
+from reflexc.robots.rover.world import (
     HALF_DIAGONAL,
     Contact,
     GenerationParams,
@@ -85,15 +86,10 @@ _UNSTALL = 0.5
 
 
 @dataclass(frozen=True)
-class StepResult:
-    """One executed action: raw readings before and after, how many ticks it ran, what happened."""
+class StepResult(Movement):
+    """One executed action as the robot interface reports it, and whether it bumped into something."""
 
-    before: dict[str, float]
-    after: dict[str, float]
-    action: str
-    ticks: int
-    collided: bool
-    solved: bool
+    collided: bool = False
 
 
 @dataclass(frozen=True)
@@ -208,10 +204,19 @@ def check_spec(spec: Spec) -> None:
 class RoverSim:
     """The bundled rover simulator (Sec. 3.1 of the paper); see docs/guides/simulator.md for every decision.
 
-    `reset(seed)` draws a problem, `execute(action)` runs one action, `readings()` gives the
+    A robot of the robot interface (reflexc.robots.interface) that runs whole movements itself:
+    `new_problem(seed)` draws a problem, `reset(problem)` (or `reset(seed)`) starts it,
+    `execute(action)` runs one action until a quantized sensor changes, `readings()` gives the
     raw sensor readings. Everything random comes from the seed, so the same spec, settings,
     seed and action sequence give the same readings.
     """
+
+    NAME = "rover"
+    SENSORS = tuple(SENSOR_VALUES)
+    ACTIONS = ACTIONS
+    SETTINGS = {name: Setting(default, doc) for name, (default, doc) in SETTINGS.items()}  # type: ignore[arg-type]
+    FAULTS = FAULTS
+    STEP_BUDGET = 200
 
     def __init__(self, spec: Spec, settings: Mapping[str, object] | None = None):
         check_spec(spec)
@@ -266,10 +271,24 @@ class RoverSim:
             arrival=self.arrival,
         )
 
-    def reset(self, seed: int) -> dict[str, float]:
-        """A new random problem from this seed; returns the raw readings at the start."""
-        self.load(generate_problem(seed, self.generation_params()))
+    def new_problem(self, seed: int) -> Problem:
+        """The problem of this seed (with big_obstacles, under the fault as it is now)."""
+        return generate_problem(seed, self.generation_params())
+
+    def reset(self, problem: int | Problem) -> dict[str, float]:
+        """Start a problem, or the problem of a seed; the raw readings at its start."""
+        self.load(self.new_problem(problem) if isinstance(problem, int) else problem)
         return self.readings()
+
+    def reference(self) -> Callable[[Mapping[str, float]], str | None]:
+        """The scripted rover that sees the true state (reflexc.robots.rover.reference)."""
+        from reflexc.robots.rover.reference import oracle_policy
+
+        return oracle_policy(self.spec, self)
+
+    @property
+    def step_budget(self) -> int:
+        return int(self.settings["step_budget"])  # type: ignore[call-overload]
 
     def load(self, problem: Problem) -> dict[str, float]:
         """Start `problem` afresh: rover at its start, ball not carried, map = known obstacles."""
@@ -415,7 +434,13 @@ class RoverSim:
         else:
             self._pick_ball()
         after = self.readings()
-        return StepResult(before, after, action, ticks, collided, self.solved)
+        if self.solved:
+            ended = GOAL
+        elif self._watch(before) != self._watch(after):
+            ended = CHANGED
+        else:
+            ended = TIME  # the tick cap, a stall, or a high-level action that changed nothing
+        return StepResult(before, after, action, ticks, ended, collided)
 
     def _watch(self, readings: Mapping[str, float]) -> tuple[object, ...]:
         state = quantize_readings(self._sensors, readings)

@@ -1,4 +1,4 @@
-"""Step 1: random movements in the bundled simulator, logged as docs/reference/interfaces.md section 1 transitions."""
+"""Step 1: random movements of the spec's robot, logged as docs/reference/interfaces.md section 1 transitions."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from reflexc.logs.jsonl import RawTransition
-from reflexc.sim import RoverSim
+from reflexc.robots.registry import open_robot
 from reflexc.spec.model import Spec
 
 # Problem seeds for training and for evaluation are drawn from disjoint streams, so a
@@ -29,10 +29,6 @@ class CollectStats:
     goal_values: dict[str, dict[str, int]] = field(default_factory=dict)
 
 
-def simulator_settings(spec: Spec) -> dict[str, object]:
-    return dict(spec.simulator.settings) if spec.simulator is not None else {}
-
-
 def collect(
     spec: Spec,
     transitions: int,
@@ -41,14 +37,14 @@ def collect(
     stats: CollectStats | None = None,
     fault: str | None = None,
     choices: Callable[[Mapping[str, float]], Sequence[str]] | None = None,
+    robot: str | None = None,
 ) -> Iterator[RawTransition]:
     """Pick actions uniformly at random (the paper's Step 1); a new problem when one is solved
-    or after the simulator's step budget. With `choices`, among the actions it names for the
-    readings at hand rather than among all."""
+    or after the robot's step budget. With `choices`, among the actions it names for the
+    readings at hand rather than among all; `robot` overrides the spec's robot (--robot)."""
     stats = stats if stats is not None else CollectStats()
-    sim = RoverSim(spec, simulator_settings(spec))
-    sim.set_fault(fault)
-    budget = int(simulator_settings(spec).get("step_budget", 200))  # type: ignore[call-overload]
+    sim = open_robot(spec, robot, fault)
+    budget = sim.step_budget
     rng = random.Random(f"reflexc:actions:{seed}")
     actions = spec.action_names
     goal_sensors = [s.name for s in spec.sensors if s.goal]
@@ -60,7 +56,7 @@ def collect(
             episode += 1
             step = 0
             stats.problems += 1
-            readings = sim.reset(problem_seed(TRAIN_STREAM, seed, episode))
+            readings = sim.reset(sim.new_problem(problem_seed(TRAIN_STREAM, seed, episode)))
         result = sim.execute(rng.choice(actions if choices is None else choices(readings)))
         readings = result.after
         t = RawTransition(

@@ -16,7 +16,7 @@ from typing import Any
 from reflexc.errors import ReflexcError
 from reflexc.files import AtomicWriter
 from reflexc.logs.jsonl import RawTransition, header, transition_line
-from reflexc.sim.collect import CollectStats, collect
+from reflexc.robots.collect import CollectStats, collect
 from reflexc.spec.model import Spec
 
 # Workers report progress this often (transitions); more often costs pickling, less makes a jumpy bar.
@@ -69,7 +69,7 @@ def merge(parts: Sequence[Sequence[RawTransition]]) -> list[RawTransition]:
     return out
 
 
-def _work(spec: Spec, share: Share, results: Any) -> None:
+def _work(spec: Spec, share: Share, results: Any, robot: str | None = None) -> None:
     """A worker process: collect its share and send progress, then the transitions (or the error)."""
     # Ctrl-C goes to the whole process group; the parent alone handles it (and ends the workers),
     # so that an interrupt prints one message and no worker tracebacks.
@@ -83,7 +83,7 @@ def _work(spec: Spec, share: Share, results: Any) -> None:
                 results.put(("progress", share.worker, stats.transitions - reported))
                 reported = stats.transitions
 
-        part = list(collect(spec, share.transitions, share.seed, on_step))
+        part = list(collect(spec, share.transitions, share.seed, on_step, robot=robot))
         results.put(("progress", share.worker, len(part) - reported))
         results.put(("done", share.worker, part))
     except BaseException as exc:  # noqa: BLE001 - everything must reach the parent, which re-raises
@@ -91,7 +91,12 @@ def _work(spec: Spec, share: Share, results: Any) -> None:
 
 
 def collect_parallel(
-    spec: Spec, transitions: int, seed: int, jobs: int, on_progress: Progress | None = None
+    spec: Spec,
+    transitions: int,
+    seed: int,
+    jobs: int,
+    on_progress: Progress | None = None,
+    robot: str | None = None,
 ) -> list[RawTransition]:
     """`collect` split over `jobs` processes; the same (spec, transitions, seed, jobs) give the same list.
 
@@ -110,12 +115,12 @@ def collect_parallel(
             if on_progress is not None and (done % PROGRESS_EVERY == 0 or done == transitions):
                 on_progress(done, transitions)
 
-        return list(collect(spec, transitions, seed, on_step))
+        return list(collect(spec, transitions, seed, on_step, robot=robot))
     # spawn, not fork: a forked child inherits the parent's threads' locks (e.g. a progress bar's)
     # in whatever state they were; spawn costs an interpreter start per worker, well under a second.
     ctx = multiprocessing.get_context("spawn")
     results = ctx.Queue()
-    procs = [ctx.Process(target=_work, args=(spec, s, results), daemon=True) for s in shares]
+    procs = [ctx.Process(target=_work, args=(spec, s, results, robot), daemon=True) for s in shares]
     parts: dict[int, list[RawTransition]] = {}
     collected = 0
     finished = False
@@ -172,6 +177,7 @@ def write_log(
     seed: int,
     jobs: int = 1,
     progress: Progress | None = None,
+    robot: str | None = None,
 ) -> CollectStats:
     """Collect with `jobs` processes and write header + transitions to `path` whole or not at all.
 
@@ -186,9 +192,9 @@ def write_log(
         handle.write(json.dumps(header(spec)) + "\n")
         if jobs == 1:
             # Streaming keeps memory flat for long single-process runs.
-            source = collect(spec, transitions, seed)
+            source = collect(spec, transitions, seed, robot=robot)
         else:
-            source = iter(collect_parallel(spec, transitions, seed, jobs, progress))
+            source = iter(collect_parallel(spec, transitions, seed, jobs, progress, robot))
         for t in source:
             handle.write(transition_line(t) + "\n")
             count(stats, goal_sensors, t)
