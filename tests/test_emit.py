@@ -266,9 +266,10 @@ def test_clean_subprocess_matches_reference(name: str, interpreter: str, tmp_pat
 
 def test_nested_depth_limit() -> None:
     at_limit = emit_python(fx.deep(50))
-    assert "_walk(" not in at_limit and "if v_b49 == 1:" in at_limit
+    # Every controller carries _walk(); only a tree over the limit calls it, on its table.
+    assert "_walk(_LAYER_0_TABLE" not in at_limit and "if v_b49 == 1:" in at_limit
     over = emit_python(fx.deep(51))
-    assert "_walk(" in over and "if v_b0 ==" not in over
+    assert "_walk(_LAYER_0_TABLE" in over and "if v_b0 ==" not in over
     # Deep trees neither break the emitter (no recursion) nor the module.
     net = fx.deep(2500)
     module = load(emit_python(net))
@@ -619,7 +620,8 @@ def test_hostile_names_cannot_change_the_code() -> None:
         "__all__", "SENSORS", "ACTIONS", "METADATA", "GOAL", "LAYERS", "_SUBGOALS", "_OPERATORS", "FALLBACK",
         "PREDICTIONS", "RESTART_FRACTION", "MIN_CHECKS", "RELEARN_FRACTION", "EPISODE_WINDOW", "EPISODE_MIN_CHECKS",
         "EPISODES_NEEDED", "CYCLE_PERIOD", "CYCLE_REPEATS", "CYCLE_ESCAPE", "CYCLE_ESCAPE_MOVES", "_KNOWN", "_DOMAIN_mode", "_FAST_mode", "_CHECKS",
-        "ReadingError", "SensorNameError", "_check", "_float", "_outside", "_bad_readings", "_slow_quantize",
+        "ReadingError", "SensorNameError", "_check", "_float", "_outside", "_bad_readings", "_walk", "_path",
+        "_contradicted", "_Relearning", "_CycleGuard", "_slow_quantize",
         "_quantize", "_LAYER_0_NODES", "_layer_0", "_choose", "decide", "_explain", "_NODES", "_finish", "explain",
         "_traced", "Controller",
     }  # fmt: skip

@@ -1,15 +1,20 @@
 """The Python code emitter: a Network rendered as one standalone, dependency-free controller module.
 
-Only syntax lives here; what the controller computes is settled by `codeir.lower`. Every name or
-string from the network reaches the output as a literal written by `ascii()`, as a comment that
-is printable ASCII or else such a literal, or, for sensor names only, as an identifier that
-`codeir.identifier` has checked; so the module is ASCII unless a sensor name is not.
+Only syntax lives here; what the controller computes is settled by `codeir.lower`, and the code
+it runs that does not depend on the network (reading errors, table walk, outcome check, cycle
+guard) is reflexc/runtime/, pasted in as it is. Every name or string from the network reaches
+the output as a literal written by `ascii()`, as a comment that is printable ASCII or else such
+a literal, or, for sensor names only, as an identifier that `codeir.identifier` has checked; so
+the module is ASCII unless a sensor name is not.
 """
 
 from __future__ import annotations
 
+import ast
+import functools
 import math
 import re
+from importlib import resources
 from typing import Callable
 
 from reflexc.emit.codeir import (
@@ -25,6 +30,7 @@ from reflexc.emit.codeir import (
     lower,
 )
 from reflexc.ir import EQ, IN, NE, Network
+from reflexc.plan.executor import CYCLE_PERIOD
 
 # A tree with more tests on a path than this is walked from a table: nested if/elif that deep
 # is unreadable, and CPython refuses more than 100 levels of indentation.
@@ -109,14 +115,12 @@ def _matches(program: Program, layer: LayerCode) -> str | None:
 
 
 def _render(program: Program) -> str:
-    trees = [layer.tree for layer in program.layers if layer.tree is not None]
     parts = [
         _banner(program),
         _constants(program),
-        _RUNTIME,
+        *(_runtime(name) for name in RUNTIME),
         _slow_quantize(program),
         _quantize(program),
-        *([_WALK] if any(t.depth > MAX_NESTED_DEPTH for t in trees) else []),
         *(_tree(program, layer) for layer in program.layers if layer.tree is not None),
         _choose(program),
         _decide(program),
@@ -185,7 +189,7 @@ def _constants(program: Program) -> str:
         "# Controller.act: a limit cycle is the same (state, action) sequence of period at most",
         "# CYCLE_PERIOD repeated CYCLE_REPEATS times; CYCLE_ESCAPE (None: no escape) is then issued",
         "# CYCLE_ESCAPE_MOVES times.",
-        "CYCLE_PERIOD = 4",
+        f"CYCLE_PERIOD = {_lit(CYCLE_PERIOD)}",
         f"CYCLE_REPEATS = {_lit(program.cycle_repeats)}",
         f"CYCLE_ESCAPE = {_lit(program.cycle_escape)}",
         f"CYCLE_ESCAPE_MOVES = {_lit(program.cycle_escape_moves)}",
@@ -242,60 +246,30 @@ def _checks(program: Program) -> list[str]:
     return lines
 
 
-_WALK = """
-def _walk(nodes, values):
-    # A tree too deep for nested if/elif, as a table: a split is (argument number,
-    # {value: child position}, default child position), a leaf (None, action).
-    position = 0
-    node = nodes[0]
-    while node[0] is not None:
-        position = node[1].get(values[node[0]], node[2])
-        node = nodes[position]
-    return node[1], position
-"""
-
-_RUNTIME = '''
-class ReadingError(ValueError):
-    """A reading the controller cannot use; the message names the sensor."""
+# The modules of reflexc/runtime/ that every controller carries, in the order it carries them.
+RUNTIME = ("readings", "trees", "outcomes", "cycles")
 
 
-class SensorNameError(ReadingError, KeyError):
-    """A sensor missing from the readings, or one the controller does not know."""
+@functools.cache
+def runtime_source(name: str) -> str:
+    """The code of reflexc/runtime/<name>.py that a controller carries: all of it but the docstring.
 
-    __str__ = ValueError.__str__  # not KeyError's, which would quote the message
-
-
-def _check(name, raw):
-    # A reading is an int or a float: not a bool, not NaN.
-    if isinstance(raw, bool) or not isinstance(raw, (int, float)) or raw != raw:
-        raise ReadingError("sensor %r: reading %r is not a number" % (name, raw))
-
-
-def _float(name, raw):
-    _check(name, raw)
-    try:
-        return float(raw)
-    except OverflowError:
-        raise ReadingError("sensor %r: reading %r is out of range" % (name, raw)) from None
+    The runtime is ordinary reflexc source, pasted as it is (as lark's standalone generator pastes
+    its own modules), so that the controller and reflexc run the same code.
+    """
+    text = resources.files("reflexc.runtime").joinpath(f"{name}.py").read_text(encoding="utf-8")
+    tree = ast.parse(text)
+    if ast.get_docstring(tree) is None:
+        raise ValueError(f"reflexc/runtime/{name}.py does not open with a docstring")
+    if any(isinstance(node, (ast.Import, ast.ImportFrom)) for node in ast.walk(tree)):
+        raise ValueError(f"reflexc/runtime/{name}.py imports; a controller must import nothing")
+    end = tree.body[0].end_lineno  # the docstring's last line
+    return "\n".join(text.split("\n")[end:]).strip("\n") + "\n"
 
 
-def _outside(name, raw, domain):
-    return ReadingError("sensor %r: reading %r is not one of %r" % (name, raw, list(domain)))
-
-
-def _bad_readings(readings):
-    """The error for readings that lack a sensor, hold an unknown one, or are not a mapping."""
-    if not hasattr(readings, "keys"):
-        kind = type(readings).__name__
-        return ReadingError("readings must be a mapping from sensor name to number, not %s" % kind)
-    for name in SENSORS:
-        if name not in readings:
-            return SensorNameError("missing reading for sensor %r" % (name,))
-    unknown = [key for key in readings if key not in _KNOWN]
-    if unknown:
-        return SensorNameError("unknown sensor %r" % (min(unknown, key=str),))
-    return ReadingError("readings must be a mapping from sensor name to number")
-'''
+def _runtime(name: str) -> str:
+    path = f"reflexc/runtime/{name}.py"
+    return f"# >>> {path}, as reflexc runs it too: edit it there\n{runtime_source(name)}# <<< {path}"
 
 
 def _slow_quantize(program: Program) -> str:
@@ -309,7 +283,7 @@ def _slow_quantize(program: Program) -> str:
         f"        if len(readings) != {len(sensors)}:",
         "            raise KeyError",
         "    except (KeyError, TypeError):",
-        "        raise _bad_readings(readings) from None",
+        "        raise _bad_readings(readings, SENSORS, _KNOWN) from None",
     ]
     for s in sensors:
         lines.extend(_quantize_one(s))
@@ -696,15 +670,8 @@ def _finish(info, state, found):
     info['source'] = 'layer'
     if leaf >= 0:
         nodes = _NODES[position]
-        node, parent, test = nodes[leaf]
-        path = ["leaf %s" % node]
-        while test is not None:
-            sensor, default = test
-            path.append("%s=%s%s" % (SENSORS[sensor], state[sensor], " (default)" if default else ""))
-            _, parent, test = nodes[parent]
-        path.reverse()
-        info['path'] = path
-        info['node'] = node
+        info['path'] = _path(nodes, leaf, SENSORS, state)
+        info['node'] = nodes[leaf][0]
     return info
 
 
@@ -728,7 +695,7 @@ def _traced(state, action, before):
     info = _explain(state)
     info['transition'] = None
     info['predicted'] = predicted = {}
-    info['contradicted'] = contradicted = []
+    info['contradicted'] = []
     if before is not None:
         info['transition'] = {
             'action': action,
@@ -739,8 +706,9 @@ def _traced(state, action, before):
             allowed = PREDICTIONS.get("%s|%s|%s" % (action, name, before[i]))
             if allowed is not None:
                 predicted[name] = list(allowed)
-                if str(state[i]) not in [str(value) for value in allowed]:
-                    contradicted.append(name)
+        wrong = _contradicted(_CHECKS, action, before, state)  # bit i: SENSORS[i] contradicted it
+        if wrong:
+            info['contradicted'] = [name for i, name in enumerate(SENSORS) if wrong >> i & 1]
     return info
 
 
@@ -758,18 +726,26 @@ class Controller:
     movement that ended, or None), "predicted" (sensor -> allowed values) and "contradicted".
     """
 
+    # needs_relearning's rule, on the constants above
+    _relearning = _Relearning(
+        MIN_CHECKS, RESTART_FRACTION, RELEARN_FRACTION, EPISODE_WINDOW, EPISODE_MIN_CHECKS, EPISODES_NEEDED
+    )
+
     def __init__(self, trace=None):
         self.trace = trace
         self.checks = 0
         self.discrepancies = 0
-        self.cycles = 0  # limit cycles act() has broken out of
         self._episode = [0, 0]  # checks and discrepancies since reset()
         self._shares = []  # contradicted shares of the last episodes with EPISODE_MIN_CHECKS checks
         self._action = None  # the action of the movement under way, or None
         self._before = None  # the state it started from
         self._state = None  # the state of the last step
-        self._history = []  # act(): the (state, decided action) pairs since the last cycle
-        self._escape = 0  # act(): escape moves still to issue
+        self._guard = _CycleGuard(CYCLE_PERIOD, CYCLE_REPEATS, CYCLE_ESCAPE, CYCLE_ESCAPE_MOVES)  # act()
+
+    @property
+    def cycles(self):
+        """The limit cycles act() has broken out of."""
+        return self._guard.cycles
 
     @property
     def needs_relearning(self):
@@ -777,59 +753,23 @@ class Controller:
         them contradicted; or, with a RELEARN_FRACTION, whether the mean contradicted share of the
         last EPISODE_WINDOW episodes with EPISODE_MIN_CHECKS checks (this one included once it has
         them) passes it, once EPISODES_NEEDED episodes had that many."""
-        if self.checks < MIN_CHECKS:
-            return False
-        if self.discrepancies / self.checks > RESTART_FRACTION:
-            return True
-        if RELEARN_FRACTION is None:
-            return False
-        shares = list(self._shares)
-        checks, wrong = self._episode
-        if checks >= EPISODE_MIN_CHECKS:
-            shares.append(wrong / checks)
-        if len(shares) < EPISODES_NEEDED:
-            return False
-        shares = shares[-EPISODE_WINDOW:]
-        return sum(shares) / len(shares) > RELEARN_FRACTION
+        return self._relearning(self.checks, self.discrepancies, self._episode, self._shares)
 
     def reset(self):
         """Forget the movement under way and start a new episode (say, a new problem); the counts stay."""
-        checks, wrong = self._episode
-        if checks >= EPISODE_MIN_CHECKS:
-            self._shares.append(wrong / checks)
-            del self._shares[: -max(EPISODE_WINDOW, EPISODES_NEEDED)]
+        self._relearning.end(self._episode, self._shares)
         self._episode = [0, 0]
         self._action = None
         self._before = None
-        self._history = []
-        self._escape = 0
+        self._guard.reset()
 
     def act(self, readings):
         """step(readings), but out of limit cycles: once the same (state, action) sequence of
         period at most CYCLE_PERIOD has repeated CYCLE_REPEATS times, CYCLE_ESCAPE is issued for
         the next CYCLE_ESCAPE_MOVES calls instead (and checked as the movement made)."""
         action = self.step(readings)
-        if action is None or CYCLE_ESCAPE is None:
-            self._history = []
-            self._escape = 0
-            return action
-        issued = action
-        if self._escape:
-            self._escape -= 1
-            issued = CYCLE_ESCAPE
-            self._action = issued
-        history = self._history
-        history.append((self._state, action))
-        span = CYCLE_PERIOD * CYCLE_REPEATS
-        if len(history) > span:
-            del history[0]
-        for period in range(1, CYCLE_PERIOD + 1):
-            n = period * CYCLE_REPEATS
-            if len(history) >= n and all(history[-n + i] == history[-n + i % period] for i in range(n)):
-                self.cycles += 1
-                self._history = []
-                self._escape = CYCLE_ESCAPE_MOVES
-                break
+        issued = self._guard.issue(self._state, action)
+        self._action = issued  # the movement under way is the one issued (step() set the one decided)
         return issued
 
     def step(self, readings):
@@ -844,22 +784,13 @@ class Controller:
             # A movement ends when a sensor that is not a history sensor changes.
             if <MOVED>:
                 ended = True
-                known = _CHECKS.get(previous)
-                if known is not None:  # _traced() reports the same from PREDICTIONS itself
-                    count, checks = known
-                    wrong = 0
-                    for sensor, allowed_after in checks:
-                        allowed = allowed_after.get(start[sensor])
-                        if allowed is not None:
-                            count += 1
-                            if state[sensor] not in allowed:
-                                wrong += 1
-                    if count:  # a movement is checked once, contradicted if any sensor is
-                        self.checks += 1
-                        self._episode[0] += 1
-                        if wrong:
-                            self.discrepancies += 1
-                            self._episode[1] += 1
+                wrong = _contradicted(_CHECKS, previous, start, state)
+                if wrong is not None:  # a movement is checked once, contradicted if any sensor is
+                    self.checks += 1
+                    self._episode[0] += 1
+                    if wrong:
+                        self.discrepancies += 1
+                        self._episode[1] += 1
         if start is None or ended or action != previous:
             # A new movement starts: the action chosen now, from this state (none at the goal).
             self._before = None if action is None else state

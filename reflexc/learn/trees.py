@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Union
 
 from reflexc.ir import Leaf, Node, Split, Tree, Value
+from reflexc.runtime.trees import _walk
 
 
 @dataclass(frozen=True)
@@ -116,25 +118,71 @@ def learn_tree(
         return Split(node_id, name, tuple(branches), default, len(subset))
 
     root = grow(rows, 0, "1", frozenset(), overall)
-    tree = Tree(pattern, root, len(rows), 0.0)
-    correct = sum(1 for r in rows if r.success and decide_tree(tree, r.state, features) == r.action)
+    table, _ = tree_tables(root, {name: i for i, name in features})
+    correct = sum(1 for r in rows if r.success and _walk(table, r.state)[0] == r.action)
     positives = sum(1 for r in rows if r.success)
     return Tree(pattern, root, len(rows), correct / positives if positives else 0.0)
 
 
-def decide_tree(tree: Tree, state: Sequence[Value], features: Sequence[tuple[int, str]]) -> str | None:
-    """Walk the tree for a state (iteratively: a deep tree cannot overflow the stack)."""
-    index = {name: i for i, name in features}
-    node: Node = tree.root
-    while isinstance(node, Split):
-        value = state[index[node.sensor]]
-        for branch_value, child in node.branches:
-            if branch_value == value:
-                node = child
-                break
+# The tables of reflexc.runtime.trees: a walk row is (state position, {value: child position},
+# default child position) for a split and (None, action) for a leaf; a node row is (node id,
+# parent position, (the parent's state position, whether this is its default branch) or None).
+WalkRow = Union[tuple[int, dict[Value, int], int], tuple[None, Union[str, None]]]
+NodeRow = tuple[str, int, Union[tuple[int, bool], None]]
+
+
+def tree_tables(root: Node, index: Mapping[str, int]) -> tuple[tuple[WalkRow, ...], tuple[NodeRow, ...]]:
+    """A tree as the tables a controller reads (reflexc.runtime.trees): the rows for _walk() and
+    for _path(), both by position in preorder (0: the root; a split's branches, then its default).
+
+    `index` maps a sensor name to its position in the states walked. A branch value a split
+    repeats is never reached (the first branch that names a value wins), so it gets no row.
+    Built without recursion: no tree is too deep for it.
+    """
+    tested: list[int | None] = []  # per position: the state position its split tests; None: a leaf
+    children: list[dict[Value, int]] = []
+    defaults: list[int] = []
+    actions: list[str | None] = []
+    nodes: list[NodeRow] = []
+    # (node, parent position or -1, the parent's state position, the parent's branch value that
+    # leads here, None for its default branch)
+    work: list[tuple[Node, int, int, Value | None]] = [(root, -1, -1, None)]
+    while work:
+        node, parent, sensor, value = work.pop()
+        position = len(nodes)
+        if parent < 0:
+            nodes.append((node.node_id, -1, None))
         else:
-            node = node.default
-    return node.action
+            nodes.append((node.node_id, parent, (sensor, value is None)))
+            if value is None:
+                defaults[parent] = position
+            else:
+                children[parent][value] = position
+        children.append({})
+        defaults.append(-1)
+        if isinstance(node, Leaf):
+            tested.append(None)
+            actions.append(node.action)
+            continue
+        tested.append(index[node.sensor])
+        actions.append(None)
+        branches: dict[Value, Node] = {}
+        for branch_value, child in node.branches:
+            branches.setdefault(branch_value, child)
+        work.append((node.default, position, index[node.sensor], None))
+        work.extend((child, position, index[node.sensor], v) for v, child in reversed(branches.items()))
+    walk = tuple(
+        (None, action) if at is None else (at, kids, default)
+        for at, kids, default, action in zip(tested, children, defaults, actions)
+    )
+    return walk, tuple(nodes)
+
+
+def decide_tree(tree: Tree, state: Sequence[Value], features: Sequence[tuple[int, str]]) -> str | None:
+    """The action of the leaf a state reaches, walked as a controller walks a tree (_walk)."""
+    table, _ = tree_tables(tree.root, {name: i for i, name in features})
+    action: str | None = _walk(table, state)[0]
+    return action
 
 
 def tree_size(node: Node) -> int:

@@ -1,11 +1,18 @@
-"""Step 5: the in-memory executor of a reflexion network (the emitted controller must match it)."""
+"""Step 5: the in-memory executor of a reflexion network (the emitted controller must match it).
+
+Its tree walk and limit-cycle guard are the controller's own code (reflexc.runtime), imported
+here and pasted into controller.py.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from reflexc.ir import Layer, Leaf, Literal, Network, Node, Split, State, Value, quantize_readings
+from reflexc.ir import Layer, Literal, Network, State, Tree, quantize_readings
+from reflexc.learn.trees import NodeRow, WalkRow, tree_tables
+from reflexc.runtime.cycles import _CycleGuard
+from reflexc.runtime.trees import _path, _walk
 
 
 @dataclass(frozen=True)
@@ -27,6 +34,13 @@ class Executor:
     def __init__(self, network: Network):
         self.network = network
         self._index = {s.name: i for i, s in enumerate(network.sensors)}
+        self._names = tuple(s.name for s in network.sensors)
+        # Each layer's tree as the tables the controller reads, by the tree's id (the network keeps it).
+        self._tables = {
+            id(layer.tree): tree_tables(layer.tree.root, self._index)
+            for layer in network.layers
+            if layer.tree is not None
+        }
 
     def quantize(self, readings: Mapping[str, float]) -> State:
         return quantize_readings(self.network.sensors, readings)
@@ -34,28 +48,21 @@ class Executor:
     def _holds(self, literals: Sequence[Literal], state: State) -> bool:
         return all(lit.holds(state[self._index[lit.sensor]]) for lit in literals)
 
-    def _walk(self, node: Node, state: State) -> tuple[str | None, list[str]]:
-        path: list[str] = []
-        while isinstance(node, Split):
-            value: Value = state[self._index[node.sensor]]
-            for branch_value, child in node.branches:
-                if branch_value == value:
-                    path.append(f"{node.sensor}={value}")
-                    node = child
-                    break
-            else:
-                path.append(f"{node.sensor}={value} (default)")
-                node = node.default
-        assert isinstance(node, Leaf)
-        path.append(f"leaf {node.node_id}")
-        return node.action, path
+    def _walk(self, tree: Tree, state: State) -> tuple[str | None, list[str]]:
+        """The action at the leaf `state` reaches, and the tests that led there (explain()'s path)."""
+        tables: tuple[tuple[WalkRow, ...], tuple[NodeRow, ...]] | None = self._tables.get(id(tree))
+        if tables is None:  # a tree of another network
+            tables = tree_tables(tree.root, self._index)
+        walk, nodes = tables
+        action, leaf = _walk(walk, state)
+        return action, _path(nodes, leaf, self._names, state)
 
     def _layer_action(self, layer: Layer, state: State) -> tuple[str | None, list[str]]:
         if layer.action is not None:
             return layer.action, []
         if layer.tree is None:
             return None, []
-        return self._walk(layer.tree.root, state)
+        return self._walk(layer.tree, state)
 
     def decide_state(self, state: State) -> Decision:
         net = self.network
@@ -87,44 +94,25 @@ class Executor:
 CYCLE_PERIOD = 4  # the longest period a limit cycle is looked for with
 
 
-class CycleGuard:
+class CycleGuard(_CycleGuard):
     """Each cycle's decision, out of limit cycles: once the same (state, action) sequence of
     period at most CYCLE_PERIOD has repeated `repeats` times, `escape` is issued for the next
-    `moves` cycles instead. The emitted Controller.act does exactly this (docs/semantics.md)."""
+    `moves` cycles instead. The emitted Controller.act runs the same guard (docs/semantics.md)."""
+
+    escape: str | None
+    moves: int
+    repeats: int
+    cycles: int
 
     def __init__(self, executor: Executor):
         self.executor = executor
         meta = executor.network.metadata
         escape = meta.get("cycle_escape") or None
-        self.escape: str | None = None if escape is None else str(escape)
-        self.moves = int(meta.get("cycle_escape_moves", 2))  # type: ignore[call-overload]
-        self.repeats = int(meta.get("cycle_repeats", 3))  # type: ignore[call-overload]
-        self.cycles = 0
-        self.reset()
-
-    def reset(self) -> None:
-        self._history: list[tuple[State, str]] = []
-        self._left = 0
+        moves = int(meta.get("cycle_escape_moves", 2))  # type: ignore[call-overload]
+        repeats = int(meta.get("cycle_repeats", 3))  # type: ignore[call-overload]
+        super().__init__(CYCLE_PERIOD, repeats, None if escape is None else str(escape), moves)
 
     def __call__(self, readings: Mapping[str, float]) -> str | None:
         state = self.executor.quantize(readings)
-        action = self.executor.decide_state(state).action
-        if action is None or self.escape is None:
-            self.reset()
-            return action
-        issued = action
-        if self._left:
-            self._left -= 1
-            issued = self.escape
-        history = self._history
-        history.append((state, action))
-        if len(history) > CYCLE_PERIOD * self.repeats:
-            del history[0]
-        for period in range(1, CYCLE_PERIOD + 1):
-            n = period * self.repeats
-            if len(history) >= n and all(history[-n + i] == history[-n + i % period] for i in range(n)):
-                self.cycles += 1
-                self._history = []
-                self._left = self.moves
-                break
+        issued: str | None = self.issue(state, self.executor.decide_state(state).action)
         return issued

@@ -28,6 +28,7 @@ from reflexc.logs.jsonl import RawTransition, quantize_transition
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.plan.network import Knowledge, compile_knowledge
 from reflexc.runs.collect import TRAIN_STREAM, CollectStats, collect, problem_seed, simulator_settings
+from reflexc.runtime.outcomes import _contradicted
 from reflexc.sim import RoverSim
 from reflexc.spec.model import LOW, Spec
 
@@ -108,18 +109,23 @@ class TryCounts:
 
 
 def contradicted(spec: Spec, predictions: dict[str, list[object]], t: RawTransition) -> bool | None:
-    """Whether the learned outcome table contradicts this movement (None: it predicts nothing)."""
+    """Whether the learned outcome table contradicts this movement (None: it predicts nothing).
+
+    The emitted Controller's check (reflexc.runtime.outcomes._contradicted), on the table's
+    entries for this movement's action and values before. The table names values by their
+    text, so the states are compared as text.
+    """
     sensors = spec.sensors_ir()
     record = quantize_transition(sensors, t)
-    checked = False
+    before = tuple(str(v) for v in record.before)
+    after = tuple(str(v) for v in record.after)
+    tests = []
     for j, s in enumerate(sensors):
-        allowed = predictions.get(f"{t.action}|{s.name}|{record.before[j]}")
-        if allowed is None:
-            continue
-        checked = True
-        if str(record.after[j]) not in {str(v) for v in allowed}:
-            return True
-    return False if checked else None
+        allowed = predictions.get(f"{t.action}|{s.name}|{before[j]}")
+        if allowed is not None:
+            tests.append((j, {before[j]: tuple(str(v) for v in allowed)}))
+    wrong = _contradicted({t.action: (0, tuple(tests))}, t.action, before, after)
+    return None if wrong is None else bool(wrong)
 
 
 def learn(

@@ -59,6 +59,7 @@ _FAST_holding = (0, 1)
 _CHECKS = {}
 
 
+# >>> reflexc/runtime/readings.py, as reflexc runs it too: edit it there
 class ReadingError(ValueError):
     """A reading the controller cannot use; the message names the sensor."""
 
@@ -72,7 +73,7 @@ class SensorNameError(ReadingError, KeyError):
 def _check(name, raw):
     # A reading is an int or a float: not a bool, not NaN.
     if isinstance(raw, bool) or not isinstance(raw, (int, float)) or raw != raw:
-        raise ReadingError("sensor %r: reading %r is not a number" % (name, raw))
+        raise ReadingError(f"sensor {name!r}: reading {raw!r} is not a number")
 
 
 def _float(name, raw):
@@ -80,25 +81,177 @@ def _float(name, raw):
     try:
         return float(raw)
     except OverflowError:
-        raise ReadingError("sensor %r: reading %r is out of range" % (name, raw)) from None
+        raise ReadingError(f"sensor {name!r}: reading {raw!r} is out of range") from None
 
 
 def _outside(name, raw, domain):
-    return ReadingError("sensor %r: reading %r is not one of %r" % (name, raw, list(domain)))
+    return ReadingError(f"sensor {name!r}: reading {raw!r} is not one of {list(domain)!r}")
 
 
-def _bad_readings(readings):
-    """The error for readings that lack a sensor, hold an unknown one, or are not a mapping."""
+def _bad_readings(readings, sensors, known):
+    """The error for readings that lack one of `sensors`, hold a key not in `known` (the same
+    names, as a frozenset), or are not a mapping."""
     if not hasattr(readings, "keys"):
         kind = type(readings).__name__
-        return ReadingError("readings must be a mapping from sensor name to number, not %s" % kind)
-    for name in SENSORS:
+        return ReadingError(f"readings must be a mapping from sensor name to number, not {kind}")
+    for name in sensors:
         if name not in readings:
-            return SensorNameError("missing reading for sensor %r" % (name,))
-    unknown = [key for key in readings if key not in _KNOWN]
+            return SensorNameError(f"missing reading for sensor {name!r}")
+    unknown = [key for key in readings if key not in known]
     if unknown:
-        return SensorNameError("unknown sensor %r" % (min(unknown, key=str),))
+        return SensorNameError(f"unknown sensor {min(unknown, key=str)!r}")
     return ReadingError("readings must be a mapping from sensor name to number")
+# <<< reflexc/runtime/readings.py
+
+
+# >>> reflexc/runtime/trees.py, as reflexc runs it too: edit it there
+def _walk(nodes, values):
+    """The action at the leaf a tree's table `nodes` reaches for `values`, and the leaf's position.
+
+    A split is (the position in `values` of the value it tests, {value: child position}, default
+    child position), a leaf (None, action); position 0 is the root.
+    """
+    position = 0
+    node = nodes[0]
+    while node[0] is not None:
+        position = node[1].get(values[node[0]], node[2])
+        node = nodes[position]
+    return node[1], position
+
+
+def _path(nodes, leaf, names, state):
+    """The tests taken from the root to position `leaf` of a tree: "sensor=value" each,
+    " (default)" added where no branch names the value, then "leaf <node id>".
+
+    `nodes` holds per position (node id, parent position, None at the root, else (the position
+    in `state` and `names` of the sensor the parent tests, whether this is its default branch)).
+    """
+    node, parent, test = nodes[leaf]
+    path = [f"leaf {node}"]
+    while test is not None:
+        sensor, default = test
+        path.append(f"{names[sensor]}={state[sensor]}{' (default)' if default else ''}")
+        _, parent, test = nodes[parent]
+    path.reverse()
+    return path
+# <<< reflexc/runtime/trees.py
+
+
+# >>> reflexc/runtime/outcomes.py, as reflexc runs it too: edit it there
+def _contradicted(checks, action, before, after):
+    """How the knowledge judges the movement by `action` from state `before` to state `after`:
+    None when it predicts nothing of it, else the sensors whose value after it does not allow,
+    as bits: bit i for the sensor at position i (0: the movement went as predicted). Bits, not a
+    list, because the controller asks this at the end of every movement.
+
+    `checks` maps an action to (how many sensors have entries that allow any value after any
+    value before, ((sensor position, {value before: the values allowed after}), ...) for the
+    other sensors with entries); a sensor is checked when it has an entry for its value before.
+    """
+    known = checks.get(action)
+    if known is None:
+        return None
+    checked, tests = known  # checked: a count, then True once an entry applies (cheaper than counting)
+    wrong = 0
+    for sensor, allowed_after in tests:
+        allowed = allowed_after.get(before[sensor])
+        if allowed is not None:
+            checked = True
+            if after[sensor] not in allowed:
+                wrong |= 1 << sensor
+    return wrong if checked else None
+
+
+class _Relearning:
+    """When checked movements say that the knowledge needs relearning.
+
+    At least `min_checks` movements checked, and more than `restart_fraction` of them
+    contradicted; or, when `relearn_fraction` is not None, more than that share contradicted on
+    the mean over the last `window` episodes with at least `episode_min` checks (the episode
+    under way included once it has them), once `needed` episodes had that many: so one
+    episode's burst of contradictions (the same obstacle met again and again) counts once.
+    """
+
+    def __init__(self, min_checks, restart_fraction, relearn_fraction, window, episode_min, needed):
+        self.min_checks = min_checks
+        self.restart_fraction = restart_fraction
+        self.relearn_fraction = relearn_fraction
+        self.window = window
+        self.episode_min = episode_min
+        self.needed = needed
+
+    def __call__(self, checks, discrepancies, episode, shares):
+        """Whether `checks` checked movements, `discrepancies` of them contradicted, call for
+        relearning; `episode`: (checks, discrepancies) of the episode under way; `shares`: the
+        contradicted shares of the episodes before it that end() kept."""
+        if checks < self.min_checks:
+            return False
+        if discrepancies / checks > self.restart_fraction:
+            return True
+        if self.relearn_fraction is None:
+            return False
+        shares = list(shares)
+        checks, wrong = episode
+        if checks >= self.episode_min:
+            shares.append(wrong / checks)
+        if len(shares) < self.needed:
+            return False
+        shares = shares[-self.window :]
+        return sum(shares) / len(shares) > self.relearn_fraction
+
+    def end(self, episode, shares):
+        """At the end of an episode with (checks, discrepancies) `episode`: add its contradicted
+        share to the list `shares` if it had enough checks to count, and keep only as many of
+        the last shares as can still count."""
+        checks, wrong = episode
+        if checks >= self.episode_min:
+            shares.append(wrong / checks)
+            del shares[: -max(self.window, self.needed)]
+# <<< reflexc/runtime/outcomes.py
+
+
+# >>> reflexc/runtime/cycles.py, as reflexc runs it too: edit it there
+class _CycleGuard:
+    """Decisions, out of limit cycles: once the same (state, action) sequence of period at most
+    `period` has repeated `repeats` times, `escape` (None: no escape) is issued instead of the
+    decided action for the next `moves` decisions. `cycles` counts the cycles broken."""
+
+    def __init__(self, period, repeats, escape, moves):
+        self.period = period
+        self.repeats = repeats
+        self.escape = escape
+        self.moves = moves
+        self.cycles = 0
+        self.reset()
+
+    def reset(self):
+        """Forget the decisions so far and any escape moves still due; `cycles` stays."""
+        self._history = []  # the (state, decided action) pairs since the last cycle
+        self._left = 0  # escape moves still to issue
+
+    def issue(self, state, action):
+        """The action to issue when `action` was decided in `state` (None: the goal holds)."""
+        if action is None or self.escape is None:
+            self.reset()
+            return action
+        issued = action
+        if self._left:
+            self._left -= 1
+            issued = self.escape
+        history = self._history
+        history.append((state, action))
+        repeats = self.repeats
+        if len(history) > self.period * repeats:
+            del history[0]
+        for period in range(1, self.period + 1):
+            n = period * repeats
+            if len(history) >= n and all(history[-n + i] == history[-n + i % period] for i in range(n)):
+                self.cycles += 1
+                self._history = []
+                self._left = self.moves
+                break
+        return issued
+# <<< reflexc/runtime/cycles.py
 
 
 def _slow_quantize(readings):
@@ -110,7 +263,7 @@ def _slow_quantize(readings):
         if len(readings) != 2:
             raise KeyError
     except (KeyError, TypeError):
-        raise _bad_readings(readings) from None
+        raise _bad_readings(readings, SENSORS, _KNOWN) from None
     # holding: discrete, one of [0, 1]
     if type(r_holding) is not int:
         _check('holding', r_holding)
@@ -293,15 +446,8 @@ def _finish(info, state, found):
     info['source'] = 'layer'
     if leaf >= 0:
         nodes = _NODES[position]
-        node, parent, test = nodes[leaf]
-        path = ["leaf %s" % node]
-        while test is not None:
-            sensor, default = test
-            path.append("%s=%s%s" % (SENSORS[sensor], state[sensor], " (default)" if default else ""))
-            _, parent, test = nodes[parent]
-        path.reverse()
-        info['path'] = path
-        info['node'] = node
+        info['path'] = _path(nodes, leaf, SENSORS, state)
+        info['node'] = nodes[leaf][0]
     return info
 
 
@@ -325,7 +471,7 @@ def _traced(state, action, before):
     info = _explain(state)
     info['transition'] = None
     info['predicted'] = predicted = {}
-    info['contradicted'] = contradicted = []
+    info['contradicted'] = []
     if before is not None:
         info['transition'] = {
             'action': action,
@@ -336,8 +482,9 @@ def _traced(state, action, before):
             allowed = PREDICTIONS.get("%s|%s|%s" % (action, name, before[i]))
             if allowed is not None:
                 predicted[name] = list(allowed)
-                if str(state[i]) not in [str(value) for value in allowed]:
-                    contradicted.append(name)
+        wrong = _contradicted(_CHECKS, action, before, state)  # bit i: SENSORS[i] contradicted it
+        if wrong:
+            info['contradicted'] = [name for i, name in enumerate(SENSORS) if wrong >> i & 1]
     return info
 
 
@@ -355,18 +502,26 @@ class Controller:
     movement that ended, or None), "predicted" (sensor -> allowed values) and "contradicted".
     """
 
+    # needs_relearning's rule, on the constants above
+    _relearning = _Relearning(
+        MIN_CHECKS, RESTART_FRACTION, RELEARN_FRACTION, EPISODE_WINDOW, EPISODE_MIN_CHECKS, EPISODES_NEEDED
+    )
+
     def __init__(self, trace=None):
         self.trace = trace
         self.checks = 0
         self.discrepancies = 0
-        self.cycles = 0  # limit cycles act() has broken out of
         self._episode = [0, 0]  # checks and discrepancies since reset()
         self._shares = []  # contradicted shares of the last episodes with EPISODE_MIN_CHECKS checks
         self._action = None  # the action of the movement under way, or None
         self._before = None  # the state it started from
         self._state = None  # the state of the last step
-        self._history = []  # act(): the (state, decided action) pairs since the last cycle
-        self._escape = 0  # act(): escape moves still to issue
+        self._guard = _CycleGuard(CYCLE_PERIOD, CYCLE_REPEATS, CYCLE_ESCAPE, CYCLE_ESCAPE_MOVES)  # act()
+
+    @property
+    def cycles(self):
+        """The limit cycles act() has broken out of."""
+        return self._guard.cycles
 
     @property
     def needs_relearning(self):
@@ -374,59 +529,23 @@ class Controller:
         them contradicted; or, with a RELEARN_FRACTION, whether the mean contradicted share of the
         last EPISODE_WINDOW episodes with EPISODE_MIN_CHECKS checks (this one included once it has
         them) passes it, once EPISODES_NEEDED episodes had that many."""
-        if self.checks < MIN_CHECKS:
-            return False
-        if self.discrepancies / self.checks > RESTART_FRACTION:
-            return True
-        if RELEARN_FRACTION is None:
-            return False
-        shares = list(self._shares)
-        checks, wrong = self._episode
-        if checks >= EPISODE_MIN_CHECKS:
-            shares.append(wrong / checks)
-        if len(shares) < EPISODES_NEEDED:
-            return False
-        shares = shares[-EPISODE_WINDOW:]
-        return sum(shares) / len(shares) > RELEARN_FRACTION
+        return self._relearning(self.checks, self.discrepancies, self._episode, self._shares)
 
     def reset(self):
         """Forget the movement under way and start a new episode (say, a new problem); the counts stay."""
-        checks, wrong = self._episode
-        if checks >= EPISODE_MIN_CHECKS:
-            self._shares.append(wrong / checks)
-            del self._shares[: -max(EPISODE_WINDOW, EPISODES_NEEDED)]
+        self._relearning.end(self._episode, self._shares)
         self._episode = [0, 0]
         self._action = None
         self._before = None
-        self._history = []
-        self._escape = 0
+        self._guard.reset()
 
     def act(self, readings):
         """step(readings), but out of limit cycles: once the same (state, action) sequence of
         period at most CYCLE_PERIOD has repeated CYCLE_REPEATS times, CYCLE_ESCAPE is issued for
         the next CYCLE_ESCAPE_MOVES calls instead (and checked as the movement made)."""
         action = self.step(readings)
-        if action is None or CYCLE_ESCAPE is None:
-            self._history = []
-            self._escape = 0
-            return action
-        issued = action
-        if self._escape:
-            self._escape -= 1
-            issued = CYCLE_ESCAPE
-            self._action = issued
-        history = self._history
-        history.append((self._state, action))
-        span = CYCLE_PERIOD * CYCLE_REPEATS
-        if len(history) > span:
-            del history[0]
-        for period in range(1, CYCLE_PERIOD + 1):
-            n = period * CYCLE_REPEATS
-            if len(history) >= n and all(history[-n + i] == history[-n + i % period] for i in range(n)):
-                self.cycles += 1
-                self._history = []
-                self._escape = CYCLE_ESCAPE_MOVES
-                break
+        issued = self._guard.issue(self._state, action)
+        self._action = issued  # the movement under way is the one issued (step() set the one decided)
         return issued
 
     def step(self, readings):
@@ -441,22 +560,13 @@ class Controller:
             # A movement ends when a sensor that is not a history sensor changes.
             if state != start:
                 ended = True
-                known = _CHECKS.get(previous)
-                if known is not None:  # _traced() reports the same from PREDICTIONS itself
-                    count, checks = known
-                    wrong = 0
-                    for sensor, allowed_after in checks:
-                        allowed = allowed_after.get(start[sensor])
-                        if allowed is not None:
-                            count += 1
-                            if state[sensor] not in allowed:
-                                wrong += 1
-                    if count:  # a movement is checked once, contradicted if any sensor is
-                        self.checks += 1
-                        self._episode[0] += 1
-                        if wrong:
-                            self.discrepancies += 1
-                            self._episode[1] += 1
+                wrong = _contradicted(_CHECKS, previous, start, state)
+                if wrong is not None:  # a movement is checked once, contradicted if any sensor is
+                    self.checks += 1
+                    self._episode[0] += 1
+                    if wrong:
+                        self.discrepancies += 1
+                        self._episode[1] += 1
         if start is None or ended or action != previous:
             # A new movement starts: the action chosen now, from this state (none at the goal).
             self._before = None if action is None else state
