@@ -31,6 +31,7 @@ from reflexc.plan.network import Knowledge
 from reflexc.robots.collect import TRAIN_STREAM, CollectStats, collect, problem_seed
 from reflexc.robots.registry import CheckedRobot, open_robot
 from reflexc.runs import STRATEGIES
+from reflexc.runtime.outcomes import _contradicted
 from reflexc.spec.model import LOW, Spec
 
 # Knowledge checking in the loop: the share of contradicted movements is taken over the last
@@ -97,18 +98,23 @@ class TryCounts:
 
 
 def contradicted(spec: Spec, predictions: dict[str, list[object]], t: RawTransition) -> bool | None:
-    """Whether the learned outcome table contradicts this movement (None: it predicts nothing)."""
+    """Whether the learned outcome table contradicts this movement (None: it predicts nothing).
+
+    The emitted Controller's check (reflexc.runtime.outcomes._contradicted), on the table's
+    entries for this movement's action and values before. The table names values by their
+    text, so the states are compared as text.
+    """
     sensors = spec.sensors_ir()
     record = quantize_transition(sensors, t)
-    checked = False
+    before = tuple(str(v) for v in record.before)
+    after = tuple(str(v) for v in record.after)
+    tests = []
     for j, s in enumerate(sensors):
-        allowed = predictions.get(f"{t.action}|{s.name}|{record.before[j]}")
-        if allowed is None:
-            continue
-        checked = True
-        if str(record.after[j]) not in {str(v) for v in allowed}:
-            return True
-    return False if checked else None
+        allowed = predictions.get(f"{t.action}|{s.name}|{before[j]}")
+        if allowed is not None:
+            tests.append((j, {before[j]: tuple(str(v) for v in allowed)}))
+    wrong = _contradicted({t.action: (0, tuple(tests))}, t.action, before, after)
+    return None if wrong is None else bool(wrong)
 
 
 def learn(
