@@ -104,7 +104,11 @@ def test_evaluate_prints_figures_for_learned_and_random(compiled: Path) -> None:
     )
     assert done.returncode == 0, done.stderr
     rows = json.loads(done.stdout)
-    assert [r["controller"] for r in rows] == ["learned (controller.py)", "uniformly random"]
+    assert [r["controller"] for r in rows] == [
+        "learned (controller.py)",
+        "uniformly random",
+        "scripted (true state)",
+    ]
     for r in rows:
         assert r["problems"] == 3 and 0 <= r["solved"] <= 3
         assert set(r) >= {"success_rate", "mean_commands", "mean_movements"}

@@ -227,6 +227,7 @@ def evaluate_controller(
     robot: str | None = None,
 ) -> None:
     """The learned controller and a random one on the same fresh problems, as a table or JSON."""
+    from reflexc.robots.registry import check_robot
     from reflexc.runs.evaluate import ModulePolicy, Policy, evaluate, load_controller, random_policy
 
     module = load_controller(controller_dir)
@@ -235,7 +236,8 @@ def evaluate_controller(
         "uniformly random": random_policy(spec, seed),
     }
     with progress_bar() as progress:
-        task = progress.add_task("evaluating", total=problems * len(policies), info="")
+        rows = len(policies) + hasattr(check_robot(spec, robot), "reference")
+        task = progress.add_task("evaluating", total=problems * rows, info="")
         summaries = evaluate(
             spec,
             policies,
@@ -244,6 +246,7 @@ def evaluate_controller(
             on_episode=lambda name, ep: progress.advance(task),
             fault=fault,
             robot=robot,
+            reference="scripted (true state)",
         )
     _print_summaries(summaries, as_json)
 

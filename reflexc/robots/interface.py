@@ -24,12 +24,13 @@ robot's own time limit; reflexc does the quantizing (the spec says how), so Step
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, Protocol
 
-from reflexc.errors import SimulatorError
-from reflexc.ir import quantize_readings
+from reflexc.errors import ReflexcError, SimulatorError
+from reflexc.ir import SensorIR, quantize_readings
 from reflexc.spec.model import Spec
 
 INTERFACE_VERSION = 1
@@ -126,6 +127,28 @@ class Robot:
         return None
 
 
+def check_readings(robot: str, sensors: Sequence[SensorIR], raw: Any, call: str) -> dict[str, float]:
+    """The readings of `sensors` in `raw`, in the robot's own order (a log's bytes follow it),
+    once each is a finite number its sensor's quantization accepts; else a SimulatorError that
+    names the robot, the call and the sensor."""
+    where = f"robot {robot}: {call}"
+    if not isinstance(raw, Mapping):
+        raise SimulatorError(f"{where} returned {type(raw).__name__}, not readings {{sensor: number}}")
+    for s in sensors:
+        if s.name not in raw:
+            raise SimulatorError(f"{where} gave no reading for sensor {s.name!r}")
+        value = raw[s.name]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise SimulatorError(f"{where}: sensor {s.name!r} read {value!r}, not a finite number")
+    names = {s.name for s in sensors}
+    out = {key: raw[key] for key in raw if key in names}
+    try:
+        quantize_readings(sensors, out)
+    except (KeyError, ValueError) as exc:
+        raise SimulatorError(f"{where}: {exc.args[0] if exc.args else exc}") from None
+    return out
+
+
 def quantized_change(spec: Spec) -> Callable[[Readings, Readings], bool]:
     """Whether a sensor that is not a history sensor reads differently once quantized."""
     sensors = spec.sensors_ir()
@@ -165,7 +188,18 @@ class StepRobot(Robot):
         super().__init__(spec, settings)
         self._moved = quantized_change(spec)
         self._goal = goal_test(spec)
+        self._sensors = spec.sensors_ir()
         self._readings: dict[str, float] = {}
+
+    def _checked(self, call: str, run: Callable[[], Any]) -> dict[str, float]:
+        """What `run` returns, checked as readings; an exception names the robot and the call."""
+        try:
+            raw = run()
+        except ReflexcError:
+            raise
+        except Exception as exc:  # the robot's own code may raise anything
+            raise SimulatorError(f"robot {self.NAME}: {call} raised {type(exc).__name__}: {exc}") from None
+        return check_readings(self.NAME, self._sensors, raw, call)
 
     def start(self, problem: Any) -> Readings:
         raise NotImplementedError
@@ -177,7 +211,7 @@ class StepRobot(Robot):
         return self._goal(readings)
 
     def reset(self, problem: Any) -> dict[str, float]:
-        self._readings = dict(self.start(problem))
+        self._readings = self._checked("start()", lambda: self.start(problem))
         self.solved = self.at_goal(self._readings)
         return dict(self._readings)
 
@@ -187,7 +221,7 @@ class StepRobot(Robot):
         ended = TIME
         ticks = 0
         while ticks < self.MAX_TICKS:
-            after = dict(self.step(action))
+            after = self._checked(f"step({action!r})", lambda: self.step(action))
             ticks += 1
             if self.at_goal(after):
                 ended = GOAL

@@ -15,7 +15,6 @@ from __future__ import annotations
 import difflib
 import importlib
 import importlib.util
-import math
 import sys
 from collections.abc import Mapping
 from importlib.metadata import entry_points
@@ -23,8 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from reflexc.errors import Position, ReflexcError, SimulatorError
-from reflexc.ir import quantize_readings
-from reflexc.robots.interface import ENDINGS, Movement, Policy
+from reflexc.robots.interface import ENDINGS, Movement, Policy, check_readings
 from reflexc.spec.model import Spec
 
 ENTRY_POINTS = "reflexc.robots"
@@ -190,7 +188,6 @@ class CheckedRobot:
         self.spec = spec
         self.name = str(getattr(robot, "NAME", type(robot).__name__))
         self._sensors = spec.sensors_ir()
-        self._names = set(spec.sensor_names)
         self._actions = set(spec.action_names)
         self._last: Movement | None = None
 
@@ -226,22 +223,7 @@ class CheckedRobot:
 
     def readings(self, raw: Any, call: str) -> dict[str, float]:
         """The spec's sensors of `raw`, checked; the error names the robot, the call and the sensor."""
-        where = f"robot {self.name}: {call}"
-        if not isinstance(raw, Mapping):
-            raise SimulatorError(f"{where} returned {type(raw).__name__}, not readings {{sensor: number}}")
-        for s in self._sensors:
-            if s.name not in raw:
-                raise SimulatorError(f"{where} gave no reading for sensor {s.name!r}")
-            value = raw[s.name]
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise SimulatorError(f"{where}: sensor {s.name!r} read {value!r}, not a finite number")
-        # In the robot's own order (a log's bytes follow it), the spec's sensors only.
-        out = {key: raw[key] for key in raw if key in self._names}
-        try:
-            quantize_readings(self._sensors, out)
-        except (KeyError, ValueError) as exc:
-            raise SimulatorError(f"{where}: {exc.args[0] if exc.args else exc}") from None
-        return out
+        return check_readings(self.name, self._sensors, raw, call)
 
     def new_problem(self, seed: int) -> Any:
         return self._call("new_problem", seed)

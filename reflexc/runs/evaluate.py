@@ -157,10 +157,16 @@ def evaluate(
     on_episode: Callable[[str, Episode], None] | None = None,
     fault: str | None = None,
     robot: str | None = None,
+    reference: str | None = None,
 ) -> list[Summary]:
     """Every policy on the same `problems` fresh problems (the evaluation seed stream), on a
-    robot with `fault` (one of its FAULTS) when one is given; `robot` overrides the spec's."""
+    robot with `fault` (one of its FAULTS) when one is given; `robot` overrides the spec's.
+    With `reference`, the robot's scripted reference policy (it reads the true state) runs
+    too, under that name, when the robot has one."""
     sim = open_robot(spec, robot, fault)
+    scripted = sim.reference() if reference is not None else None
+    if scripted is not None and reference is not None:
+        policies = {**policies, reference: scripted}
     seeds = [problem_seed(EVAL_STREAM, seed, i) for i in range(problems)]
     out = []
     for name, policy in policies.items():
