@@ -22,8 +22,8 @@ from reflexc.logs.jsonl import RawTransition
 from reflexc.pipeline import compile_raw
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.plan.network import Knowledge
+from reflexc.robots.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed
 from reflexc.robots.gripper import Gripper
-from reflexc.sim.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
 
@@ -48,7 +48,7 @@ def random_transitions(spec: Spec, robot: Gripper, count: int, seed: int) -> lis
         if step >= robot.step_budget or robot.solved:
             episode += 1
             step = 0
-            robot.reset(robot.problem(problem_seed(TRAIN_STREAM, seed, episode)))
+            robot.reset(robot.new_problem(problem_seed(TRAIN_STREAM, seed, episode)))
         m = robot.execute(rng.choice(actions))
         out.append(RawTransition(episode, step, m.before, m.action, m.after, m.ticks, m.solved))
         step += 1
@@ -62,7 +62,7 @@ def run_problems(
     many problems saw the block held at some time (the first half of the task done)."""
     endings: Counter[str] = Counter()
     for s in seeds:
-        readings = robot.reset(robot.problem(s))
+        readings = robot.reset(robot.new_problem(s))
         policy = make_policy()
         ending = "budget"
         held = False
@@ -105,7 +105,7 @@ def trace(robot: Gripper, knowledge: Knowledge, seed: int, moves: int) -> list[s
     """The learned network on one problem: each movement with the layer that chose it."""
     executor = Executor(knowledge.network)
     guard = CycleGuard(executor)
-    readings = robot.reset(robot.problem(seed))
+    readings = robot.reset(robot.new_problem(seed))
     lines = []
     for _ in range(moves):
         decision = executor.decide_state(executor.quantize(readings))

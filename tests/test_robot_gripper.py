@@ -12,9 +12,9 @@ from reflexc.errors import SimulatorError
 from reflexc.ir import ANY, UNCHANGED, quantize_readings
 from reflexc.learn.generalize import event_explains
 from reflexc.logs.jsonl import RawTransition, quantize_transition
+from reflexc.robots.collect import EVAL_STREAM, problem_seed
 from reflexc.robots.gripper import Gripper, Problem
 from reflexc.robots.interface import CHANGED, GOAL, TIME, Movement
-from reflexc.sim.collect import EVAL_STREAM, problem_seed
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
 
@@ -50,11 +50,11 @@ def at(r: Gripper, **world: object) -> dict[str, float]:
 
 def random_run(r: Gripper, seed: int, moves: int) -> list[Movement]:
     rng = random.Random(seed)
-    r.reset(r.problem(seed))
+    r.reset(r.new_problem(seed))
     out = []
     for _ in range(moves):
         if r.solved:
-            r.reset(r.problem(rng.getrandbits(32)))
+            r.reset(r.new_problem(rng.getrandbits(32)))
         out.append(r.execute(rng.choice(r.ACTIONS)))
     return out
 
@@ -73,8 +73,8 @@ def test_the_spec_passes_check_and_matches_the_robot(spec: Spec) -> None:
 def test_a_problem_is_drawn_from_the_seed_alone(spec: Spec) -> None:
     a, b = robot(spec), robot(spec)
     seeds = [problem_seed(EVAL_STREAM, 1, i) for i in range(30)]
-    assert [a.problem(s) for s in seeds] == [b.problem(s) for s in seeds]
-    assert len({(p.block, p.pad, p.carriage) for p in map(a.problem, seeds)}) > 20
+    assert [a.new_problem(s) for s in seeds] == [b.new_problem(s) for s in seeds]
+    assert len({(p.block, p.pad, p.carriage) for p in map(a.new_problem, seeds)}) > 20
     # the same problem and the same actions give the same readings, slips included
     assert random_run(a, 7, 300) == random_run(b, 7, 300)
     assert random_run(a, 7, 300) != random_run(a, 8, 300)
@@ -83,7 +83,7 @@ def test_a_problem_is_drawn_from_the_seed_alone(spec: Spec) -> None:
 def test_problems_are_randomized_and_not_a_few_moves_from_done(spec: Spec) -> None:
     r = robot(spec)
     for i in range(200):
-        p = r.problem(problem_seed(EVAL_STREAM, 3, i))
+        p = r.new_problem(problem_seed(EVAL_STREAM, 3, i))
         assert len({p.block, p.pad, p.carriage}) == 3
         assert abs(p.carriage - p.block) >= 2
         assert 0 <= min(p.block, p.pad, p.carriage) and max(p.block, p.pad, p.carriage) < p.cells
@@ -108,7 +108,7 @@ def test_the_reference_solves_nearly_every_problem(spec: Spec) -> None:
     policy = r.reference()
     solved = 0
     for i in range(60):
-        readings = r.reset(r.problem(problem_seed(EVAL_STREAM, 1, i)))
+        readings = r.reset(r.new_problem(problem_seed(EVAL_STREAM, 1, i)))
         for _ in range(r.step_budget):
             action = policy(readings)
             if action is None:
@@ -123,7 +123,7 @@ def test_random_movements_rarely_solve_a_problem(spec: Spec) -> None:
     rng = random.Random(5)
     solved = 0
     for i in range(40):
-        r.reset(r.problem(problem_seed(EVAL_STREAM, 1, i)))
+        r.reset(r.new_problem(problem_seed(EVAL_STREAM, 1, i)))
         for _ in range(r.step_budget):
             if r.execute(rng.choice(r.ACTIONS)).solved:
                 break

@@ -132,7 +132,7 @@ class Gripper(StepRobot):
 
     # ---- problems ------------------------------------------------------------------------
 
-    def problem(self, seed: int) -> Problem:
+    def new_problem(self, seed: int) -> Problem:
         """Block, pad and carriage at distinct random columns (the carriage at least two columns
         from the block, so no problem starts one movement from a grasp); lift and jaw random."""
         rng = random.Random(seed)
