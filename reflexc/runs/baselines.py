@@ -91,10 +91,11 @@ class QLearning:
         sensors = spec.sensors_ir()
         index = [{v: i for i, v in enumerate(s.domain)} for s in sensors]
         actions = spec.action_names
-        default = self.default_action or spec.settings.fallback
+        # Like the learned controller: the fallback where nothing is known, or no action (None).
+        default = self.default_action or spec.settings.fallback or None
         q = self.q_
 
-        def decide(readings: Mapping[str, float]) -> str:
+        def decide(readings: Mapping[str, float]) -> str | None:
             state = quantize_readings(sensors, readings)
             values = q.get(tuple(ix[v] for ix, v in zip(index, state)))
             if values is None:

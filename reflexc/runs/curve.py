@@ -173,7 +173,7 @@ def _evaluate_checkpoint(spec: Spec, task: _Task, references: tuple[Score, Score
     )
 
 
-def _references(spec: Spec, seed: int, problems: int) -> tuple[Score, Score]:
+def reference_scores(spec: Spec, seed: int, problems: int) -> tuple[Score, Score]:
     """The random controller and the scripted rover do not depend on training: run once per curve."""
     seeds = eval_seeds(seed, problems)
     return (
@@ -306,7 +306,7 @@ def learning_curve(
             if index in done:
                 continue
             if references is None:
-                references = _references(spec, seed, problems)
+                references = reference_scores(spec, seed, problems)
             finished(
                 _evaluate_checkpoint(
                     spec, _Task(index, count, solved, tuple(raw), seed, problems), references
@@ -320,7 +320,7 @@ def learning_curve(
     try:
         ref_future: Future[tuple[Score, Score]] | None = None
         if references is None:
-            ref_future = pool.submit(_references, spec, seed, problems)
+            ref_future = pool.submit(reference_scores, spec, seed, problems)
         pending: dict[Future[Checkpoint], int] = {}
         for index in range(1, wanted + 1):
             count, solved, raw = next(stream)

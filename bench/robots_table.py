@@ -1,0 +1,115 @@
+"""One table across robots: what reflexc learns on each bundled robot, beside its references.
+
+    .venv/bin/python bench/robots_table.py --robots rover gripper thermostat courier \\
+        --compile 1000 3000 10000 --learn 600 1000 3000 --seeds 1 2 3 4 5 --problems 200 \\
+        --jobs 2 --json docs/data/robots.json
+
+Per robot and seed, on the same `--problems` fresh evaluation problems: the controller
+compiled from N random movements (`reflexc collect` + `reflexc compile`), the controller of
+`reflexc learn` after N transitions (directed strategy, its defaults), the robot's scripted
+reference policy (it reads the true state: the ceiling), a uniformly random controller, and
+tabular Q-learning trained on as many transitions as the largest `--learn`. Each cell is
+solved problems and movements per solved problem. `--json` merges the rows into the file
+(robot by robot, so robots can be run apart); `make results` renders them in
+docs/results.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from reflexc.files import write_text_atomic
+from reflexc.pipeline import compile_raw
+from reflexc.robots.collect import collect
+from reflexc.runs.curve import Score, eval_seeds, learned_score, qlearning_score, reference_scores
+from reflexc.runs.learn import learn
+from reflexc.spec import load_spec
+
+
+def _cell(score: Score) -> dict[str, Any]:
+    return {
+        "solved": score.solved,
+        "problems": score.problems,
+        "movements": round(score.mean_movements, 2),
+        "commands": round(score.mean_commands, 2),
+    }
+
+
+def run_seed(
+    spec_path: str, seed: int, sizes: list[int], learn_sizes: list[int], problems: int
+) -> dict[str, Any]:
+    """Every row of one robot and one seed."""
+    spec = load_spec(spec_path)
+    seeds = eval_seeds(seed, problems)
+    row: dict[str, Any] = {"seed": seed, "compile": {}, "learn": {}, "complete": {}}
+    start = time.perf_counter()
+    raw = list(collect(spec, max(sizes), seed)) if sizes else []
+    for n in sizes:
+        knowledge = compile_raw(spec, raw[:n])
+        row["compile"][str(n)] = _cell(learned_score(spec, knowledge, seeds))
+        row["complete"][f"compile {n}"] = knowledge.chain.complete
+    for n in learn_sizes:
+        _, knowledge, _ = learn(spec, n, seed, random_first=400, round_size=100, strategy="directed")
+        row["learn"][str(n)] = _cell(learned_score(spec, knowledge, seeds))
+        row["complete"][f"learn {n}"] = knowledge.chain.complete
+    random_score, scripted = reference_scores(spec, seed, problems)
+    row["random"] = _cell(random_score)
+    row["scripted"] = _cell(scripted)
+    q_size = max(learn_sizes) if learn_sizes else max(sizes)
+    row["qlearning"] = {**_cell(qlearning_score(spec, q_size, seed, seeds)), "transitions": q_size}
+    row["seconds"] = round(time.perf_counter() - start, 1)
+    return row
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--robots", nargs="+", default=["rover", "gripper", "thermostat", "courier"])
+    ap.add_argument("--compile", type=int, nargs="*", default=[1000, 3000, 10000], dest="sizes")
+    ap.add_argument("--learn", type=int, nargs="*", default=[600, 1000, 3000], dest="learn_sizes")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
+    ap.add_argument("--problems", type=int, default=200)
+    ap.add_argument("--jobs", type=int, default=1, help="processes, one (robot, seed) each")
+    ap.add_argument("--json", help="merge the rows into this JSON file")
+    args = ap.parse_args()
+    tasks = [(robot, seed) for robot in args.robots for seed in args.seeds]
+    results: dict[str, list[dict[str, Any]]] = {robot: [] for robot in args.robots}
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        futures = {
+            pool.submit(run_seed, f"specs/{robot}.rfx", seed, args.sizes, args.learn_sizes, args.problems): (
+                robot,
+                seed,
+            )
+            for robot, seed in tasks
+        }
+        for future, (robot, seed) in futures.items():
+            row = future.result()
+            results[robot].append(row)
+            cells = " ".join(f"{k}:{v['solved']}" for k, v in {**row["compile"], **row["learn"]}.items())
+            print(
+                f"{robot} seed {seed}: {cells} scripted:{row['scripted']['solved']} random:{row['random']['solved']} "
+                f"q:{row['qlearning']['solved']} ({row['seconds']} s)",
+                flush=True,
+            )
+    if args.json:
+        path = Path(args.json)
+        doc = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {"robots": {}}
+        doc["problems"] = args.problems
+        doc["command"] = " ".join(["bench/robots_table.py", *sys.argv[1:]])
+        for robot, rows in results.items():
+            doc["robots"][robot] = {
+                "compile": args.sizes,
+                "learn": args.learn_sizes,
+                "rows": sorted(rows, key=lambda r: r["seed"]),
+            }
+        write_text_atomic(path, json.dumps(doc, indent=1, sort_keys=True) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
