@@ -230,6 +230,7 @@ def evaluate_controller(
     from reflexc.robots.registry import check_robot
     from reflexc.runs.evaluate import ModulePolicy, Policy, evaluate, load_controller, random_policy
 
+    check_robot(spec, robot)  # the robot's errors (a missing extra among them) before the controller's
     module = load_controller(controller_dir)
     policies: dict[str, Policy] = {
         "learned (controller.py)": ModulePolicy(module),
@@ -295,7 +296,7 @@ def cmd_render_run(args: argparse.Namespace) -> int:
     from reflexc.robots.registry import check_robot
 
     robot = check_robot(spec, args.robot)
-    if not hasattr(robot, "trajectory"):
+    if not getattr(robot, "DRAWS_EPISODES", False):
         raise ReflexcError(f"robot {robot.NAME} does not draw its episodes; render-run draws the rover's")
     if args.random:
         policy, who = random_policy(spec, args.seed), "uniformly random controller"

@@ -217,6 +217,7 @@ class RoverSim:
     SETTINGS = {name: Setting(default, doc) for name, (default, doc) in SETTINGS.items()}  # type: ignore[arg-type]
     FAULTS = FAULTS
     STEP_BUDGET = 200
+    DRAWS_EPISODES = True  # reflexc render-run draws its episodes (reflexc.runs.render)
 
     def __init__(self, spec: Spec, settings: Mapping[str, object] | None = None):
         check_spec(spec)
