@@ -151,6 +151,8 @@ def _banner(program: Program) -> str:
     return "\n".join(lines)
 
 
+# Long on purpose: the module's constants in the order a reader meets them, each with the comment
+# that says what it is; split up, the order would live in several places.
 def _constants(program: Program) -> str:
     layers = program.layers
     metadata = dict(program.metadata)
