@@ -131,3 +131,11 @@ def test_only_the_command_line_prints() -> None:
                 assert node.func.id != "print", f"{path}:{node.lineno}: print() outside reflexc.cli"
         for line, imported in _imports(path):
             assert not imported.startswith("rich"), f"{path}:{line}: console output outside reflexc.cli"
+
+
+def test_only_the_rover_imports_its_physics_engine() -> None:
+    for module, path in MODULES:
+        if module.startswith("reflexc.robots.rover"):
+            continue
+        for line, imported in _imports(path):
+            assert imported.split(".")[0] != "pymunk", f"{path}:{line}: pymunk outside reflexc/robots/rover"
