@@ -153,3 +153,15 @@ def test_an_unknown_fault_names_the_robots_faults(tmp_path: Path) -> None:
     assert done.returncode == 1
     text = " ".join(done.stderr.split())
     assert "robot corridor has no fault 'revers' (did you mean 'reversed'?)" in text
+
+
+def test_a_package_adds_a_robot_under_the_entry_point_group(monkeypatch: pytest.MonkeyPatch) -> None:
+    from importlib.metadata import EntryPoint
+
+    from reflexc.robots import registry
+
+    point = EntryPoint("lake_cart", "reflexc.robots.rover:RoverSim", registry.ENTRY_POINTS)
+    monkeypatch.setattr(registry, "entry_points", lambda group: [point] if group == registry.ENTRY_POINTS else [])
+    assert registry.registered()["lake_cart"] == "reflexc.robots.rover:RoverSim"
+    spec = load_spec(ROOT / "specs" / "rover.rfx")
+    assert check_robot(spec, "lake_cart").NAME == "rover"
