@@ -1,8 +1,9 @@
 """The emitted controller.py against the in-memory Executor, and against docs/reference/interfaces.md section 2.
 
 Two learned networks are compiled once per module: the rover (by `reflexc.runs.learn.learn`,
-1500 transitions, seed 2) and the thermostat of examples/thermostat.rfx, which has no simulator,
-from transition records of hand-written dynamics (as tests/toy.py does for its toy). Each
+1500 transitions, seed 2) and the three-band thermostat of examples/thermostat/three-bands.rfx,
+from transition records of hand-written band-level dynamics rather than its robot (as
+tests/toy.py does for its toy). Each
 emitted module must give the Executor's action and active layer, and its explanation, on
 100,000 seeded random readings that hit every quantization boundary and every discrete value,
 and reject the bad readings among them, naming the sensor, as the Executor rejects them.
@@ -119,7 +120,7 @@ def thermostat_records(n: int, seed: int) -> list[Record]:
 
 @pytest.fixture(scope="module")
 def thermostat(tmp_path_factory: pytest.TempPathFactory) -> Compiled:
-    spec = load_spec(ROOT / "examples" / "thermostat.rfx")
+    spec = load_spec(ROOT / "examples" / "thermostat" / "three-bands.rfx")
     knowledge = compile_records(spec, thermostat_records(1000, seed=1))
     assert knowledge.chain.complete and len(knowledge.network.layers) >= 2
     source = emit_python(knowledge.network)

@@ -18,7 +18,7 @@ from reflexc.spec.model import BOOL, CONTINUOUS, DISCRETE, HIGH, LOW, PARAMETERS
 
 ROOT = Path(__file__).resolve().parent.parent
 ROVER = ROOT / "specs" / "rover.rfx"
-THERMOSTAT = ROOT / "examples" / "thermostat.rfx"
+THERMOSTAT = ROOT / "specs" / "thermostat.rfx"
 
 HEAD = (
     'robot bot "a test robot"\nsensor door: bool\nsensor angle: continuous sign deadband 0.1\naction push\n'
@@ -164,19 +164,20 @@ def test_positions_point_at_names(rover: Spec) -> None:
 def test_thermostat_parses() -> None:
     spec = load_spec(THERMOSTAT)
     assert spec.name == "thermostat"
-    temperature = spec.sensor("temperature")
-    assert temperature.quantization == Quantization(
-        kind="bins", thresholds=(19.5, 22.5), labels=("cold", "comfy", "hot")
-    )
-    assert temperature.goal and temperature.index is None
-    assert spec.goal.get("temperature") == Literal("temperature", EQ, ("comfy",))
+    too_cold, too_hot = spec.sensor("too_cold"), spec.sensor("too_hot")
+    assert too_cold.quantization == Quantization(kind="bins", thresholds=(19.5,), labels=("yes", "no"))
+    assert too_hot.quantization == Quantization(kind="bins", thresholds=(22.5,), labels=("no", "yes"))
+    assert too_cold.goal and too_cold.index is None and too_cold.unit == "degC"
+    assert spec.goal.get("too_cold") == Literal("too_cold", EQ, ("no",))
+    assert spec.goal.get("window_closed") == Literal("window_closed", EQ, (0,))
+    assert spec.sensor("last_command").history
     (achieves,) = spec.givens
-    assert achieves.kind == "achieves" and achieves.action == "warm"
-    assert achieves.effect == Literal("temperature", EQ, ("comfy",))
-    assert achieves.condition.get("window_closed") == Literal("window_closed", EQ, (0,))
-    assert spec.parameters["fallback"] == "cool"
-    assert spec.parameters["rate_ratio"] == PARAMETERS["rate_ratio"][0]  # unset: the default
-    assert spec.simulator is None
+    assert achieves.kind == "achieves" and achieves.action == "cool"
+    assert achieves.effect == Literal("too_hot", EQ, ("no",))
+    assert achieves.condition.get("heater") == Literal("heater", EQ, (0,))  # `off`, by its name
+    assert spec.parameters["fallback"] == ""  # no learning block: every parameter is its default
+    assert spec.parameters["rate_ratio"] == PARAMETERS["rate_ratio"][0]
+    assert spec.simulator is not None and spec.simulator.name == "thermostat"
 
 
 def test_parse_spec_and_load_spec_agree(rover: Spec) -> None:
