@@ -24,8 +24,8 @@ from reflexc.logs.jsonl import RawTransition
 from reflexc.pipeline import compile_raw
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.plan.network import Knowledge
+from reflexc.robots.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed
 from reflexc.robots.thermostat import THERMOMETER, Thermostat
-from reflexc.sim.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
 
@@ -49,7 +49,7 @@ def collect(spec: Spec, transitions: int, seed: int, fault: str | None = None) -
     while len(raw) < transitions:
         if step >= robot.step_budget or robot.solved:
             episode, step = episode + 1, 0
-            robot.reset(robot.problem(problem_seed(TRAIN_STREAM, seed, episode)))
+            robot.reset(robot.new_problem(problem_seed(TRAIN_STREAM, seed, episode)))
         m = robot.execute(rng.choice(actions))
         raw.append(RawTransition(episode, step, m.before, m.action, m.after, m.ticks, m.solved))
         step += 1
@@ -89,7 +89,7 @@ def evaluate(
         t for s in spec.sensors if s.name in THERMOMETER and s.quantization for t in s.quantization.thresholds
     )
     for i in range(problems):
-        readings: Mapping[str, float] = robot.reset(robot.problem(problem_seed(EVAL_STREAM, seed, i)))
+        readings: Mapping[str, float] = robot.reset(robot.new_problem(problem_seed(EVAL_STREAM, seed, i)))
         t = next(readings[name] for name in THERMOMETER if name in readings)
         band = "cold" if t < edges[0] else "hot" if t >= edges[-1] else "comfy"
         start = score.starts.setdefault(f"{band}/{'open' if readings['window_closed'] else 'shut'}", [0, 0])

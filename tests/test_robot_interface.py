@@ -161,7 +161,9 @@ def test_a_package_adds_a_robot_under_the_entry_point_group(monkeypatch: pytest.
     from reflexc.robots import registry
 
     point = EntryPoint("lake_cart", "reflexc.robots.rover:RoverSim", registry.ENTRY_POINTS)
-    monkeypatch.setattr(registry, "entry_points", lambda group: [point] if group == registry.ENTRY_POINTS else [])
+    monkeypatch.setattr(
+        registry, "entry_points", lambda group: [point] if group == registry.ENTRY_POINTS else []
+    )
     assert registry.registered()["lake_cart"] == "reflexc.robots.rover:RoverSim"
     spec = load_spec(ROOT / "specs" / "rover.rfx")
     assert check_robot(spec, "lake_cart").NAME == "rover"

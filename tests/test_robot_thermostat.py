@@ -16,9 +16,9 @@ import pytest
 
 from reflexc.ir import Record, quantize_readings
 from reflexc.learn.generalize import event_explains
+from reflexc.robots.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed
 from reflexc.robots.interface import CHANGED, GOAL, TIME, Movement
 from reflexc.robots.thermostat import HIGH, LOW, OFFSET, Thermostat
-from reflexc.sim.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
 
@@ -48,7 +48,7 @@ def random_run(r: Thermostat, seed: int, movements: int) -> list[tuple[int, Move
     while len(out) < movements:
         if step >= r.step_budget or r.solved:
             episode, step = episode + 1, 0
-            r.reset(r.problem(problem_seed(TRAIN_STREAM, seed, episode)))
+            r.reset(r.new_problem(problem_seed(TRAIN_STREAM, seed, episode)))
         out.append((episode, r.execute(rng.choice(r.ACTIONS))))
         step += 1
     return out
@@ -58,7 +58,7 @@ def drive(r: Thermostat, seed: int, fault_free_problems: int = 40) -> list[list[
     """The reference policy on evaluation problems, each up to the step budget."""
     episodes = []
     for i in range(fault_free_problems):
-        readings = r.reset(r.problem(problem_seed(EVAL_STREAM, seed, i)))
+        readings = r.reset(r.new_problem(problem_seed(EVAL_STREAM, seed, i)))
         policy = r.reference()
         moves: list[Movement] = []
         while not r.solved and len(moves) < r.step_budget:
@@ -110,11 +110,11 @@ def test_spec_passes_check(path: Path) -> None:
 def test_problems_come_from_the_seed_alone(spec: Spec) -> None:
     a, b = robot(spec), robot(spec)
     seeds = [problem_seed(TRAIN_STREAM, 3, i) for i in range(30)]
-    assert [a.problem(s) for s in seeds] == [b.problem(s) for s in seeds]
-    assert len({a.problem(s) for s in seeds}) == len(seeds)
+    assert [a.new_problem(s) for s in seeds] == [b.new_problem(s) for s in seeds]
+    assert len({a.new_problem(s) for s in seeds}) == len(seeds)
     # None starts solved, and the draws cover what the task holds: cold and hot rooms, open
     # windows, every heater level.
-    problems = [a.problem(problem_seed(EVAL_STREAM, 1, i)) for i in range(200)]
+    problems = [a.new_problem(problem_seed(EVAL_STREAM, 1, i)) for i in range(200)]
     starts = [a.reset(p) for p in problems]
     assert not any(a.at_goal(s) for s in starts)
     assert min(p.temperature for p in problems) < 10 and max(p.temperature for p in problems) > 25
@@ -230,7 +230,7 @@ def test_the_random_policy_is_far_below_the_reference(spec: Spec) -> None:
     rng = random.Random(0)
     solved = 0
     for i in range(100):
-        r.reset(r.problem(problem_seed(EVAL_STREAM, 1, i)))
+        r.reset(r.new_problem(problem_seed(EVAL_STREAM, 1, i)))
         for _ in range(r.step_budget):
             if r.execute(rng.choice(r.ACTIONS)).solved:
                 solved += 1
@@ -249,7 +249,7 @@ def test_each_fault_changes_behaviour(spec: Spec, fault: str) -> None:
         assert sum(e[-1].solved for e in faulty if e) < sum(e[-1].solved for e in healthy if e)
     elif fault == "thermometer_offset":
         r, s = robot(spec), robot(spec, fault)
-        problem = r.problem(problem_seed(EVAL_STREAM, 2, 0))
+        problem = r.new_problem(problem_seed(EVAL_STREAM, 2, 0))
         assert s.reset(problem)["too_cold"] == pytest.approx(r.reset(problem)["too_cold"] + OFFSET)
     else:
         failed = [m for m in moves if m.action == "close_window" and m.after["window_closed"] == 1]

@@ -92,7 +92,7 @@ class Thermostat(StepRobot):
 
     # ---- problems -----------------------------------------------------------------------
 
-    def problem(self, seed: int) -> RoomProblem:
+    def new_problem(self, seed: int) -> RoomProblem:
         rng = random.Random(seed)
         outside = rng.uniform(self._num("outside_low"), self._num("outside_high"))
         window = OPEN if rng.random() < self._num("open_share") else CLOSED
@@ -103,8 +103,6 @@ class Thermostat(StepRobot):
             near = (temperature - margin, temperature, temperature + margin)
             if not any(self.at_goal(self._readings_of(t, window, heater, IDLE)) for t in near):
                 return RoomProblem(seed, round(temperature, 3), round(outside, 3), window, heater)
-
-    new_problem = problem  # the robot interface's newer name for this call
 
     def start(self, problem: RoomProblem) -> Readings:
         self.temperature = problem.temperature
