@@ -1,4 +1,4 @@
-"""The compile pipeline: logs -> records -> operators -> chain -> trees -> network -> files.
+"""The compile pipeline: logs -> records -> operators -> chain -> trees -> network -> verify -> files.
 
 The one place that runs compile: `reflexc compile`, every re-learning of `reflexc learn`, the
 curves and the benches call it. Each stage is timed and counted, so `reflexc compile --timings`
@@ -29,6 +29,7 @@ from reflexc.logs.jsonl import RawTransition, ReadStats, load_records, quantize_
 from reflexc.plan.backward import Chain, backward_chain
 from reflexc.plan.network import Knowledge, assemble_network, chain_layers
 from reflexc.plan.store import knowledge_to_json, network_from_dict
+from reflexc.plan.verify import Verification, verify
 from reflexc.spec.model import Spec
 
 
@@ -49,6 +50,7 @@ class Compiled:
     knowledge: Knowledge
     stages: tuple[Stage, ...]
     read: ReadStats | None = None  # the log reader's counts, when the compile read logs
+    verification: Verification | None = None
 
 
 class _Clock:
@@ -85,7 +87,9 @@ def run_compile(
     network = assemble_network(spec, records, chain, layers)
     clock.lap("network", len(network.layers), "layers")
     knowledge = Knowledge(spec.name, spec.source_sha256, len(records), gen, chain, network, notes)
-    return Compiled(knowledge, tuple(clock.stages))
+    checked = verify(network, records)
+    clock.lap("verify", checked.states, "states")
+    return Compiled(knowledge, tuple(clock.stages), verification=checked)
 
 
 def compile_records(
@@ -114,7 +118,13 @@ def compile_logs(
     if not records:
         raise ReflexcError(f"{', '.join(map(str, logs))}: no transitions to learn from")
     compiled = run_compile(spec, records, clock=clock)
-    return Compiled(compiled.knowledge, compiled.stages, read)
+    return Compiled(compiled.knowledge, compiled.stages, read, compiled.verification)
+
+
+def verify_raw(knowledge: Knowledge, raw: Sequence[RawTransition]) -> Verification:
+    """verify() of the knowledge's network over raw transitions, quantized by its sensors."""
+    sensors = knowledge.network.sensors
+    return verify(knowledge.network, [quantize_transition(sensors, t) for t in raw])
 
 
 OUTPUTS = ("knowledge.json", "report.md", "controller.py", "domain.pddl")
@@ -126,12 +136,14 @@ def write_outputs(
     out_dir: str | os.PathLike[str],
     warn: Callable[[str], None],
     dot: str = "dot",
+    verification: Verification | None = None,
 ) -> list[Path]:
-    """Write OUTPUTS and the diagrams (network, plan, trees/) under `out_dir`; the files written."""
+    """Write OUTPUTS and the diagrams (network, plan, trees/) under `out_dir`; the files written.
+    With `verification`, report.md ends with it."""
     out = Path(out_dir)
     texts = {
         "knowledge.json": knowledge_to_json(knowledge),
-        "report.md": report_markdown(knowledge),
+        "report.md": report_markdown(knowledge, verification),
         "controller.py": emit_python(knowledge.network),
         "domain.pddl": domain_pddl(spec, knowledge),
     }

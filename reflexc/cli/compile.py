@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from rich.table import Table
+from rich.text import Text
 
 from reflexc.cli.console import console, note, out, progress_bar
 from reflexc.cli.options import add_robot_options
@@ -16,6 +17,7 @@ from reflexc.errors import ReflexcError
 from reflexc.files import read_knowledge, write_text_atomic
 from reflexc.pipeline import Stage, compile_logs, write_outputs
 from reflexc.plan.network import Knowledge
+from reflexc.plan.verify import Verification
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
 
@@ -65,9 +67,11 @@ def cmd_collect(args: argparse.Namespace) -> int:
 # ---- compile ---------------------------------------------------------------------------
 
 
-def write_compiled(spec: Spec, knowledge: Knowledge, out_dir: Path) -> None:
-    """Write a compiled directory and print its network."""
-    write_outputs(spec, knowledge, out_dir, warn=note)
+def write_compiled(
+    spec: Spec, knowledge: Knowledge, out_dir: Path, verification: Verification | None = None
+) -> None:
+    """Write a compiled directory and print its network (and its verification)."""
+    write_outputs(spec, knowledge, out_dir, warn=note, verification=verification)
     table = Table(title=f"reflexion network of {spec.name} ({knowledge.transitions} transitions)")
     for col in ("#", "layer", "IF", "by"):
         table.add_column(col)
@@ -77,6 +81,29 @@ def write_compiled(spec: Spec, knowledge: Knowledge, out_dir: Path) -> None:
     console.print(
         f"wrote {out_dir}/knowledge.json, report.md, controller.py, domain.pddl and diagrams (network, plan, trees/)"
     )
+    if verification is not None:
+        print_verification(verification)
+
+
+def print_verification(verification: Verification) -> None:
+    style = "yellow" if verification.problems else "green"
+    console.print(Text("verify: " + verification.summary(), style=style))
+    for trap in verification.traps:
+        state = ", ".join(f"{name}={value}" for name, value in trap.example)
+        console.print(
+            Text(
+                f"  a cycle of {trap.states} state(s) with no way to the goal: layers {', '.join(trap.layers)}, "
+                f"actions {', '.join(trap.actions) or 'none'} (e.g. {state})"
+            )
+        )
+
+
+def check_verified(verification: Verification | None, strict: bool) -> None:
+    """With --strict, any problem verify found is an error (the files are written already)."""
+    if strict and verification is not None and verification.problems:
+        raise ReflexcError(
+            "verify found problems (above, and in report.md); without --strict they are warnings"
+        )
 
 
 def check_chain(knowledge: Knowledge, allow_partial: bool) -> None:
@@ -120,10 +147,26 @@ def cmd_compile(args: argparse.Namespace) -> int:
         console.print(f"[yellow]skipped {len(compiled.read.skipped)} bad lines:[/yellow]")
         for reason in compiled.read.skipped[:10]:
             console.print(f"  {reason}", highlight=False, markup=False)
-    write_compiled(spec, compiled.knowledge, out_dir)
+    write_compiled(spec, compiled.knowledge, out_dir, compiled.verification)
     if args.timings:
         console.print(timings_table(compiled.stages))
     check_chain(compiled.knowledge, args.allow_partial)
+    check_verified(compiled.verification, args.strict)
+    return 0
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    from reflexc.logs.jsonl import load_records
+    from reflexc.plan.verify import verify
+
+    spec = load_spec(args.spec)
+    directory = Path(args.dir)
+    _, network = read_knowledge(directory)
+    logs = list(args.logs or [directory / "transitions.jsonl"])
+    records, _ = load_records(logs, spec)
+    verification = verify(network, records)
+    print_verification(verification)
+    check_verified(verification, args.strict)
     return 0
 
 
@@ -192,6 +235,11 @@ def add_commands(sub: Any) -> None:
     )
     p.add_argument("--skip-bad-lines", action="store_true", help="skip (and count) malformed log lines")
     p.add_argument(
+        "--strict",
+        action="store_true",
+        help="exit 1 when verify finds a cycle, a dead end or an unused layer",
+    )
+    p.add_argument(
         "--timings",
         action="store_true",
         help="print each stage's time and count (read, generalize, chain, trees, network)",
@@ -199,6 +247,22 @@ def add_commands(sub: Any) -> None:
     p.add_argument("-o", "--output", required=True, help="output directory")
     add_robot_options(p, fault=False)
     p.set_defaults(func=cmd_compile)
+
+    p = sub.add_parser(
+        "verify",
+        help="check a compiled network against the outcomes in the data: reach, cycles, dead ends",
+        description=(
+            "Run the network of DIR/knowledge.json on every state the logs visited and follow the "
+            "outcomes seen there: the share of states from which it reaches the goal, every cycle "
+            "with no way out (its layers and actions), states where it has no action, layers never "
+            "active. compile and learn run it too. Exit 1 with --strict when it finds a problem."
+        ),
+    )
+    p.add_argument("spec", help="the .rfx spec the directory was compiled from")
+    p.add_argument("dir", metavar="DIR", help="a directory written by `reflexc compile` or `learn`")
+    p.add_argument("--logs", nargs="+", help="transition logs (default: DIR/transitions.jsonl)")
+    p.add_argument("--strict", action="store_true", help="exit 1 when it finds a problem")
+    p.set_defaults(func=cmd_verify)
 
     p = sub.add_parser(
         "emit",

@@ -9,13 +9,14 @@ from typing import Any
 
 from rich.table import Table
 
-from reflexc.cli.compile import check_chain, write_compiled
+from reflexc.cli.compile import check_chain, check_verified, write_compiled
 from reflexc.cli.console import console, progress_bar
 from reflexc.cli.evaluate import evaluate_controller
 from reflexc.cli.options import add_robot_options
 from reflexc.errors import ReflexcError
 from reflexc.files import AtomicWriter, write_text_atomic
 from reflexc.logs.jsonl import header, transition_line
+from reflexc.pipeline import verify_raw
 from reflexc.plan.network import Knowledge
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
@@ -108,12 +109,14 @@ def learn_into(spec: Spec, args: argparse.Namespace, out_dir: Path) -> Knowledge
             highlight=False,
             markup=False,
         )
-    write_compiled(spec, knowledge, out_dir)
+    verification = verify_raw(knowledge, raw)
+    write_compiled(spec, knowledge, out_dir, verification)
     if points:
         _write_loop_curve(
             points, out_dir, fault_at if fault else None, [r.spent for r in rounds if "restart" in r.event]
         )
     check_chain(knowledge, args.allow_partial)
+    check_verified(verification, getattr(args, "strict", False))
     return knowledge
 
 
@@ -220,6 +223,11 @@ def add_commands(sub: Any) -> None:
     )
     p.add_argument(
         "--allow-partial", action="store_true", help="write the network even without a complete chain"
+    )
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="exit 1 when verify finds a cycle, a dead end or an unused layer",
     )
     p.add_argument("-o", "--output", required=True, help="output directory")
     p.set_defaults(func=cmd_learn)

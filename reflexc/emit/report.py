@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from reflexc.ir import tree_size
 from reflexc.plan.network import Knowledge
+from reflexc.plan.verify import Verification
 
 
 # Long on purpose: the page, written top to bottom in the order report.md reads.
-def report_markdown(k: Knowledge) -> str:
+def report_markdown(k: Knowledge, verification: Verification | None = None) -> str:
     gen, chain, net = k.generalization, k.chain, k.network
     lines = [
         f"# Knowledge compiled for `{k.spec_name}`",
@@ -69,5 +70,13 @@ def report_markdown(k: Knowledge) -> str:
             lines.append(
                 f"  - tree: {tree_size(layer.tree.root)} nodes, {layer.tree.training_rows} rows, "
                 f"training accuracy on successes {layer.tree.training_accuracy:.0%}; {notes.get(layer.name, '')}"
+            )
+    if verification is not None:
+        lines += ["", "## Verification", "", f"- {verification.summary()}"]
+        for trap in verification.traps:
+            state = ", ".join(f"{name}={value}" for name, value in trap.example)
+            lines.append(
+                f"- a cycle of {trap.states} state{'s' * (trap.states != 1)} with no way to the goal: layers "
+                f"{', '.join(trap.layers)}, actions {', '.join(trap.actions) or 'none'} (one of its states: {state})"
             )
     return "\n".join(lines) + "\n"
