@@ -505,6 +505,47 @@ def chains_text(rows: list[dict[str, Any]]) -> str:
     return f"{head} ({usual} layers" + ("; " + ", ".join(odd) if odd else "") + ")."
 
 
+def robots(p: Page) -> None:
+    """The one table across robots (bench/robots_table.py)."""
+    name = "robots.json"
+    if not (DATA / name).exists():
+        return
+    doc = p.data(name)
+    p.heading(2, "Across robots")
+    p.para(
+        f"Each bundled robot, on {doc['problems']} fresh problems per seed: the controller compiled "
+        "from random movements, the controller of `reflexc learn` (directed strategy, its defaults), "
+        "the robot's scripted reference that reads the true state (the ceiling), a uniformly random "
+        "controller and tabular Q-learning trained on as many transitions as the largest `learn` "
+        "size. Each cell: mean success over the seeds (lowest and highest seed in brackets) / mean "
+        "movements per solved problem; `chains` counts the seeds whose chain was complete."
+    )
+    for robot, entry in sorted(doc["robots"].items()):
+        rows = entry["rows"]
+        seeds = [r["seed"] for r in rows]
+
+        def cell(cells: list[dict[str, Any]]) -> str:
+            shares = [c["solved"] / c["problems"] for c in cells]
+            solved = [c for c in cells if c["solved"]]
+            moves = mean([c["movements"] for c in solved]) if solved else None
+            low, high = min(shares), max(shares)
+            spread = f" ({pct(low)}-{pct(high)})" if low != high else ""
+            return f"{pct(mean(shares))}{spread} / {dec(moves) if moves is not None else '-'}"
+
+        table = []
+        for kind, label in (("compile", "compiled from {n} random"), ("learn", "`learn`, {n} transitions")):
+            for n in entry[kind]:
+                cells = [r[kind][str(n)] for r in rows]
+                complete = sum(bool(r["complete"][f"{kind} {n}"]) for r in rows)
+                table.append([label.format(n=n), cell(cells), f"{complete}/{len(rows)}"])
+        q = rows[0]["qlearning"]["transitions"]
+        for key, label in (("scripted", "scripted (true state)"), ("random", "uniformly random"), ("qlearning", f"Q-learning, {q} transitions")):
+            table.append([label, cell([r[key] for r in rows]), ""])
+        p.heading(3, f"{robot} ({seeds_text(seeds)})")
+        p.table(["controller", "success / movements per solved", "chains"], "lrr", table)
+    p.command(name)
+
+
 def random_sweep(p: Page) -> None:
     rows = p.data("sweep_random.json")
     curve = p.data("curve.json")["checkpoints"][0]
@@ -1380,6 +1421,7 @@ def speed(p: Page) -> None:
 SECTIONS = (
     intro,
     targets,
+    robots,
     random_sweep,
     loop_sweep,
     directed_sweep,
