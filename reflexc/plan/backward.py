@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import networkx as nx
 
-from reflexc.ir import ANY, EQ, UNCHANGED, Literal, Operator, Pattern, Record
+from reflexc.ir import ANY, EQ, UNCHANGED, Literal, Operator, Pattern, Record, Value
 from reflexc.spec.model import Spec
 
 # Which operator serves a subgoal when several could: designer knowledge first, then known
@@ -55,6 +55,26 @@ def choose_operator(operators: Sequence[Operator], lit: Literal) -> Operator | N
     if not usable:
         return None
     return min(usable, key=lambda op: (SOURCE_RANK[op.source], -op.support, op.name))
+
+
+def sets(spec: Spec, op: Operator, sensor: str) -> tuple[Value, ...] | None:
+    """The values `op` may leave `sensor` at, when its post sets the sensor; None when it does
+    not (the sensor is unchanged or unnamed). A known operator's `*` counts as setting it (the
+    designer says it changes); a learned one's does not (its positives merely disagree), so
+    only a learned consequence of one value does."""
+    for lit in op.post.literals:
+        if lit.sensor != sensor or lit.op == UNCHANGED:
+            continue
+        if lit.op == ANY:
+            return spec.sensor(sensor).domain if op.source != "learned" else None
+        return tuple(v for v in spec.sensor(sensor).domain if lit.holds(v))
+    return None
+
+
+def threatens(spec: Spec, op: Operator, lit: Literal) -> bool:
+    """Whether running `op` may undo `lit` (STRIPS: the operator deletes it)."""
+    values = sets(spec, op, lit.sensor)
+    return values is not None and any(not lit.holds(v) for v in values)
 
 
 def clobber_rate(spec: Spec, records: Sequence[Record], actor: ChainStep, victim: Literal) -> float:
@@ -150,10 +170,15 @@ def _discover(
         for c in op.pre.literals:
             if c.sensor == lit.sensor or c.op in (ANY, UNCHANGED):
                 continue
-            if op.source == "learned" and choose_operator(operators, c) is None:
+            if (
+                op.source == "learned"
+                and choose_operator(operators, c) is None
+                and not designer_given(spec, op, c)
+            ):
                 # No operator restores it once lost. Were it truly needed, the goal could not be
                 # reached from where it is lost; what random data suggest here is a skew (a
-                # flag that rarely changes), so it is dropped and reported.
+                # flag that rarely changes), so it is dropped and reported. A condition the
+                # designer gave is a fact, not a skew: it stays, and the chain reports it missing.
                 problems.append(
                     f"dropped {c} from {op.name}: a learned precondition that no operator restores"
                 )
@@ -174,8 +199,9 @@ def _order(
     spec: Spec, steps: dict[str, ChainStep], records: Sequence[Record], problems: list[str]
 ) -> list[str]:
     """The subgoals in layer order, nearest the goal first: each achieved after what it needs
-    (cycles broken at the latest-discovered need), then by measured disturbance, then by
-    discovery order."""
+    (cycles broken at the latest-discovered need); of two siblings, the one whose operator
+    undoes the other's literal first (threat ordering, from known posts and learned
+    one-value consequences); then by measured disturbance; then by discovery order."""
     # Achievement order: an edge b -> a means "b is achieved before a".
     graph: nx.DiGraph = nx.DiGraph()
     graph.add_nodes_from(steps)
@@ -191,8 +217,19 @@ def _order(
         back = max(cycle, key=lambda edge: steps[edge[1]].discovered)
         graph.remove_edge(back[0], back[1])
         problems.append(f"cycle: {back[1]} needs {back[0]}, which needs it back; the need was ignored")
+    learned_or_known = [k for k, st in steps.items() if st.operator.source != "given"]
+    for i, a in enumerate(learned_or_known):
+        for b in learned_or_known[i + 1 :]:
+            a_undoes_b = threatens(spec, steps[a].operator, steps[b].literal)
+            b_undoes_a = threatens(spec, steps[b].operator, steps[a].literal)
+            if a_undoes_b == b_undoes_a:
+                continue  # neither or both: measured disturbance decides
+            first, then = (a, b) if a_undoes_b else (b, a)
+            if nx.has_path(graph, then, first) or graph.has_edge(first, then):
+                continue
+            graph.add_edge(first, then)
+            problems.append(f"order: {first} before {then} ({steps[first].operator.name} may undo {then})")
     if records:
-        learned_or_known = [k for k, st in steps.items() if st.operator.source != "given"]
         pairs = []
         for i, a in enumerate(learned_or_known):
             for b in learned_or_known[i + 1 :]:
@@ -231,6 +268,12 @@ def _regress(
         own = step.literal.sensor
         condition = [c for c in step.condition.literals]
         for lit in needed:
+            if lit.sensor != own and sets(spec, step.operator, lit.sensor) is not None:
+                # Not inherited through an operator that sets the sensor: the layer above
+                # cannot rely on it holding before this one acts.
+                if threatens(spec, step.operator, lit):
+                    problems.append(f"{step.operator.name} may undo {lit}, which a layer above needs")
+                continue
             if lit.sensor == own or any(c.sensor == lit.sensor for c in condition):
                 if any(c.sensor == lit.sensor and c != lit for c in condition):
                     problems.append(

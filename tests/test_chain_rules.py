@@ -1,0 +1,81 @@
+"""Backward chaining as STRIPS requires, on hand-made operators with known answers:
+regression does not inherit a condition through an operator that sets its sensor, and of
+two siblings the one whose operator undoes the other's literal is achieved first."""
+
+from __future__ import annotations
+
+from reflexc.ir import ANY, EQ, UNCHANGED, Literal, Operator, Pattern
+from reflexc.plan.backward import backward_chain, threatens
+from reflexc.spec.model import BOOL, LOW, Action, Sensor, Spec
+
+
+def _spec() -> Spec:
+    sensors = tuple(Sensor(n, BOOL, (0, 1), goal=n == "done") for n in ("done", "facing", "mapped"))
+    return Spec(
+        name="threats",
+        description="deliver once facing the target with a fresh map",
+        sensors=sensors,
+        actions=(Action("turn", LOW), Action("drive", LOW), Action("plan", LOW)),
+        events=(),
+        goal=Pattern((Literal("done", EQ, (0,)),)),
+    )
+
+
+def _lit(sensor: str, value: int) -> Literal:
+    return Literal(sensor, EQ, (value,))
+
+
+def _op(
+    name: str, effect: Literal, pre: tuple[Literal, ...], post: tuple[Literal, ...], source: str
+) -> Operator:
+    return Operator(name, effect, Pattern(pre), Pattern((effect, *post)), (name,), source, support=50)
+
+
+# drive makes done=0 when facing=0 and mapped=0; turn makes facing=0; plan (known) makes
+# mapped=0 and, as its known post says, may change the bearing (facing=*).
+DRIVE = _op("drive", _lit("done", 0), (_lit("facing", 0), _lit("mapped", 0)), (), "learned")
+TURN = _op("turn", _lit("facing", 0), (), (Literal("mapped", UNCHANGED),), "learned")
+PLAN = _op("plan", _lit("mapped", 0), (), (Literal("facing", ANY),), "known")
+
+
+def test_a_known_star_is_a_threat_and_a_learned_star_is_not() -> None:
+    spec = _spec()
+    assert threatens(spec, PLAN, _lit("facing", 0))
+    learned_plan = _op("plan", _lit("mapped", 0), (), (Literal("facing", ANY),), "learned")
+    assert not threatens(spec, learned_plan, _lit("facing", 0))
+    assert not threatens(spec, TURN, _lit("mapped", 0))
+
+
+def test_the_operator_that_undoes_a_sibling_is_achieved_first() -> None:
+    chain = backward_chain(_spec(), [DRIVE, TURN, PLAN])
+    order = [str(step.literal) for step in chain.steps]  # layer priority: nearest the goal first
+    # plan may undo facing=0, so mapped=0 is achieved before facing=0: facing's layer outranks it.
+    assert order == ["done=0", "facing=0", "mapped=0"]
+    assert any("plan may undo facing=0" in p for p in chain.problems)
+
+
+def test_a_condition_is_not_inherited_through_an_operator_that_sets_its_sensor() -> None:
+    # Two siblings that undo each other: approaching ends turned away (facing=1), turning
+    # steps back (near=1). Driving needs both. Whichever sibling's layer comes first below the
+    # goal's, its operator sets the other's sensor, so the other literal of the drive's
+    # condition is not copied into its condition (it could never hold when that layer has
+    # acted), and the clash is reported.
+    sensors = tuple(Sensor(n, BOOL, (0, 1), goal=n == "done") for n in ("done", "facing", "near"))
+    spec = Spec(
+        name="clash",
+        description="deliver once near and facing",
+        sensors=sensors,
+        actions=(Action("drive", LOW), Action("turn", LOW), Action("approach", LOW)),
+        events=(),
+        goal=Pattern((Literal("done", EQ, (0,)),)),
+    )
+    drive = _op("drive", _lit("done", 0), (_lit("facing", 0), _lit("near", 0)), (), "learned")
+    turn = _op("turn", _lit("facing", 0), (), (_lit("near", 1),), "learned")
+    approach = _op("approach", _lit("near", 0), (), (_lit("facing", 1),), "learned")
+    chain = backward_chain(spec, [drive, turn, approach])
+    below_goal = chain.steps[1]
+    other = "near=0" if str(below_goal.literal) == "facing=0" else "facing=0"
+    assert other not in {str(c) for c in below_goal.condition.literals}
+    assert any(
+        f"{below_goal.operator.name} may undo {other}, which a layer above needs" in p for p in chain.problems
+    )
