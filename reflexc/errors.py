@@ -75,6 +75,6 @@ def need_extra(extra: str, what: str, *modules: str) -> None:
     missing = [m for m in modules if find_spec(m) is None]
     if missing:
         raise MissingExtra(
-            f"{what} needs {', '.join(missing)}, which is not installed; "
-            f"install it with: pip install 'reflexc[{extra}]'"
+            f"{what} needs {', '.join(missing)} (not installed here); "
+            f"install the extra with: pip install 'reflexc[{extra}]'"
         )
