@@ -13,12 +13,12 @@ import pytest
 
 from reflexc.cli.main import main as reflexc_main
 from reflexc.errors import SimulatorError
-from reflexc.ir import ANY, UNCHANGED, quantize_readings
+from reflexc.ir import ANY, UNCHANGED, State, quantize_readings
 from reflexc.robots import CHANGED, GOAL, TIME, Movement, StepRobot
 from reflexc.robots.courier import Courier, Layout
 from reflexc.sim.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed
 from reflexc.spec import load_spec
-from reflexc.spec.model import HIGH, Spec
+from reflexc.spec.model import HIGH, KnownTransition, Spec
 
 ROOT = Path(__file__).resolve().parent.parent
 SPEC_PATH = ROOT / "specs" / "courier.rfx"
@@ -73,7 +73,7 @@ BOX_AHEAD = """
 BOX = (3, 2)
 
 
-def state(spec: Spec, readings: dict[str, float]) -> tuple[object, ...]:
+def state(spec: Spec, readings: dict[str, float]) -> State:
     return quantize_readings(spec.sensors_ir(), readings)
 
 
@@ -90,18 +90,16 @@ def random_walk(spec: Spec, moves: int, seed: int, fault: str | None = None) -> 
     return out
 
 
-def known_transition_holds(spec: Spec, pre_post: tuple[object, object], before: tuple, after: tuple) -> bool:
+def known_transition_holds(spec: Spec, known: KnownTransition, before: State, after: State) -> bool:
     """Whether a movement from `before` to `after` (quantized) is what a known transition says:
-    named post literals hold (`*`: anything), every other sensor unchanged."""
-    pre, post = pre_post
+    its pre held, named post literals hold (`*`: anything), every other sensor is unchanged."""
     names = spec.sensor_names
-    assert pre.holds(names, before)  # type: ignore[attr-defined]
+    if not known.pre.holds(names, before):
+        return False
     for k, name in enumerate(names):
-        lit = post.get(name)  # type: ignore[attr-defined]
+        lit = known.post.get(name)
         if lit is None or lit.op == UNCHANGED:
-            if spec.sensors[k].history:
-                continue
-            if before[k] != after[k]:
+            if not spec.sensors[k].history and before[k] != after[k]:
                 return False
         elif lit.op != ANY and not lit.holds(after[k]):
             return False
@@ -173,11 +171,7 @@ def test_every_reading_is_a_number_of_its_kind(spec: Spec) -> None:
 
 
 def test_high_level_actions_do_what_their_known_transitions_say(spec: Spec) -> None:
-    known = {
-        a.name: (a.transition.pre, a.transition.post)
-        for a in spec.actions
-        if a.level == HIGH and a.transition
-    }
+    known = {a.name: a.transition for a in spec.actions if a.level == HIGH and a.transition is not None}
     collision = spec.events[0].transition
     checked: dict[str, int] = {}
     for m in random_walk(spec, 1500, seed=7):
@@ -188,7 +182,7 @@ def test_high_level_actions_do_what_their_known_transitions_say(spec: Spec) -> N
                 checked["collision"] = checked.get("collision", 0) + 1
             continue
         before, after = state(spec, m.before), state(spec, m.after)
-        if not known[m.action][0].holds(spec.sensor_names, before):
+        if not known[m.action].pre.holds(spec.sensor_names, before):
             assert before[1:] == after[1:], f"{m.action} changed something though its pre does not hold"
             continue
         assert known_transition_holds(spec, known[m.action], before, after), (m.action, before, after)
@@ -200,8 +194,8 @@ def test_touching_a_box_makes_the_map_stale_and_plan_refreshes_the_route(spec: S
     r = robot(spec)
     names = spec.sensor_names
     collision = spec.events[0].transition
-    wo = spec.action("WO").transition
-    pp = spec.action("PP").transition
+    wo, pp = spec.action("WO").transition, spec.action("PP").transition
+    assert wo is not None and pp is not None
     start = r.reset(layout_from(BOX_AHEAD))
     assert start["tactile"] == 0 and start["map_updated"] == 0 and start["target_reachable"] == 0
 
@@ -213,15 +207,13 @@ def test_touching_a_box_makes_the_map_stale_and_plan_refreshes_the_route(spec: S
     assert r.pending == {BOX} and not r.on_map(BOX)
 
     write = r.execute("WO")
-    assert known_transition_holds(
-        spec, (wo.pre, wo.post), state(spec, write.before), state(spec, write.after)
-    )
+    assert known_transition_holds(spec, wo, state(spec, write.before), state(spec, write.after))
     assert write.after["map_updated"] == 0 and r.on_map(BOX) and not r.pending
 
     back = r.execute("MB")
     assert back.after["tactile"] == 0 and back.after["target_reachable"] == 1  # the box is in the way
     plan = r.execute("PP")
-    assert known_transition_holds(spec, (pp.pre, pp.post), state(spec, plan.before), state(spec, plan.after))
+    assert known_transition_holds(spec, pp, state(spec, plan.before), state(spec, plan.after))
     assert plan.after["target_reachable"] == 0 and r.subgoal is not None  # a waypoint round the box
     assert plan.after["target_angle"] != plan.before["target_angle"]
 
