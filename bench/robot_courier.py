@@ -3,7 +3,7 @@ and the scripted reference on fresh problems.
 
 Drives reflexc/robots/courier.py directly (not through `reflexc learn`): uniform random
 movements over the spec's actions, a new problem when one is solved or after step_budget
-movements, problem seeds from reflexc.sim.collect.problem_seed; compile_raw on them; then the
+movements, problem seeds from reflexc.robots.collect.problem_seed; compile_raw on them; then the
 network, under CycleGuard, on EVAL_STREAM problems.
 
     PYTHONPATH=. python bench/robot_courier.py --sizes 1000 3000 10000 --seeds 1 2 3 --problems 50
@@ -23,8 +23,8 @@ from reflexc.logs.jsonl import RawTransition
 from reflexc.pipeline import compile_raw
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.plan.network import Knowledge
+from reflexc.robots.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed
 from reflexc.robots.courier import Courier
-from reflexc.sim.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
 
@@ -50,7 +50,7 @@ def collect(spec: Spec, transitions: int, seed: int, fault: str | None = None) -
         if step >= robot.step_budget or robot.solved:
             episode += 1
             step = 0
-            robot.reset(robot.problem(problem_seed(TRAIN_STREAM, seed, episode)))
+            robot.reset(robot.new_problem(problem_seed(TRAIN_STREAM, seed, episode)))
         m = robot.execute(rng.choice(actions))
         out.append(RawTransition(episode, step, m.before, m.action, m.after, m.ticks, m.solved))
         step += 1
@@ -70,7 +70,7 @@ def run(
     robot.set_fault(fault)
     solved, commands, reasons = 0, [], Counter[str]()
     for i in range(problems):
-        readings = robot.reset(robot.problem(problem_seed(EVAL_STREAM, seed, i)))
+        readings = robot.reset(robot.new_problem(problem_seed(EVAL_STREAM, seed, i)))
         policy = make_policy(robot)
         n, reason = 0, "budget"
         while n < cap:

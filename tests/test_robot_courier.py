@@ -15,8 +15,8 @@ from reflexc.cli.main import main as reflexc_main
 from reflexc.errors import SimulatorError
 from reflexc.ir import ANY, UNCHANGED, State, quantize_readings
 from reflexc.robots import CHANGED, GOAL, TIME, Movement, StepRobot
+from reflexc.robots.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed
 from reflexc.robots.courier import Courier, Layout
-from reflexc.sim.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed
 from reflexc.spec import load_spec
 from reflexc.spec.model import HIGH, KnownTransition, Spec
 
@@ -85,7 +85,7 @@ def random_walk(spec: Spec, moves: int, seed: int, fault: str | None = None) -> 
     out = []
     for n in range(moves):
         if n % 60 == 0 or r.solved:
-            r.reset(r.problem(problem_seed(TRAIN_STREAM, seed, n)))
+            r.reset(r.new_problem(problem_seed(TRAIN_STREAM, seed, n)))
         out.append(r.execute(rng.choice(spec.action_names)))
     return out
 
@@ -139,8 +139,8 @@ def test_unknown_setting_and_fault_are_refused(spec: Spec) -> None:
 def test_problems_come_from_the_seed_alone(spec: Spec) -> None:
     a, b = robot(spec), robot(spec)
     seeds = [problem_seed(EVAL_STREAM, 4, i) for i in range(20)]
-    assert [a.problem(s) for s in seeds] == [b.problem(s) for s in reversed(seeds)][::-1]
-    layouts = {a.problem(s) for s in seeds}
+    assert [a.new_problem(s) for s in seeds] == [b.new_problem(s) for s in reversed(seeds)][::-1]
+    layouts = {a.new_problem(s) for s in seeds}
     assert len(layouts) == 20  # and they differ
     for lay in layouts:
         assert len(lay.boxes) == 5 and len(lay.furniture) == 3
@@ -252,7 +252,7 @@ def test_movements_end_when_a_quantized_sensor_changes(spec: Spec) -> None:
     watched = [k for k, s in enumerate(sensors) if not s.history]
     r = robot(spec)
     rng = random.Random(8)
-    r.reset(r.problem(problem_seed(TRAIN_STREAM, 8, 0)))
+    r.reset(r.new_problem(problem_seed(TRAIN_STREAM, 8, 0)))
     replayed = 0
     for _ in range(120):
         action = rng.choice(("TL", "TR", "MF", "MB", "PP", "WO"))
@@ -288,7 +288,7 @@ def test_a_turn_reaches_the_dead_band_and_a_drive_from_it_arrives(spec: Spec) ->
 
 def solve(r: Courier, seed: int, budget: int = 400) -> int:
     """Commands the reference took (budget + 1: not solved)."""
-    readings = r.reset(r.problem(problem_seed(EVAL_STREAM, 9, seed)))
+    readings = r.reset(r.new_problem(problem_seed(EVAL_STREAM, 9, seed)))
     policy = r.reference()
     for n in range(budget):
         action = policy(readings)

@@ -369,7 +369,7 @@ class Courier(StepRobot):
 
     # ---- problems ------------------------------------------------------------------------------
 
-    def problem(self, seed: int) -> Layout:
+    def new_problem(self, seed: int) -> Layout:
         return draw_layout(seed, self.settings)
 
     def start(self, problem: Layout) -> dict[str, float]:
@@ -393,7 +393,7 @@ class Courier(StepRobot):
     @property
     def layout(self) -> Layout:
         if self._layout is None:
-            raise SimulatorError("no problem set up: call reset(problem(seed)) first")
+            raise SimulatorError("no problem set up: call reset(new_problem(seed)) first")
         return self._layout
 
     # ---- the world and the map -----------------------------------------------------------------
