@@ -255,6 +255,12 @@ def evaluate_controller(
 def cmd_evaluate(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
     if args.controller is None:
+        for option in ("robot", "fault"):
+            if getattr(args, option, None) is not None:
+                raise ReflexcError(
+                    f"--{option} applies to one controller (--controller DIR); the learning curve runs "
+                    "the spec's own robot, healthy: name the robot in the spec's `simulator` block"
+                )
         return run_curve(spec, args, console)
     evaluate_controller(
         spec, Path(args.controller), args.problems, args.seed, args.json, args.fault, args.robot
