@@ -90,7 +90,10 @@ def main() -> int:
         for future, (robot, seed) in futures.items():
             row = future.result()
             results[robot].append(row)
-            cells = " ".join(f"{k}:{v['solved']}" for k, v in {**row["compile"], **row["learn"]}.items())
+            cells = " ".join(
+                [f"compile {k}:{v['solved']}" for k, v in row["compile"].items()]
+                + [f"learn {k}:{v['solved']}" for k, v in row["learn"].items()]
+            )
             print(
                 f"{robot} seed {seed}: {cells} scripted:{row['scripted']['solved']} random:{row['random']['solved']} "
                 f"q:{row['qlearning']['solved']} ({row['seconds']} s)",
