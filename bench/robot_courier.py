@@ -19,11 +19,10 @@ from collections import Counter
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-from reflexc.logs.jsonl import RawTransition
 from reflexc.pipeline import compile_raw
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.plan.network import Knowledge
-from reflexc.robots.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed
+from reflexc.robots.collect import EVAL_STREAM, collect, problem_seed
 from reflexc.robots.courier import Courier
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
@@ -36,25 +35,6 @@ Policy = Callable[[Mapping[str, float]], "str | None"]
 
 def robot_for(spec: Spec) -> Courier:
     return Courier(spec, dict(spec.simulator.settings) if spec.simulator else {})
-
-
-def collect(spec: Spec, transitions: int, seed: int, fault: str | None = None) -> list[RawTransition]:
-    """Uniform random movements over the spec's actions (the paper's Step 1)."""
-    robot = robot_for(spec)
-    robot.set_fault(fault)
-    rng = random.Random(f"reflexc:actions:{seed}")
-    actions = spec.action_names
-    out: list[RawTransition] = []
-    episode, step = -1, robot.step_budget
-    while len(out) < transitions:
-        if step >= robot.step_budget or robot.solved:
-            episode += 1
-            step = 0
-            robot.reset(robot.new_problem(problem_seed(TRAIN_STREAM, seed, episode)))
-        m = robot.execute(rng.choice(actions))
-        out.append(RawTransition(episode, step, m.before, m.action, m.after, m.ticks, m.solved))
-        step += 1
-    return out
 
 
 def run(
@@ -141,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
                     _line(f"{name} seed {seed}", s, args.problems, c, r, f"{time.perf_counter() - t0:5.1f}s")
                 )
     for seed in args.seeds:
-        raw = collect(spec, max(args.sizes), seed, args.fault)
+        raw = list(collect(spec, max(args.sizes), seed, fault=args.fault))
         for size in args.sizes:
             t0 = time.perf_counter()
             knowledge = compile_raw(spec, raw[:size])

@@ -20,11 +20,10 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
-from reflexc.logs.jsonl import RawTransition
 from reflexc.pipeline import compile_raw
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.plan.network import Knowledge
-from reflexc.robots.collect import EVAL_STREAM, TRAIN_STREAM, problem_seed
+from reflexc.robots.collect import EVAL_STREAM, collect, problem_seed
 from reflexc.robots.thermostat import THERMOMETER, Thermostat
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
@@ -37,23 +36,6 @@ def build(spec: Spec, fault: str | None = None) -> Thermostat:
     robot = Thermostat(spec, settings)
     robot.set_fault(fault)
     return robot
-
-
-def collect(spec: Spec, transitions: int, seed: int, fault: str | None = None) -> list[RawTransition]:
-    """Uniformly random movements, the paper's Step 1."""
-    robot = build(spec, fault)
-    rng = random.Random(f"reflexc:actions:{seed}")
-    actions = spec.action_names
-    raw: list[RawTransition] = []
-    episode, step = -1, robot.step_budget
-    while len(raw) < transitions:
-        if step >= robot.step_budget or robot.solved:
-            episode, step = episode + 1, 0
-            robot.reset(robot.new_problem(problem_seed(TRAIN_STREAM, seed, episode)))
-        m = robot.execute(rng.choice(actions))
-        raw.append(RawTransition(episode, step, m.before, m.action, m.after, m.ticks, m.solved))
-        step += 1
-    return raw
 
 
 @dataclass
@@ -155,7 +137,7 @@ def main() -> int:
         rnd = evaluate(spec, random_policy(seed, spec.action_names), seed, args.problems, args.fault)
         print(f"  reference: {ref}")
         print(f"  random:    {rnd}")
-        raw = collect(spec, max(args.transitions), seed, args.fault)
+        raw = list(collect(spec, max(args.transitions), seed, fault=args.fault))
         for n in args.transitions:
             start = time.perf_counter()
             knowledge = compile_raw(spec, raw[:n])

@@ -50,7 +50,7 @@ class Compiled:
     knowledge: Knowledge
     stages: tuple[Stage, ...]
     read: ReadStats | None = None  # the log reader's counts, when the compile read logs
-    verification: Verification | None = None
+    verification: Verification | None = None  # compile_logs verifies; run_compile does not
 
 
 class _Clock:
@@ -87,9 +87,7 @@ def run_compile(
     network = assemble_network(spec, records, chain, layers)
     clock.lap("network", len(network.layers), "layers")
     knowledge = Knowledge(spec.name, spec.source_sha256, len(records), gen, chain, network, notes)
-    checked = verify(network, records)
-    clock.lap("verify", checked.states, "states")
-    return Compiled(knowledge, tuple(clock.stages), verification=checked)
+    return Compiled(knowledge, tuple(clock.stages))
 
 
 def compile_records(
@@ -118,7 +116,11 @@ def compile_logs(
     if not records:
         raise ReflexcError(f"{', '.join(map(str, logs))}: no transitions to learn from")
     compiled = run_compile(spec, records, clock=clock)
-    return Compiled(compiled.knowledge, compiled.stages, read, compiled.verification)
+    # Verified here, once, not in run_compile: the learning loop compiles every round and
+    # verifies only its final knowledge (verify_raw).
+    checked = verify(compiled.knowledge.network, records)
+    clock.lap("verify", checked.states, "states")
+    return Compiled(compiled.knowledge, tuple(clock.stages), read, checked)
 
 
 def verify_raw(knowledge: Knowledge, raw: Sequence[RawTransition]) -> Verification:

@@ -167,3 +167,23 @@ def test_a_package_adds_a_robot_under_the_entry_point_group(monkeypatch: pytest.
     assert registry.registered()["lake_cart"] == "reflexc.robots.rover:RoverSim"
     spec = load_spec(ROOT / "specs" / "rover.rfx")
     assert check_robot(spec, "lake_cart").NAME == "rover"
+
+
+def test_a_step_robot_may_cap_a_movement_and_end_one_that_is_stuck(tmp_path: Path) -> None:
+    # The thermostat's window routine is one step; the courier ends a drive that gets nowhere.
+    from reflexc.robots.courier import Courier
+    from reflexc.robots.thermostat import Thermostat
+
+    thermostat = open_robot(load_spec(ROOT / "specs" / "thermostat.rfx"))
+    assert thermostat.max_ticks("close_window") == 1 and thermostat.max_ticks("warm") == Thermostat.MAX_TICKS
+    courier = open_robot(load_spec(ROOT / "specs" / "courier.rfx"))
+    assert courier.max_ticks("PP") == 1 and courier.max_ticks("MF") == Courier.MAX_TICKS
+    courier.reset(courier.new_problem(5))
+    stalls = []
+    for _ in range(60):  # drive until something stops the courier: an ended drive then ends at once
+        m = courier.execute("MF")
+        if m.ended == TIME:
+            stalls.append(m.ticks)
+            if len(stalls) == 2:
+                break
+    assert len(stalls) == 2 and stalls[1] == Courier.STALL_STEPS

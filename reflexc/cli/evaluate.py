@@ -230,14 +230,14 @@ def evaluate_controller(
     from reflexc.robots.registry import check_robot
     from reflexc.runs.evaluate import ModulePolicy, Policy, evaluate, load_controller, random_policy
 
-    check_robot(spec, robot)  # the robot's errors (a missing extra among them) before the controller's
+    robot_class = check_robot(spec, robot)  # the robot's errors (a missing extra among them) first
     module = load_controller(controller_dir)
     policies: dict[str, Policy] = {
         "learned (controller.py)": ModulePolicy(module),
         "uniformly random": random_policy(spec, seed),
     }
     with progress_bar() as progress:
-        rows = len(policies) + hasattr(check_robot(spec, robot), "reference")
+        rows = len(policies) + hasattr(robot_class, "reference")
         task = progress.add_task("evaluating", total=problems * rows, info="")
         summaries = evaluate(
             spec,

@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
 from reflexc.errors import SimulatorError
-from reflexc.robots.interface import CHANGED, GOAL, TIME, Movement, Policy, Setting, StepRobot
+from reflexc.robots.interface import Policy, Setting, StepRobot
 from reflexc.spec.model import Spec
 
 Cell = tuple[int, int]
@@ -378,6 +378,7 @@ class Courier(StepRobot):
         self.key_held = self.door_open = self.parcel_held = self.delivered = False
         self.subgoal: Point | None = None
         self.written: set[Cell] = set()  # boxes WO wrote onto the map
+        self._stalled = 0  # drive steps in a row that did not move the courier
         self.pending: set[Cell] = set()  # boxes touched and not yet written
         self._prev_move = 0
         self._code = 0
@@ -518,35 +519,23 @@ class Courier(StepRobot):
 
     # ---- actions -------------------------------------------------------------------------------
 
-    def execute(self, action: str) -> Movement:
-        """StepRobot's movement, with two differences: a high-level action is one step, and a
-        drive that gets nowhere for STALL_STEPS steps ends then ("time"), not after MAX_TICKS."""
+    # StepRobot's movement, with two differences: a high-level action is one step, and a
+    # drive that gets nowhere for STALL_STEPS steps ends then ("time"), not after MAX_TICKS.
+
+    def max_ticks(self, action: str) -> int:
+        return self.MAX_TICKS if action in LOW_LEVEL else 1
+
+    def begin(self, action: str) -> None:
         if action not in self.ACTIONS or action not in self.spec.action_names:
             known = ", ".join(self.spec.action_names)
             raise SimulatorError(f"the courier's spec has no action {action!r}; it has {known}")
-        before = dict(self._readings)
-        after = before
-        ended = TIME
-        limit = self.MAX_TICKS if action in LOW_LEVEL else 1
-        ticks = stalled = 0
-        while ticks < limit:
-            at = (self.x, self.y)
-            after = self.step(action)
-            ticks += 1
-            if self.at_goal(after):
-                ended = GOAL
-                break
-            if self._moved(before, after):
-                ended = CHANGED
-                break
-            stalled = stalled + 1 if action in ("MF", "MB") and (self.x, self.y) == at else 0
-            if stalled >= self.STALL_STEPS:
-                break
-        self._readings = after
-        self.solved = ended == GOAL
-        return Movement(before, after, action, ticks, ended)
+        self._stalled = 0
+
+    def stuck(self, action: str) -> bool:
+        return self._stalled >= self.STALL_STEPS
 
     def step(self, action: str) -> dict[str, float]:
+        at = (self.x, self.y)
         if action in LOW_LEVEL:
             self._prev_move = _MOVE_CODE[action]
             if action in ("TL", "TR"):
@@ -564,6 +553,8 @@ class Courier(StepRobot):
             self._plan()
         else:
             self._stage_action(action)
+        moved = (self.x, self.y) != at
+        self._stalled = self._stalled + 1 if action in ("MF", "MB") and not moved else 0
         return self.readings()
 
     def _fits(self, x: float, y: float) -> bool:

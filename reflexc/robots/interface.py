@@ -177,8 +177,9 @@ class StepRobot(Robot):
 
     Implement `new_problem(seed)`, `start(problem)` and `step(action)`; `execute` repeats `step`
     until a quantized sensor that is not a history sensor changes (`ended` "changed"), the
-    goal holds ("goal"; `at_goal` says, by default the spec's goal), or MAX_TICKS steps ran
-    ("time"). A history sensor (say, the last action) may change at the first step without
+    goal holds ("goal"; `at_goal` says, by default the spec's goal), or `max_ticks(action)`
+    steps ran ("time"; MAX_TICKS unless the robot says otherwise, and earlier when `stuck`
+    says the movement gets nowhere). A history sensor (say, the last action) may change at the first step without
     ending the movement.
     """
 
@@ -210,6 +211,18 @@ class StepRobot(Robot):
     def at_goal(self, readings: Readings) -> bool:
         return self._goal(readings)
 
+    def max_ticks(self, action: str) -> int:
+        """The most steps one movement by `action` runs: MAX_TICKS (a one-step routine says 1)."""
+        return self.MAX_TICKS
+
+    def begin(self, action: str) -> None:
+        """Called as a movement by `action` starts; nothing by default."""
+
+    def stuck(self, action: str) -> bool:
+        """Called after each step that changed nothing quantized: whether the movement gets
+        nowhere and ends now ("time") rather than after max_ticks steps; no by default."""
+        return False
+
     def reset(self, problem: Any) -> dict[str, float]:
         self._readings = self._checked("start()", lambda: self.start(problem))
         self.solved = self.at_goal(self._readings)
@@ -220,7 +233,9 @@ class StepRobot(Robot):
         after = before
         ended = TIME
         ticks = 0
-        while ticks < self.MAX_TICKS:
+        self.begin(action)
+        limit = self.max_ticks(action)
+        while ticks < limit:
             after = self._checked(f"step({action!r})", lambda: self.step(action))
             ticks += 1
             if self.at_goal(after):
@@ -228,6 +243,8 @@ class StepRobot(Robot):
                 break
             if self._moved(before, after):
                 ended = CHANGED
+                break
+            if self.stuck(action):
                 break
         self._readings = after
         self.solved = ended == GOAL

@@ -13,6 +13,7 @@ the call and the sensor or action.
 from __future__ import annotations
 
 import difflib
+import hashlib
 import importlib
 import importlib.util
 import sys
@@ -63,7 +64,8 @@ def _import_target(target: str, spec: Spec, where: Position | None) -> Any:
                 path = base / path if (base / path).exists() else Path.cwd() / path
             if not path.is_file():
                 raise ReflexcError(f"robot {target!r}: no such file {path}", where)
-            name = f"reflexc_robot_{abs(hash(str(path.resolve())))}"
+            # One module name per file, the same in every process (str hashes are salted per run).
+            name = "reflexc_robot_" + hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:16]
             loader_spec = importlib.util.spec_from_file_location(name, path)
             assert loader_spec is not None and loader_spec.loader is not None
             module = importlib.util.module_from_spec(loader_spec)
@@ -246,21 +248,32 @@ class CheckedRobot:
                 f"robot {self.name}: {call} returned a movement ending {ended!r}; "
                 f"one of {', '.join(ENDINGS)} (a Movement of reflexc.robots)"
             )
-        before = self.readings(getattr(result, "before", None), call + " (before)")
+        raw_before = getattr(result, "before", None)
+        if self._last is not None and raw_before == self._last.after:
+            before = self._last.after  # where the last movement ended: checked already
+        else:
+            before = self.readings(raw_before, call + " (before)")
         after = self.readings(getattr(result, "after", None), call + " (after)")
         ticks = getattr(result, "ticks", 0)
         if isinstance(ticks, bool) or not isinstance(ticks, int) or ticks < 0:
             raise SimulatorError(f"robot {self.name}: {call} reported {ticks!r} ticks, not a count")
-        movement = type(result)(**{**result.__dict__, "before": before, "after": after})
+        if before == raw_before and after == result.after:
+            movement = result  # nothing to drop: the robot's own movement
+        else:
+            movement = type(result)(**{**result.__dict__, "before": before, "after": after})
         self._last = movement
         return movement  # type: ignore[no-any-return]
 
-    def set_fault(self, name: str | None) -> None:
+    def check_fault(self, name: str | None) -> None:
+        """An error naming the robot's faults when `name` is none of them."""
         if name is not None and name not in self.faults:
             raise ReflexcError(
                 f"robot {self.name} has no fault {name!r}{_suggest(name, list(self.faults))}; "
                 f"its faults: {', '.join(self.faults) or 'none'}"
             )
+
+    def set_fault(self, name: str | None) -> None:
+        self.check_fault(name)
         if name is not None or hasattr(self.robot, "set_fault"):
             self._call("set_fault", name)
 

@@ -24,7 +24,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from reflexc.robots.interface import CHANGED, GOAL, TIME, Movement, Policy, Readings, Setting, StepRobot
+from reflexc.robots.interface import Policy, Readings, Setting, StepRobot
 from reflexc.spec.model import Spec
 
 OFF, LOW, HIGH = 0, 1, 2
@@ -155,17 +155,10 @@ class Thermostat(StepRobot):
         every.update(window_closed=window, heater=heater, last_command=command)
         return {name: every[name] for name in self._names}
 
-    def execute(self, action: str) -> Movement:
+    def max_ticks(self, action: str) -> int:
         """Low-level commands run until a band changes (StepRobot's loop); the window routine
         runs the motor for one minute and reports, whether or not the window was open."""
-        if action != "close_window":
-            return super().execute(action)
-        before = dict(self._readings)
-        after = dict(self.step(action))
-        ended = GOAL if self.at_goal(after) else CHANGED if self._moved(before, after) else TIME
-        self._readings = after
-        self.solved = ended == GOAL
-        return Movement(before, after, action, 1, ended)
+        return 1 if action == "close_window" else self.MAX_TICKS
 
     # ---- the scripted ceiling -------------------------------------------------------------
 

@@ -184,8 +184,7 @@ class _Loop:
         self.fault, self.fault_at = fault, fault_at
         self.robot = robot
         self.sim = open_robot(spec, robot)
-        if fault is not None and fault not in self.sim.faults:
-            self.sim.set_fault(fault)  # an unknown fault is an error before any movement
+        self.sim.check_fault(fault)  # an unknown fault is an error before any movement
         self.budget = self.sim.step_budget
         self.rng = random.Random(f"reflexc:explore:{seed}")
         self.directed = strategy == "directed"
