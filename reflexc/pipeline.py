@@ -28,6 +28,7 @@ from reflexc.learn.generalize import generalize
 from reflexc.logs.jsonl import RawTransition, ReadStats, load_records, quantize_transition
 from reflexc.plan.backward import Chain, backward_chain
 from reflexc.plan.network import Knowledge, assemble_network, chain_layers
+from reflexc.plan.policy import plan_policy
 from reflexc.plan.store import knowledge_to_json, network_from_dict
 from reflexc.plan.verify import Verification, verify
 from reflexc.spec.model import Spec
@@ -82,11 +83,18 @@ def run_compile(
     clock.lap("generalize", len(gen.operators), "operators")
     chain = backward_chain(spec, gen.operators, records)
     clock.lap("chain", len(chain.steps), "steps")
-    layers, notes = chain_layers(spec, records, chain)
-    clock.lap("trees", sum(layer.tree is not None for layer in layers), "trees")
-    network = assemble_network(spec, records, chain, layers)
+    policy = None
+    if spec.settings.planner == "policy":
+        policy = plan_policy(spec, records)
+        layers, notes = policy.layers, policy.notes
+        clock.lap("policy", policy.solved, "states solved")
+    else:
+        layers, notes = chain_layers(spec, records, chain)
+        clock.lap("trees", sum(layer.tree is not None for layer in layers), "trees")
+    complete = None if policy is None else policy.visited_solved > 0
+    network = assemble_network(spec, records, chain, layers, complete)
     clock.lap("network", len(network.layers), "layers")
-    knowledge = Knowledge(spec.name, spec.source_sha256, len(records), gen, chain, network, notes)
+    knowledge = Knowledge(spec.name, spec.source_sha256, len(records), gen, chain, network, notes, policy)
     return Compiled(knowledge, tuple(clock.stages))
 
 

@@ -9,6 +9,7 @@ import types
 from reflexc.emit import emit_python
 from reflexc.pipeline import compile_records
 from reflexc.plan.executor import CycleGuard, Executor
+from reflexc.runtime.cycles import _CycleGuard
 from tests.toy import toy_records, toy_spec
 
 
@@ -59,3 +60,38 @@ def test_no_escape_action_means_act_is_step() -> None:
     loop = [readings(1, 0.5), readings(0, 0.5)] * 8
     assert [controller.act(r) for r in loop] == [mod.decide(r) for r in loop]
     assert controller.cycles == 0
+
+
+def _periodic(history: list[tuple[object, str]], repeats: int) -> int:
+    """The shortest period the history ends in, repeated `repeats` times (0: none), by brute force."""
+    for period in range(1, len(history) // repeats + 1):
+        n = period * repeats
+        if all(history[-n + i] == history[-n + i % period] for i in range(n)):
+            return period
+    return 0
+
+
+def test_a_cycle_of_period_eight_is_broken_as_soon_as_it_has_repeated() -> None:
+    guard = _CycleGuard(64, 3, "ESC", 2)
+    cycle = [((k,), "A" if k % 2 else "B") for k in range(8)]
+    issued = [guard.issue(*cycle[i % 8]) for i in range(26)]
+    assert guard.cycles == 1
+    assert issued[:24] == [cycle[i % 8][1] for i in range(24)]  # 3 repeats of 8 decisions
+    assert issued[24:26] == ["ESC", "ESC"]
+
+
+def test_the_guard_finds_the_shortest_cycle_a_brute_force_search_finds() -> None:
+    rng = random.Random(5)
+    for _ in range(300):
+        guard = _CycleGuard(64, 3, "ESC", 1)
+        period = [((rng.randint(0, 3),), rng.choice("AB")) for _ in range(rng.randint(1, 12))]
+        history: list[tuple[object, str]] = []
+        for i in range(80):
+            pair = rng.choice(period) if rng.random() < 0.1 else period[i % len(period)]
+            history.append(pair)
+            before = guard.cycles
+            guard.issue(*pair)
+            expected = _periodic(history[-192:], 3) != 0
+            assert (guard.cycles > before) == expected, (history, guard.cycles)
+            if expected:
+                history = []

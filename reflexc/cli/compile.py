@@ -108,7 +108,7 @@ def check_verified(verification: Verification | None, strict: bool) -> None:
 
 def check_chain(knowledge: Knowledge, allow_partial: bool) -> None:
     """An error for an incomplete chain unless `allow_partial`, then a warning."""
-    if knowledge.chain.complete:
+    if knowledge.complete:
         return
     missing = ", ".join(f"{lit} (needed by {by or 'the goal'})" for lit, by in knowledge.chain.missing)
     msg = f"no complete chain to the goal: no learned or known transition achieves {missing}"

@@ -17,6 +17,12 @@ def report_markdown(k: Knowledge, verification: Verification | None = None) -> s
         f"known; {gen.explained_by_events} low-level ones explained by a known event and used only as failed tries)",
         f"- complete chain to the goal: {'yes' if chain.complete else 'NO'}",
         f"- layers: {len(net.layers)}",
+    ]
+    if k.policy is not None:
+        lines.append(
+            f"- planner: policy (the layers below are the policy's, not the chain's): {k.policy.summary}"
+        )
+    lines += [
         "",
         "## Parameters in force",
         "",

@@ -92,7 +92,7 @@ class Executor:
         return self.decide_state(self.quantize(readings)).action
 
 
-CYCLE_PERIOD = 4  # the longest period a limit cycle is looked for with
+CYCLE_PERIOD = 64  # the longest period a limit cycle is looked for with (any period costs the same)
 
 
 class CycleGuard(_CycleGuard):

@@ -11,6 +11,7 @@ from reflexc.ir import Layer, Leaf, Network, Operator, Record, Tree, Value
 from reflexc.learn.generalize import Generalization, event_explains
 from reflexc.learn.trees import Row, learn_tree
 from reflexc.plan.backward import Chain, ChainStep
+from reflexc.plan.policy import Policy
 from reflexc.spec.model import LOW, Spec
 
 
@@ -25,6 +26,15 @@ class Knowledge:
     chain: Chain
     network: Network
     tree_notes: tuple[tuple[str, str], ...]  # (layer name, note)
+    policy: Policy | None = None  # planner "policy": what it planned (the layers are its)
+
+    @property
+    def complete(self) -> bool:
+        """Whether the network can reach the goal: the chain is complete, or (planner
+        "policy") the policy reaches it from a state the data visited."""
+        if self.policy is not None:
+            return self.policy.visited_solved > 0
+        return self.chain.complete
 
 
 def _layer_rows(spec: Spec, records: Sequence[Record], step: ChainStep) -> list[Row]:
@@ -125,7 +135,9 @@ def chain_layers(
     return tuple(layers), tuple(notes)
 
 
-def assemble_network(spec: Spec, records: Sequence[Record], chain: Chain, layers: Sequence[Layer]) -> Network:
+def assemble_network(
+    spec: Spec, records: Sequence[Record], chain: Chain, layers: Sequence[Layer], complete: bool | None = None
+) -> Network:
     """The network of `layers` with what the emitted controller needs besides: the fallback,
     the outcome table it checks movements against, and the metadata it carries."""
     settings = spec.settings
@@ -136,7 +148,8 @@ def assemble_network(spec: Spec, records: Sequence[Record], chain: Chain, layers
         "transitions": len(records),
         "reflexc_version": __version__,
         "parameters": dict(sorted(asdict(settings).items())),
-        "complete_chain": chain.complete,
+        "complete_chain": chain.complete if complete is None else complete,
+        "planner": settings.planner,
         "restart_fraction": settings.restart_fraction,
         "cycle_escape": settings.cycle_escape,
         "cycle_escape_moves": settings.cycle_escape_moves,

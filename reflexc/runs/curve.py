@@ -164,7 +164,7 @@ def _evaluate_checkpoint(spec: Spec, task: _Task, references: tuple[Score, Score
         task.training_problems,
         len(task.raw),
         task.solved_in_training,
-        knowledge.chain.complete,
+        knowledge.complete,
         len(knowledge.network.layers),
         learned_score(spec, knowledge, seeds),
         references[0],
@@ -239,7 +239,7 @@ def training_problems(
             yield problem, solved, list(raw)
             if mode == "learn":
                 knowledge = knowledge_at(raw)
-                executor = CycleGuard(Executor(knowledge.network)) if knowledge.chain.complete else None
+                executor = CycleGuard(Executor(knowledge.network)) if knowledge.complete else None
 
 
 def curve_settings(spec: Spec, seed: int, every: int, problems: int, mode: str) -> CurveSettings:

@@ -232,7 +232,7 @@ class _Loop:
 
     def by_knowledge(self) -> bool:
         k = self.knowledge
-        return k is not None and (k.chain.complete or (self.directed and self.random_left == 0))
+        return k is not None and (k.complete or (self.directed and self.random_left == 0))
 
     def compile(self) -> Knowledge:
         basis = [t for t, r in zip(self.raw, self.at_random) if r] if self.directed else None
@@ -320,7 +320,7 @@ class _Loop:
             self.random_left = min(self.random_first, self.transitions - self.spent)
             event = "; ".join(e for e in (event, restart) if e)
         self.rounds.append(
-            Round(len(self.raw), knowledge.chain.complete, moves, solved, self.spent, checked, bad, event)
+            Round(len(self.raw), knowledge.complete, moves, solved, self.spent, checked, bad, event)
         )
         if restart:
             self.knowledge = None

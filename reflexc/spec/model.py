@@ -99,6 +99,13 @@ class Settings:
     generalizer: str = _setting(
         "contrast", "'contrast' (positives against failed tries) or 'dropping' (the paper's rule)"
     )
+    planner: str = _setting(
+        "chain",
+        "'chain' (the paper's backward chaining from the goal) or 'policy' (plan on the learned outcome model)",
+    )
+    model_min_rows: int = _setting(
+        3, "planner 'policy': fewest movements for a value of the outcome model's trees to get its own branch"
+    )
     min_support: int = _setting(10, "fewest positive records for a learned transition group to be used")
     precondition_share: float = _setting(
         0.9, "a literal must hold in at least this share of a group's positives"

@@ -1,0 +1,227 @@
+"""A learned outcome model: from a quantized state and an action, the states a movement may end in.
+
+The policy planner (reflexc.plan.policy) plans on it. One small ID3 tree per (action, sensor)
+predicts the sensor's value after the movement from the whole state before it, the sensor's
+own value included: "turn left reaches ahead from to-the-left" is a split on the sensor
+itself. A tree generalizes to states the data never visited, which a table of seen outcomes
+cannot. The designer's knowledge is laid over what was learned: a high-level action acts
+only where its known `pre` holds and sets what its `post` names; a given "achieves" is the
+only way its action makes its effect; a given invariant holds after every movement.
+
+History sensors are left out: they record the last movement and never decide one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Union
+
+from reflexc.ir import ANY, EQ, IN, UNCHANGED, Literal, Pattern, Record, Value
+from reflexc.spec.model import HIGH, Spec
+
+# A model state: one value per modelled (non-history) sensor, in spec order.
+ModelState = tuple[Value, ...]
+
+# The weight, in movements, of "nothing changed" in every prediction: a change seen once is
+# not yet certain, and an action never tried from a state is believed to do nothing there.
+STAY_PRIOR = 1.0
+# Outcomes less likely than this are dropped from a prediction (and the rest renormalized).
+MIN_OUTCOME = 1e-3
+# The most outcomes one prediction keeps.
+MAX_OUTCOMES = 32
+
+
+@dataclass(frozen=True)
+class _Leaf:
+    counts: tuple[tuple[Value, int], ...]
+
+
+@dataclass(frozen=True)
+class _Split:
+    position: int  # in the model state
+    branches: Mapping[Value, _Node]
+    default: _Node
+
+
+_Node = Union[_Leaf, _Split]
+
+
+def _entropy(counts: Counter[Value]) -> float:
+    total = sum(counts.values())
+    return -sum(c / total * math.log2(c / total) for c in counts.values() if c)
+
+
+def _grow(rows: Sequence[tuple[ModelState, Value]], used: frozenset[int], min_rows: int, min_gain: float) -> _Node:
+    """ID3 over (state, value after): multiway splits by information gain; a value seen in
+    fewer than `min_rows` rows has no branch of its own (it takes the node's own counts)."""
+    counts: Counter[Value] = Counter(after for _, after in rows)
+    leaf = _Leaf(tuple(sorted(counts.items(), key=lambda kv: str(kv[0]))))
+    if len(counts) < 2 or len(rows) < 2 * min_rows:
+        return leaf
+    base = _entropy(counts)
+    best: tuple[float, int] | None = None
+    width = len(rows[0][0])
+    for position in range(width):
+        if position in used:
+            continue
+        groups: dict[Value, Counter[Value]] = {}
+        for state, after in rows:
+            groups.setdefault(state[position], Counter())[after] += 1
+        if len(groups) < 2:
+            continue
+        remainder = sum(sum(c.values()) / len(rows) * _entropy(c) for c in groups.values())
+        gain = base - remainder
+        if gain >= min_gain and (best is None or gain > best[0] + 1e-12):
+            best = (gain, position)
+    if best is None:
+        return leaf
+    position = best[1]
+    parts: dict[Value, list[tuple[ModelState, Value]]] = {}
+    for row in rows:
+        parts.setdefault(row[0][position], []).append(row)
+    branches = {
+        value: _grow(part, used | {position}, min_rows, min_gain)
+        for value, part in sorted(parts.items(), key=lambda kv: str(kv[0]))
+        if len(part) >= min_rows
+    }
+    if not branches:
+        return leaf
+    return _Split(position, branches, leaf)
+
+
+def _counts(node: _Node, state: ModelState) -> tuple[tuple[Value, int], ...]:
+    while isinstance(node, _Split):
+        node = node.branches.get(state[node.position], node.default)
+    return node.counts
+
+
+@dataclass(frozen=True)
+class OutcomeModel:
+    """Per (action, modelled sensor): a tree of the value after a movement (see the module)."""
+
+    spec: Spec
+    positions: tuple[int, ...]  # the modelled sensors' positions in a full state
+    domains: tuple[tuple[Value, ...], ...]
+    trees: Mapping[tuple[str, int], _Node]
+    tries: Mapping[str, int]  # records of each action
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.spec.sensor_names[p] for p in self.positions)
+
+    def project(self, full: Sequence[Value]) -> ModelState:
+        return tuple(full[p] for p in self.positions)
+
+    def holds(self, pattern: Pattern, state: ModelState) -> bool:
+        """Whether a pattern over model sensors holds (a literal on a history sensor: it does)."""
+        index = {name: i for i, name in enumerate(self.names)}
+        return all(lit.sensor not in index or lit.holds(state[index[lit.sensor]]) for lit in pattern.literals)
+
+    def applicable(self, action: str, state: ModelState) -> bool:
+        spec_action = next(a for a in self.spec.actions if a.name == action)
+        if spec_action.level != HIGH or spec_action.transition is None:
+            return True
+        return self.holds(spec_action.transition.pre, state)
+
+    def outcomes(self, action: str, state: ModelState) -> tuple[tuple[ModelState, float], ...]:
+        """The states a movement of `action` from `state` may end in, with their chances
+        (sensors taken as independent given the state before; the likeliest first)."""
+        per_sensor = [self._sensor_outcome(action, state, i) for i in range(len(self.positions))]
+        joint: list[tuple[tuple[Value, ...], float]] = [((), 1.0)]
+        for choices in per_sensor:
+            joint = [(prefix + (v,), p * q) for prefix, p in joint for v, q in choices if p * q >= MIN_OUTCOME]
+            joint.sort(key=lambda kv: -kv[1])
+            del joint[MAX_OUTCOMES:]
+        merged: dict[ModelState, float] = {}
+        for after, p in joint:
+            after = self._invariants(after)
+            merged[after] = merged.get(after, 0.0) + p
+        total = sum(merged.values())
+        ranked = sorted(merged.items(), key=lambda kv: (-kv[1], tuple(map(str, kv[0]))))
+        return tuple((after, p / total) for after, p in ranked)
+
+    def _sensor_outcome(self, action: str, state: ModelState, i: int) -> list[tuple[Value, float]]:
+        before = state[i]
+        name = self.names[i]
+        forced = self._forced(action, state, name)
+        if forced is not None:
+            return [(forced, 1.0)]
+        counts = dict(_counts(self.trees[(action, i)], state)) if (action, i) in self.trees else {}
+        counts = {v: c for v, c in counts.items() if self._allowed(action, state, name, before, v)}
+        total = sum(counts.values()) + STAY_PRIOR
+        chances = {v: c / total for v, c in counts.items()}
+        chances[before] = chances.get(before, 0.0) + STAY_PRIOR / total
+        return sorted(chances.items(), key=lambda kv: (-kv[1], str(kv[0])))
+
+    def _forced(self, action: str, state: ModelState, name: str) -> Value | None:
+        """A value the designer's knowledge sets: a high-level action's post, a given "achieves"."""
+        spec_action = next(a for a in self.spec.actions if a.name == action)
+        if spec_action.level == HIGH and spec_action.transition is not None:
+            lit = spec_action.transition.post.get(name)
+            if lit is None or lit.op == UNCHANGED:
+                return state[self.names.index(name)]
+            if lit.op == EQ:
+                return lit.values[0]
+            return None  # `*` or `in`: learned (within the `in` set, below)
+        for given in self.spec.givens:
+            if given.kind != "achieves" or given.action != action or given.effect is None:
+                continue
+            if given.effect.sensor == name and given.effect.op == EQ and self.holds(given.condition, state):
+                return given.effect.values[0]
+        return None
+
+    def _allowed(self, action: str, state: ModelState, name: str, before: Value, after: Value) -> bool:
+        """Whether the designer's knowledge allows this change (an `in` post; "only when")."""
+        if after == before:
+            return True
+        spec_action = next(a for a in self.spec.actions if a.name == action)
+        if spec_action.level == HIGH and spec_action.transition is not None:
+            lit = spec_action.transition.post.get(name)
+            return lit is None or lit.op in (ANY, UNCHANGED) or lit.holds(after)
+        for given in self.spec.givens:
+            if given.kind == "achieves" and given.action == action and given.effect is not None:
+                if given.effect.sensor == name and given.effect.holds(after):
+                    return self.holds(given.condition, state)
+        return True
+
+    def _invariants(self, state: ModelState) -> ModelState:
+        out = list(state)
+        names = self.names
+        for given in self.spec.givens:
+            if given.kind != "invariant" or given.effect is None or given.effect.op != EQ:
+                continue
+            if given.effect.sensor in names and self.holds(given.condition, tuple(out)):
+                out[names.index(given.effect.sensor)] = given.effect.values[0]
+        return tuple(out)
+
+
+def learn_model(spec: Spec, records: Sequence[Record]) -> OutcomeModel:
+    """One tree per (action, modelled sensor) over the records of that action."""
+    positions = tuple(i for i, s in enumerate(spec.sensors) if not s.history)
+    domains = tuple(spec.sensors[i].domain for i in positions)
+    by_action: dict[str, list[Record]] = {}
+    for r in records:
+        by_action.setdefault(r.action, []).append(r)
+    settings = spec.settings
+    min_rows = max(1, settings.model_min_rows)
+    trees: dict[tuple[str, int], _Node] = {}
+    for action in spec.action_names:
+        rows = by_action.get(action, [])
+        if not rows:
+            continue
+        states = [tuple(r.before[p] for p in positions) for r in rows]
+        for i, p in enumerate(positions):
+            data = [(s, r.after[p]) for s, r in zip(states, rows)]
+            trees[(action, i)] = _grow(data, frozenset(), min_rows, settings.tree_min_gain)
+    tries = {a: len(rs) for a, rs in sorted(by_action.items())}
+    return OutcomeModel(spec, positions, domains, trees, tries)
+
+
+def literal_of(name: str, value: Value) -> Literal:
+    return Literal(name, EQ, (value,))
+
+
+__all__ = ["IN", "ModelState", "OutcomeModel", "learn_model", "literal_of"]

@@ -1,0 +1,248 @@
+"""The policy planner (`planner = "policy"`): plan on the learned outcome model, then compile
+the plan into the same layered network the paper's chain gives.
+
+Backward chaining keeps one movement per subgoal and one condition set per layer, so a task
+that needs a sensor one way and then the other (the jaw open to grasp, closed to carry; down
+to grasp, up to carry, down to set down) has no consistent chain. Here every quantized state
+gets the action with the fewest expected movements to the goal under the outcome model
+(value iteration on a stochastic shortest-path problem; a state from which the model sees no
+way to the goal gets none). The policy is then written as reflexion layers: the states are
+grouped by the change their action is meant to make (its subgoal), a layer per subgoal, the
+nearest the goal first; its condition is what all its states share, and its tree, fitted
+exactly to the policy, issues the action in the layer's own states and steps aside
+(a "no action" leaf) in the others. So the emitted module keeps its form, speed and
+explanations, and reproduces the policy on every state.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from reflexc.errors import ReflexcError
+from reflexc.ir import EQ, Layer, Leaf, Literal, Node, Pattern, Record, Split, Tree, Value
+from reflexc.learn.model import ModelState, OutcomeModel, learn_model
+from reflexc.spec.model import Spec
+
+# The most quantized states the planner enumerates (the product of the modelled sensors' domains).
+MAX_STATES = 200_000
+# The cost, in movements, of a state from which the model sees no way to the goal; states
+# whose expected cost reaches half of it get no action.
+DEAD_END = 1000.0
+
+
+@dataclass(frozen=True)
+class Policy:
+    """The planned policy and what it says of the state space."""
+
+    states: int  # quantized states planned over (the goal's included)
+    goal_states: int
+    solved: int  # non-goal states with an action that leads to the goal under the model
+    visited: int  # non-goal states the data visited
+    visited_solved: int  # ... that are solved
+    layers: tuple[Layer, ...]
+    notes: tuple[tuple[str, str], ...]
+
+    @property
+    def summary(self) -> str:
+        return (
+            f"policy planned over {self.states} quantized states: {self.solved} of "
+            f"{self.states - self.goal_states} non-goal states reach the goal under the learned model, "
+            f"{self.visited_solved} of the {self.visited} the data visited"
+        )
+
+
+def _enumerate(model: OutcomeModel) -> list[ModelState]:
+    size = 1
+    for domain in model.domains:
+        size *= len(domain)
+    if size > MAX_STATES:
+        raise ReflexcError(
+            f"planner 'policy': {size} quantized states is more than {MAX_STATES}; "
+            f"use planner = \"chain\" or coarser sensors"
+        )
+    return [tuple(s) for s in itertools.product(*model.domains)]
+
+
+def _values(
+    model: OutcomeModel, states: Sequence[ModelState], goal: Pattern
+) -> tuple[list[float], list[str | None], list[list[tuple[str, tuple[tuple[int, float], ...], float]]]]:
+    """Value iteration: expected movements to the goal per state, the best action, and per
+    state the (action, outcomes other than staying, chance of staying) it chose among."""
+    index = {s: i for i, s in enumerate(states)}
+    is_goal = [model.holds(goal, s) for s in states]
+    options: list[list[tuple[str, tuple[tuple[int, float], ...], float]]] = []
+    for s, g in zip(states, is_goal):
+        row: list[tuple[str, tuple[tuple[int, float], ...], float]] = []
+        if not g:
+            for action in model.spec.action_names:
+                if action not in model.tries and not _designer_acts(model, action):
+                    continue
+                if not model.applicable(action, s):
+                    continue
+                stay = 0.0
+                moves: list[tuple[int, float]] = []
+                for after, p in model.outcomes(action, s):
+                    if after == s:
+                        stay += p
+                    else:
+                        moves.append((index[after], p))
+                if moves and stay < 1.0 - 1e-9:
+                    row.append((action, tuple(moves), stay))
+        options.append(row)
+    value = [0.0 if g else DEAD_END for g in is_goal]
+    best: list[str | None] = [None] * len(states)
+    for _ in range(10_000):
+        # Sweep in order of the current values: near-goal states settle first, as in Dijkstra.
+        order = sorted(range(len(states)), key=lambda i: value[i])
+        delta = 0.0
+        for i in order:
+            if is_goal[i] or not options[i]:
+                continue
+            q_best, a_best = value[i], best[i]
+            for action, moves, stay in options[i]:
+                q = (1.0 + sum(p * min(value[j], DEAD_END) for j, p in moves) + stay * 0.0) / (1.0 - stay)
+                if q < q_best - 1e-12:
+                    q_best, a_best = q, action
+            if q_best < value[i]:
+                delta = max(delta, value[i] - q_best)
+                value[i], best[i] = q_best, a_best
+        if delta < 1e-9:
+            break
+    return value, best, options
+
+
+def _designer_acts(model: OutcomeModel, action: str) -> bool:
+    """Whether the spec says what `action` does though the data never tried it."""
+    spec_action = next(a for a in model.spec.actions if a.name == action)
+    if spec_action.transition is not None:
+        return True
+    return any(g.kind == "achieves" and g.action == action for g in model.spec.givens)
+
+
+def _subgoal(
+    model: OutcomeModel, state: ModelState, moves: tuple[tuple[int, float], ...], states: Sequence[ModelState],
+    value: Sequence[float], here: float,
+) -> Literal:
+    """The change the chosen action is meant to make: the likeliest changed sensor value among
+    the outcomes that bring the goal nearer (ties: spec order)."""
+    mass: Counter[tuple[int, Value]] = Counter()
+    for j, p in moves:
+        after = states[j]
+        weight = p if value[j] < here else p * 1e-6
+        for k, (a, b) in enumerate(zip(state, after)):
+            if a != b:
+                mass[(k, b)] += weight
+    (k, v), _ = min(mass.items(), key=lambda kv: (-kv[1], kv[0][0], str(kv[0][1])))
+    return Literal(model.names[k], EQ, (v,))
+
+
+def _fit(
+    rows: Sequence[tuple[ModelState, str | None]], positions: Sequence[int], names: Sequence[str], node_id: str,
+    used: frozenset[int],
+) -> Node:
+    """An exact ID3 tree of state -> action (None: step aside); `positions` are full-state indices."""
+    labels = Counter(label for _, label in rows)
+    majority = min(labels.items(), key=lambda kv: (-kv[1], kv[0] is None, str(kv[0])))[0]
+    acting = sum(1 for _, label in rows if label is not None)
+    if len(labels) == 1:
+        return Leaf(node_id, majority, len(rows), acting)
+    base = _entropy(labels)
+    best: tuple[float, int] | None = None
+    for k in range(len(positions)):
+        if k in used:
+            continue
+        groups: dict[Value, Counter[str | None]] = {}
+        for s, label in rows:
+            groups.setdefault(s[k], Counter())[label] += 1
+        if len(groups) < 2:
+            continue
+        gain = base - sum(sum(c.values()) / len(rows) * _entropy(c) for c in groups.values())
+        if best is None or gain > best[0] + 1e-12:
+            best = (gain, k)
+    if best is None:  # the same state twice with two labels cannot happen: states are distinct
+        return Leaf(node_id, majority, len(rows), acting)
+    k = best[1]
+    parts: dict[Value, list[tuple[ModelState, str | None]]] = {}
+    for row in rows:
+        parts.setdefault(row[0][k], []).append(row)
+    ordered = sorted(parts.items(), key=lambda kv: (isinstance(kv[0], str), str(kv[0])))
+    # The default (a value the tree never met) is the largest branch's subtree's majority.
+    branches = tuple(
+        (v, _fit(part, positions, names, f"{node_id}.{i}", used | {k})) for i, (v, part) in enumerate(ordered, 1)
+    )
+    default = Leaf(f"{node_id}.0", majority, len(rows), acting)
+    return Split(node_id, names[k], branches, default, len(rows))
+
+
+def _entropy(counts: Counter[str | None]) -> float:
+    import math
+
+    total = sum(counts.values())
+    return -sum(c / total * math.log2(c / total) for c in counts.values() if c)
+
+
+def _common(model: OutcomeModel, group: Sequence[ModelState], subgoal: Literal) -> Pattern:
+    """The literals every state of the group shares (the subgoal's own sensor included)."""
+    literals = []
+    for k, name in enumerate(model.names):
+        values = {s[k] for s in group}
+        if len(values) == 1:
+            literals.append(Literal(name, EQ, (next(iter(values)),)))
+    return Pattern(tuple(literals))
+
+
+def plan_policy(spec: Spec, records: Sequence[Record]) -> Policy:
+    """Learn the outcome model, plan on it and compile the policy into layers (see the module)."""
+    model = learn_model(spec, records)
+    states = _enumerate(model)
+    value, best, options = _values(model, states, spec.goal)
+    is_goal = [model.holds(spec.goal, s) for s in states]
+    solved = [i for i, s in enumerate(states) if not is_goal[i] and best[i] is not None and value[i] < DEAD_END / 2]
+    groups: dict[Literal, list[int]] = {}
+    for i in solved:
+        moves = next(m for a, m, _ in options[i] if a == best[i])
+        groups.setdefault(_subgoal(model, states[i], moves, states, value, value[i]), []).append(i)
+    ranked = sorted(groups.items(), key=lambda kv: (min(value[i] for i in kv[1]), str(kv[0])))
+    positions = model.positions
+    layers: list[Layer] = []
+    notes: list[tuple[str, str]] = []
+    action_of = {i: best[i] for i in solved}
+    for subgoal, members in ranked:
+        condition = _common(model, [states[i] for i in members], subgoal)
+        k = model.names.index(subgoal.sensor)
+        scope = [
+            i
+            for i, s in enumerate(states)
+            if not is_goal[i] and model.holds(condition, s) and not subgoal.holds(s[k])
+        ]
+        mine = set(members)
+        rows = [(states[i], action_of[i] if i in mine else None) for i in scope]
+        root = _fit(rows, positions, model.names, "1", frozenset())
+        name = f"achieve {subgoal}"
+        tree = Tree(str(subgoal), _to_full(root, model), len(rows), 1.0)
+        nearest = min(value[i] for i in members)
+        notes.append(
+            (name, f"policy: {len(members)} states, {nearest:.1f}-"
+             f"{max(value[i] for i in members):.1f} expected movements from the goal")
+        )
+        layers.append(Layer(len(layers), name, condition, subgoal, f"policy {subgoal}", tree=tree))
+    visited = {model.project(r.before) for r in records}
+    visited_states = [i for i, s in enumerate(states) if s in visited and not is_goal[i]]
+    solved_set = set(solved)
+    return Policy(
+        states=len(states),
+        goal_states=sum(is_goal),
+        solved=len(solved),
+        visited=len(visited_states),
+        visited_solved=sum(1 for i in visited_states if i in solved_set),
+        layers=tuple(layers),
+        notes=tuple(notes),
+    )
+
+
+def _to_full(node: Node, model: OutcomeModel) -> Node:
+    """Trees are fitted on model states and test sensors by name: nothing to remap."""
+    return node
