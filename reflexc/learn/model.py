@@ -19,7 +19,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Union
 
-from reflexc.ir import ANY, EQ, IN, UNCHANGED, Literal, Pattern, Record, Value
+from reflexc.ir import ANY, EQ, UNCHANGED, Pattern, Record, Value
 from reflexc.spec.model import HIGH, Spec
 
 # A model state: one value per modelled (non-history) sensor, in spec order.
@@ -37,13 +37,18 @@ MAX_OUTCOMES = 32
 @dataclass(frozen=True)
 class _Leaf:
     counts: tuple[tuple[Value, int], ...]
+    support: tuple[frozenset[Value], ...]  # per model sensor: the values its rows had
 
 
 @dataclass(frozen=True)
 class _Split:
     position: int  # in the model state
     branches: Mapping[Value, _Node]
-    default: _Node
+    default: _Leaf  # the node's own rows
+
+    @property
+    def support(self) -> tuple[frozenset[Value], ...]:
+        return self.default.support
 
 
 _Node = Union[_Leaf, _Split]
@@ -58,7 +63,8 @@ def _grow(rows: Sequence[tuple[ModelState, Value]], used: frozenset[int], min_ro
     """ID3 over (state, value after): multiway splits by information gain; a value seen in
     fewer than `min_rows` rows has no branch of its own (it takes the node's own counts)."""
     counts: Counter[Value] = Counter(after for _, after in rows)
-    leaf = _Leaf(tuple(sorted(counts.items(), key=lambda kv: str(kv[0]))))
+    support = tuple(frozenset(column) for column in zip(*(state for state, _ in rows)))
+    leaf = _Leaf(tuple(sorted(counts.items(), key=lambda kv: str(kv[0]))), support)
     if len(counts) < 2 or len(rows) < 2 * min_rows:
         return leaf
     base = _entropy(counts)
@@ -93,8 +99,14 @@ def _grow(rows: Sequence[tuple[ModelState, Value]], used: frozenset[int], min_ro
 
 
 def _counts(node: _Node, state: ModelState) -> tuple[tuple[Value, int], ...]:
+    """The counts of the deepest node on the state's path whose rows saw every value of the
+    state: below it, the rows all differ from the state somewhere, so what they show of their
+    own corner says nothing of this state's (the broader node speaks for it, as in back-off)."""
     while isinstance(node, _Split):
-        node = node.branches.get(state[node.position], node.default)
+        child = node.branches.get(state[node.position])
+        if child is None or any(v not in seen for v, seen in zip(state, child.support)):
+            return node.default.counts
+        node = child
     return node.counts
 
 
@@ -149,11 +161,14 @@ class OutcomeModel:
         forced = self._forced(action, state, name)
         if forced is not None:
             return [(forced, 1.0)]
-        counts = dict(_counts(self.trees[(action, i)], state)) if (action, i) in self.trees else {}
-        counts = {v: c for v, c in counts.items() if self._allowed(action, state, name, before, v)}
-        total = sum(counts.values()) + STAY_PRIOR
+        counts: dict[Value, float] = {before: STAY_PRIOR}
+        if (action, i) in self.trees:
+            for label, c in _counts(self.trees[(action, i)], state):
+                after = before if label == UNCHANGED else label
+                if self._allowed(action, state, name, before, after):
+                    counts[after] = counts.get(after, 0.0) + c
+        total = sum(counts.values())
         chances = {v: c / total for v, c in counts.items()}
-        chances[before] = chances.get(before, 0.0) + STAY_PRIOR / total
         return sorted(chances.items(), key=lambda kv: (-kv[1], str(kv[0])))
 
     def _forced(self, action: str, state: ModelState, name: str) -> Value | None:
@@ -214,14 +229,11 @@ def learn_model(spec: Spec, records: Sequence[Record]) -> OutcomeModel:
             continue
         states = [tuple(r.before[p] for p in positions) for r in rows]
         for i, p in enumerate(positions):
-            data = [(s, r.after[p]) for s, r in zip(states, rows)]
+            # The label is the change, not the value after: "unchanged" generalizes across the
+            # values before (a sensor the action never moves is one leaf, whatever its value).
+            data = [(s, UNCHANGED if r.after[p] == r.before[p] else r.after[p]) for s, r in zip(states, rows)]
             trees[(action, i)] = _grow(data, frozenset(), min_rows, settings.tree_min_gain)
     tries = {a: len(rs) for a, rs in sorted(by_action.items())}
     return OutcomeModel(spec, positions, domains, trees, tries)
 
 
-def literal_of(name: str, value: Value) -> Literal:
-    return Literal(name, EQ, (value,))
-
-
-__all__ = ["IN", "ModelState", "OutcomeModel", "learn_model", "literal_of"]

@@ -1,0 +1,108 @@
+"""The policy planner: the learned outcome model, value iteration on it, and the policy as layers."""
+
+from __future__ import annotations
+
+import random
+import types
+
+import pytest
+
+from reflexc.emit import emit_python
+from reflexc.ir import EQ, Literal, Pattern, Record
+from reflexc.learn.model import learn_model
+from reflexc.pipeline import compile_records
+from reflexc.plan.executor import Executor
+from reflexc.plan.policy import plan_policy
+from reflexc.spec.model import HIGH, Action, KnownTransition
+from tests.toy import step, toy_records, toy_spec
+
+
+def test_the_changed_sensors_own_value_is_a_condition_of_its_change() -> None:
+    # TL brings the angle to 0 from "+" and never from "-": a split on the angle itself.
+    model = learn_model(toy_spec(), toy_records(3000, seed=1))
+    from_plus = dict(model.outcomes("TL", (0, "+", "+")))
+    from_minus = dict(model.outcomes("TL", (0, "-", "+")))
+    assert from_plus[(0, "0", "+")] > 0.8
+    assert (0, "0", "+") not in from_minus and from_minus[(0, "-", "+")] > 0.95
+
+
+def test_a_state_outside_what_a_leaf_saw_is_predicted_by_the_broader_node() -> None:
+    # MF reaches distance 0 when the angle is 0 and nothing bumps; MF from a bumped robot was
+    # never logged with the angle at 0, so the bumped-and-aligned state backs off.
+    records = [r for r in toy_records(3000, seed=1) if not (r.action == "MF" and r.before[1:3] == (1, "0"))]
+    model = learn_model(toy_spec(), records)
+    bumped_aligned = dict(model.outcomes("MF", (1, "0", "+")))
+    bumped_off = dict(model.outcomes("MF", (1, "+", "+")))
+    assert bumped_off.get((1, "+", "0"), 0.0) == 0.0  # seen: a bumped robot does not move
+    assert bumped_aligned.get((1, "0", "0"), 0.0) > 0.0  # never seen: the broader node speaks
+
+
+def test_the_network_issues_the_policy_in_every_state_and_reaches_the_goal() -> None:
+    spec = toy_spec(planner="policy")
+    records = toy_records(3000, seed=1)
+    knowledge = compile_records(spec, records)
+    assert knowledge.policy is not None and knowledge.complete
+    assert knowledge.policy.solved == knowledge.policy.states - knowledge.policy.goal_states
+    executor = Executor(knowledge.network)
+    rng = random.Random(7)
+    solved = 0
+    for trial in range(200):
+        state: tuple = (0, rng.choice((0, 1)), rng.choice(("-", "0", "+")), "+")
+        for _ in range(30):
+            action = executor.decide_state(state).action
+            if action is None:
+                break
+            state = step(state, action, rng)
+        solved += state[3] == "0"
+    assert solved == 200
+
+
+def test_the_emitted_module_decides_as_the_executor_for_a_policy_network() -> None:
+    knowledge = compile_records(toy_spec(planner="policy"), toy_records(2000, seed=2))
+    module = types.ModuleType("policy_controller")
+    exec(compile(emit_python(knowledge.network), "controller.py", "exec"), module.__dict__)
+    executor = Executor(knowledge.network)
+    for bump in (0, 1):
+        for angle in (-0.5, 0.0, 0.5):
+            for distance in (0.2, 2.0):
+                readings = {"prev": 0, "bump": bump, "angle": angle, "distance": distance}
+                assert module.decide(readings) == executor.decide(readings)
+
+
+def test_a_high_level_action_acts_only_where_its_known_pre_holds() -> None:
+    # UNBUMP is known to clear the bump, and only when the robot is bumped.
+    base = toy_spec()
+    unbump = Action(
+        "UNBUMP",
+        HIGH,
+        transition=KnownTransition(
+            Pattern((Literal("bump", EQ, (1,)),)), Pattern((Literal("bump", EQ, (0,)),))
+        ),
+    )
+    spec = type(base)(**{**base.__dict__, "actions": base.actions + (unbump,)})
+    model = learn_model(spec, toy_records(2000, seed=1))
+    assert model.applicable("UNBUMP", (1, "+", "+")) and not model.applicable("UNBUMP", (0, "+", "+"))
+    assert dict(model.outcomes("UNBUMP", (1, "+", "+"))) == {(0, "+", "+"): 1.0}
+
+
+def test_same_records_same_policy_network() -> None:
+    records = toy_records(2000, seed=3)
+    a = compile_records(toy_spec(planner="policy"), records).network
+    b = compile_records(toy_spec(planner="policy"), list(records)).network
+    assert emit_python(a) == emit_python(b)
+
+
+def test_with_no_way_to_the_goal_the_policy_is_incomplete() -> None:
+    # Never driving forward, the data cannot show how the distance becomes 0.
+    records = [r for r in toy_records(2000, seed=1) if r.action != "MF"]
+    records = [Record(r.before, r.action, r.after, r.episode, r.step) for r in records]
+    knowledge = compile_records(toy_spec(planner="policy"), records)
+    assert knowledge.policy is not None and not knowledge.complete
+    assert knowledge.policy.solved == 0
+
+
+@pytest.mark.parametrize("planner", ["chain", "policy"])
+def test_both_planners_stand_side_by_side(planner: str) -> None:
+    knowledge = compile_records(toy_spec(planner=planner), toy_records(3000, seed=1))
+    assert knowledge.network.metadata["planner"] == planner
+    assert (knowledge.policy is not None) == (planner == "policy")
