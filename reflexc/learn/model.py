@@ -98,13 +98,17 @@ def _grow(rows: Sequence[tuple[ModelState, Value]], used: frozenset[int], min_ro
     return _Split(position, branches, leaf)
 
 
-def _counts(node: _Node, state: ModelState) -> tuple[tuple[Value, int], ...]:
+def _counts(node: _Node, state: ModelState, own: int) -> tuple[tuple[Value, int], ...]:
     """The counts of the deepest node on the state's path whose rows saw every value of the
     state: below it, the rows all differ from the state somewhere, so what they show of their
-    own corner says nothing of this state's (the broader node speaks for it, as in back-off)."""
+    own corner says nothing of this state's (the broader node speaks for it, as in back-off).
+    A split on the predicted sensor's own value (`own`) is always followed: a change is from
+    one value, and rows that started from another are no evidence of it."""
     while isinstance(node, _Split):
         child = node.branches.get(state[node.position])
-        if child is None or any(v not in seen for v, seen in zip(state, child.support)):
+        if child is None:
+            return node.default.counts
+        if node.position != own and any(v not in seen for v, seen in zip(state, child.support)):
             return node.default.counts
         node = child
     return node.counts
@@ -163,7 +167,7 @@ class OutcomeModel:
             return [(forced, 1.0)]
         counts: dict[Value, float] = {before: STAY_PRIOR}
         if (action, i) in self.trees:
-            for label, c in _counts(self.trees[(action, i)], state):
+            for label, c in _counts(self.trees[(action, i)], state, i):
                 after = before if label == UNCHANGED else label
                 if self._allowed(action, state, name, before, after):
                     counts[after] = counts.get(after, 0.0) + c
