@@ -17,6 +17,7 @@ docs/results.md.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -30,6 +31,7 @@ from reflexc.robots.collect import collect
 from reflexc.runs.curve import Score, eval_seeds, learned_score, qlearning_score, reference_scores
 from reflexc.runs.learn import learn
 from reflexc.spec import load_spec
+from reflexc.spec.model import Spec
 
 
 def _cell(score: Score) -> dict[str, Any]:
@@ -41,11 +43,19 @@ def _cell(score: Score) -> dict[str, Any]:
     }
 
 
+def with_planner(spec: Spec, planner: str | None) -> Spec:
+    """The spec with its `planner` parameter set (None: as the spec sets it)."""
+    if planner is None:
+        return spec
+    values = {**spec.parameters.values, "planner": planner}
+    return dataclasses.replace(spec, parameters=dataclasses.replace(spec.parameters, values=values))
+
+
 def run_seed(
-    spec_path: str, seed: int, sizes: list[int], learn_sizes: list[int], problems: int
+    spec_path: str, seed: int, sizes: list[int], learn_sizes: list[int], problems: int, planner: str | None = None
 ) -> dict[str, Any]:
     """Every row of one robot and one seed."""
-    spec = load_spec(spec_path)
+    spec = with_planner(load_spec(spec_path), planner)
     seeds = eval_seeds(seed, problems)
     row: dict[str, Any] = {"seed": seed, "compile": {}, "learn": {}, "complete": {}}
     start = time.perf_counter()
@@ -53,11 +63,11 @@ def run_seed(
     for n in sizes:
         knowledge = compile_raw(spec, raw[:n])
         row["compile"][str(n)] = _cell(learned_score(spec, knowledge, seeds))
-        row["complete"][f"compile {n}"] = knowledge.chain.complete
+        row["complete"][f"compile {n}"] = knowledge.complete
     for n in learn_sizes:
         _, knowledge, _ = learn(spec, n, seed, random_first=400, round_size=100, strategy="directed")
         row["learn"][str(n)] = _cell(learned_score(spec, knowledge, seeds))
-        row["complete"][f"learn {n}"] = knowledge.chain.complete
+        row["complete"][f"learn {n}"] = knowledge.complete
     random_score, scripted = reference_scores(spec, seed, problems)
     row["random"] = _cell(random_score)
     row["scripted"] = _cell(scripted)
@@ -76,12 +86,19 @@ def main() -> int:
     ap.add_argument("--problems", type=int, default=200)
     ap.add_argument("--jobs", type=int, default=1, help="processes, one (robot, seed) each")
     ap.add_argument("--json", help="merge the rows into this JSON file")
+    ap.add_argument(
+        "--planner",
+        choices=["chain", "policy"],
+        help="override the specs' planner; the rows are filed as 'ROBOT (planner P)'",
+    )
     args = ap.parse_args()
     tasks = [(robot, seed) for robot in args.robots for seed in args.seeds]
     results: dict[str, list[dict[str, Any]]] = {robot: [] for robot in args.robots}
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futures = {
-            pool.submit(run_seed, f"specs/{robot}.rfx", seed, args.sizes, args.learn_sizes, args.problems): (
+            pool.submit(
+                run_seed, f"specs/{robot}.rfx", seed, args.sizes, args.learn_sizes, args.problems, args.planner
+            ): (
                 robot,
                 seed,
             )
@@ -103,9 +120,13 @@ def main() -> int:
         path = Path(args.json)
         doc = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {"robots": {}}
         doc["problems"] = args.problems
-        doc["command"] = " ".join(["bench/robots_table.py", *sys.argv[1:]])
+        # One line per distinct run: robots (and planners) run apart each add theirs.
+        command = " ".join([".venv/bin/python bench/robots_table.py", *sys.argv[1:]])
+        lines = [line for line in str(doc.get("command", "")).split("\n") if line]
+        doc["command"] = "\n".join(lines if command in lines else [*lines, command])
         for robot, rows in results.items():
-            doc["robots"][robot] = {
+            key = robot if args.planner is None else f"{robot} (planner {args.planner})"
+            doc["robots"][key] = {
                 "compile": args.sizes,
                 "learn": args.learn_sizes,
                 "rows": sorted(rows, key=lambda r: r["seed"]),

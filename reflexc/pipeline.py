@@ -26,7 +26,7 @@ from reflexc.files import write_bytes_atomic, write_text_atomic
 from reflexc.ir import Network, Record
 from reflexc.learn.generalize import generalize
 from reflexc.logs.jsonl import RawTransition, ReadStats, load_records, quantize_transition
-from reflexc.plan.backward import Chain, backward_chain
+from reflexc.plan.backward import Chain, backward_chain, conflicts
 from reflexc.plan.network import Knowledge, assemble_network, chain_layers
 from reflexc.plan.policy import plan_policy
 from reflexc.plan.store import knowledge_to_json, network_from_dict
@@ -126,15 +126,22 @@ def compile_logs(
     compiled = run_compile(spec, records, clock=clock)
     # Verified here, once, not in run_compile: the learning loop compiles every round and
     # verifies only its final knowledge (verify_raw).
-    checked = verify(compiled.knowledge.network, records)
+    checked = verify_knowledge(spec, compiled.knowledge, records)
     clock.lap("verify", checked.states, "states")
     return Compiled(compiled.knowledge, tuple(clock.stages), read, checked)
 
 
-def verify_raw(knowledge: Knowledge, raw: Sequence[RawTransition]) -> Verification:
-    """verify() of the knowledge's network over raw transitions, quantized by its sensors."""
+def verify_knowledge(spec: Spec, knowledge: Knowledge, records: Sequence[Record]) -> Verification:
+    """verify() of the knowledge's network, over the whole state space too, with the chain's
+    conflicts when the chain's layers are the network's."""
+    clashes = conflicts(knowledge.chain.problems) if knowledge.policy is None else ()
+    return verify(knowledge.network, records, spec, clashes)
+
+
+def verify_raw(spec: Spec, knowledge: Knowledge, raw: Sequence[RawTransition]) -> Verification:
+    """verify_knowledge() over raw transitions, quantized by the network's sensors."""
     sensors = knowledge.network.sensors
-    return verify(knowledge.network, [quantize_transition(sensors, t) for t in raw])
+    return verify_knowledge(spec, knowledge, [quantize_transition(sensors, t) for t in raw])
 
 
 OUTPUTS = ("knowledge.json", "report.md", "controller.py", "domain.pddl")

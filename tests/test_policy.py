@@ -12,7 +12,6 @@ from reflexc.ir import EQ, Literal, Pattern, Record
 from reflexc.learn.model import learn_model
 from reflexc.pipeline import compile_records
 from reflexc.plan.executor import Executor
-from reflexc.plan.policy import plan_policy
 from reflexc.spec.model import HIGH, Action, KnownTransition
 from tests.toy import step, toy_records, toy_spec
 
@@ -46,7 +45,7 @@ def test_the_network_issues_the_policy_in_every_state_and_reaches_the_goal() -> 
     executor = Executor(knowledge.network)
     rng = random.Random(7)
     solved = 0
-    for trial in range(200):
+    for _ in range(200):
         state: tuple = (0, rng.choice((0, 1)), rng.choice(("-", "0", "+")), "+")
         for _ in range(30):
             action = executor.decide_state(state).action

@@ -96,6 +96,18 @@ def print_verification(verification: Verification) -> None:
                 f"actions {', '.join(trap.actions) or 'none'} (e.g. {state})"
             )
         )
+    if verification.model is not None:
+        console.print(Text("  " + verification.model.summary()))
+        for trap in verification.model.traps:
+            state = ", ".join(f"{name}={value}" for name, value in trap.example)
+            console.print(
+                Text(
+                    f"  under the model, a cycle of {trap.states} state(s) with no way to the goal: layers "
+                    f"{', '.join(trap.layers)}, actions {', '.join(trap.actions) or 'none'} (e.g. {state})"
+                )
+            )
+    for clash in verification.conflicts:
+        console.print(Text(f"  chain conflict: {clash}"))
 
 
 def check_verified(verification: Verification | None, strict: bool) -> None:
@@ -157,14 +169,18 @@ def cmd_compile(args: argparse.Namespace) -> int:
 
 def cmd_verify(args: argparse.Namespace) -> int:
     from reflexc.logs.jsonl import load_records
+    from reflexc.plan.backward import conflicts
     from reflexc.plan.verify import verify
 
     spec = load_spec(args.spec)
     directory = Path(args.dir)
-    _, network = read_knowledge(directory)
+    doc, network = read_knowledge(directory)
     logs = list(args.logs or [directory / "transitions.jsonl"])
     records, _ = load_records(logs, spec)
-    verification = verify(network, records)
+    chain = doc.get("chain") if isinstance(doc, dict) else None
+    problems = chain.get("problems", []) if isinstance(chain, dict) else []
+    clashes = conflicts(problems) if network.metadata.get("planner", "chain") == "chain" else ()
+    verification = verify(network, records, spec, clashes)
     print_verification(verification)
     check_verified(verification, args.strict)
     return 0

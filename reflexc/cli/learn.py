@@ -109,7 +109,7 @@ def learn_into(spec: Spec, args: argparse.Namespace, out_dir: Path) -> Knowledge
             highlight=False,
             markup=False,
         )
-    verification = verify_raw(knowledge, raw)
+    verification = verify_raw(spec, knowledge, raw)
     write_compiled(spec, knowledge, out_dir, verification)
     if points:
         _write_loop_curve(

@@ -85,4 +85,14 @@ def report_markdown(k: Knowledge, verification: Verification | None = None) -> s
                 f"- a cycle of {trap.states} state{'s' * (trap.states != 1)} with no way to the goal: layers "
                 f"{', '.join(trap.layers)}, actions {', '.join(trap.actions) or 'none'} (one of its states: {state})"
             )
+        if verification.model is not None:
+            lines.append(f"- {verification.model.summary()}")
+            for trap in verification.model.traps:
+                state = ", ".join(f"{name}={value}" for name, value in trap.example)
+                lines.append(
+                    f"- under the model, a cycle of {trap.states} state{'s' * (trap.states != 1)} with no way to "
+                    f"the goal: layers {', '.join(trap.layers)}, actions {', '.join(trap.actions) or 'none'} "
+                    f"(one of its states: {state})"
+                )
+        lines += [f"- chain conflict: {clash}" for clash in verification.conflicts]
     return "\n".join(lines) + "\n"

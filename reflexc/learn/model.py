@@ -8,7 +8,8 @@ cannot. The designer's knowledge is laid over what was learned: a high-level act
 only where its known `pre` holds and sets what its `post` names; a given "achieves" is the
 only way its action makes its effect; a given invariant holds after every movement.
 
-History sensors are left out: they record the last movement and never decide one.
+History sensors are left out unless asked for: they record the last movement and never
+decide one in a policy.
 """
 
 from __future__ import annotations
@@ -32,6 +33,11 @@ STAY_PRIOR = 1.0
 MIN_OUTCOME = 1e-3
 # The most outcomes one prediction keeps.
 MAX_OUTCOMES = 32
+# From a state the data left by this action, the seen outcomes (jointly: the sensors that
+# change together) count as they were seen, and the per-sensor trees as this many movements
+# more: the trees take sensors as independent, which a grasp that also switches the target
+# is not, and they speak alone only for what the data never tried.
+TREE_WEIGHT = 2.0
 
 
 @dataclass(frozen=True)
@@ -59,7 +65,9 @@ def _entropy(counts: Counter[Value]) -> float:
     return -sum(c / total * math.log2(c / total) for c in counts.values() if c)
 
 
-def _grow(rows: Sequence[tuple[ModelState, Value]], used: frozenset[int], min_rows: int, min_gain: float) -> _Node:
+def _grow(
+    rows: Sequence[tuple[ModelState, Value]], used: frozenset[int], min_rows: int, min_gain: float
+) -> _Node:
     """ID3 over (state, value after): multiway splits by information gain; a value seen in
     fewer than `min_rows` rows has no branch of its own (it takes the node's own counts)."""
     counts: Counter[Value] = Counter(after for _, after in rows)
@@ -123,6 +131,7 @@ class OutcomeModel:
     domains: tuple[tuple[Value, ...], ...]
     trees: Mapping[tuple[str, int], _Node]
     tries: Mapping[str, int]  # records of each action
+    seen: Mapping[tuple[ModelState, str], Mapping[ModelState, int]]  # (state, action) -> states after
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -143,12 +152,42 @@ class OutcomeModel:
         return self.holds(spec_action.transition.pre, state)
 
     def outcomes(self, action: str, state: ModelState) -> tuple[tuple[ModelState, float], ...]:
-        """The states a movement of `action` from `state` may end in, with their chances
-        (sensors taken as independent given the state before; the likeliest first)."""
+        """The states a movement of `action` from `state` may end in, with their chances, the
+        likeliest first: what the data saw from this state, blended with the trees' guess."""
+        guess = self._factored(action, state)
+        seen = self.seen.get((state, action))
+        if not seen:
+            return guess
+        n = sum(seen.values())
+        merged: dict[ModelState, float] = {}
+        for after, p in guess:
+            merged[after] = TREE_WEIGHT * p / (n + TREE_WEIGHT)
+        for after, c in seen.items():
+            after = self._designed(action, state, after)
+            merged[after] = merged.get(after, 0.0) + c / (n + TREE_WEIGHT)
+        ranked = sorted(merged.items(), key=lambda kv: (-kv[1], tuple(map(str, kv[0]))))
+        return tuple(ranked)
+
+    def _designed(self, action: str, state: ModelState, after: ModelState) -> ModelState:
+        """A seen outcome as the designer's knowledge has it: forced values set, changes it
+        rules out undone, invariants made to hold."""
+        out = list(after)
+        for i, name in enumerate(self.names):
+            forced = self._forced(action, state, name)
+            if forced is not None:
+                out[i] = forced
+            elif not self._allowed(action, state, name, state[i], out[i]):
+                out[i] = state[i]
+        return self._invariants(tuple(out))
+
+    def _factored(self, action: str, state: ModelState) -> tuple[tuple[ModelState, float], ...]:
+        """The trees' guess: sensors taken as independent given the state before."""
         per_sensor = [self._sensor_outcome(action, state, i) for i in range(len(self.positions))]
         joint: list[tuple[tuple[Value, ...], float]] = [((), 1.0)]
         for choices in per_sensor:
-            joint = [(prefix + (v,), p * q) for prefix, p in joint for v, q in choices if p * q >= MIN_OUTCOME]
+            joint = [
+                (prefix + (v,), p * q) for prefix, p in joint for v, q in choices if p * q >= MIN_OUTCOME
+            ]
             joint.sort(key=lambda kv: -kv[1])
             del joint[MAX_OUTCOMES:]
         merged: dict[ModelState, float] = {}
@@ -217,9 +256,10 @@ class OutcomeModel:
         return tuple(out)
 
 
-def learn_model(spec: Spec, records: Sequence[Record]) -> OutcomeModel:
-    """One tree per (action, modelled sensor) over the records of that action."""
-    positions = tuple(i for i, s in enumerate(spec.sensors) if not s.history)
+def learn_model(spec: Spec, records: Sequence[Record], history: bool = False) -> OutcomeModel:
+    """One tree per (action, modelled sensor) over the records of that action; with `history`,
+    the history sensors are modelled too (verify runs the whole network, whose trees may test them)."""
+    positions = tuple(i for i, s in enumerate(spec.sensors) if history or not s.history)
     domains = tuple(spec.sensors[i].domain for i in positions)
     by_action: dict[str, list[Record]] = {}
     for r in records:
@@ -238,6 +278,10 @@ def learn_model(spec: Spec, records: Sequence[Record]) -> OutcomeModel:
             data = [(s, UNCHANGED if r.after[p] == r.before[p] else r.after[p]) for s, r in zip(states, rows)]
             trees[(action, i)] = _grow(data, frozenset(), min_rows, settings.tree_min_gain)
     tries = {a: len(rs) for a, rs in sorted(by_action.items())}
-    return OutcomeModel(spec, positions, domains, trees, tries)
-
-
+    seen: dict[tuple[ModelState, str], dict[ModelState, int]] = {}
+    for r in records:
+        key = (tuple(r.before[p] for p in positions), r.action)
+        after = tuple(r.after[p] for p in positions)
+        outcomes = seen.setdefault(key, {})
+        outcomes[after] = outcomes.get(after, 0) + 1
+    return OutcomeModel(spec, positions, domains, trees, tries, seen)

@@ -38,6 +38,12 @@ class Chain:
         return not self.missing
 
 
+def conflicts(problems: Sequence[str]) -> tuple[str, ...]:
+    """The chain problems that leave its layers working against each other: a sensor needed
+    one way and the other, or a layer that undoes what a layer above it needs."""
+    return tuple(p for p in problems if p.startswith("self-defeating") or "a layer above needs" in p)
+
+
 def achieves(op: Operator, lit: Literal) -> bool:
     if op.effect.sensor != lit.sensor or op.effect.op != EQ:
         return False

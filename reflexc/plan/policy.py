@@ -17,6 +17,7 @@ explanations, and reproduces the policy on every state.
 from __future__ import annotations
 
 import itertools
+import math
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -61,7 +62,7 @@ def _enumerate(model: OutcomeModel) -> list[ModelState]:
     if size > MAX_STATES:
         raise ReflexcError(
             f"planner 'policy': {size} quantized states is more than {MAX_STATES}; "
-            f"use planner = \"chain\" or coarser sensors"
+            f'use planner = "chain" or coarser sensors'
         )
     return [tuple(s) for s in itertools.product(*model.domains)]
 
@@ -83,14 +84,14 @@ def _values(
                 if not model.applicable(action, s):
                     continue
                 stay = 0.0
-                moves: list[tuple[int, float]] = []
+                changes: list[tuple[int, float]] = []
                 for after, p in model.outcomes(action, s):
                     if after == s:
                         stay += p
                     else:
-                        moves.append((index[after], p))
-                if moves and stay < 1.0 - 1e-9:
-                    row.append((action, tuple(moves), stay))
+                        changes.append((index[after], p))
+                if changes and stay < 1.0 - 1e-9:
+                    row.append((action, tuple(changes), stay))
         options.append(row)
     value = [0.0 if g else DEAD_END for g in is_goal]
     best: list[str | None] = [None] * len(states)
@@ -103,7 +104,7 @@ def _values(
                 continue
             q_best, a_best = value[i], best[i]
             for action, moves, stay in options[i]:
-                q = (1.0 + sum(p * min(value[j], DEAD_END) for j, p in moves) + stay * 0.0) / (1.0 - stay)
+                q = (1.0 + sum(p * value[j] for j, p in moves)) / (1.0 - stay)
                 if q < q_best - 1e-12:
                     q_best, a_best = q, action
             if q_best < value[i]:
@@ -123,27 +124,34 @@ def _designer_acts(model: OutcomeModel, action: str) -> bool:
 
 
 def _subgoal(
-    model: OutcomeModel, state: ModelState, moves: tuple[tuple[int, float], ...], states: Sequence[ModelState],
-    value: Sequence[float], here: float,
+    model: OutcomeModel,
+    state: ModelState,
+    moves: tuple[tuple[int, float], ...],
+    states: Sequence[ModelState],
+    value: Sequence[float],
+    here: float,
 ) -> Literal:
     """The change the chosen action is meant to make: the likeliest changed sensor value among
     the outcomes that bring the goal nearer (ties: spec order)."""
-    mass: Counter[tuple[int, Value]] = Counter()
+    mass: dict[tuple[int, Value], float] = {}
     for j, p in moves:
         after = states[j]
         weight = p if value[j] < here else p * 1e-6
         for k, (a, b) in enumerate(zip(state, after)):
             if a != b:
-                mass[(k, b)] += weight
+                mass[(k, b)] = mass.get((k, b), 0.0) + weight
     (k, v), _ = min(mass.items(), key=lambda kv: (-kv[1], kv[0][0], str(kv[0][1])))
     return Literal(model.names[k], EQ, (v,))
 
 
 def _fit(
-    rows: Sequence[tuple[ModelState, str | None]], positions: Sequence[int], names: Sequence[str], node_id: str,
+    rows: Sequence[tuple[ModelState, str | None]],
+    names: Sequence[str],
+    node_id: str,
     used: frozenset[int],
 ) -> Node:
-    """An exact ID3 tree of state -> action (None: step aside); `positions` are full-state indices."""
+    """An exact ID3 tree of model state -> action (None: step aside); splits name the sensor, so
+    the tree reads a full state as well."""
     labels = Counter(label for _, label in rows)
     majority = min(labels.items(), key=lambda kv: (-kv[1], kv[0] is None, str(kv[0])))[0]
     acting = sum(1 for _, label in rows if label is not None)
@@ -151,7 +159,7 @@ def _fit(
         return Leaf(node_id, majority, len(rows), acting)
     base = _entropy(labels)
     best: tuple[float, int] | None = None
-    for k in range(len(positions)):
+    for k in range(len(names)):
         if k in used:
             continue
         groups: dict[Value, Counter[str | None]] = {}
@@ -169,23 +177,20 @@ def _fit(
     for row in rows:
         parts.setdefault(row[0][k], []).append(row)
     ordered = sorted(parts.items(), key=lambda kv: (isinstance(kv[0], str), str(kv[0])))
-    # The default (a value the tree never met) is the largest branch's subtree's majority.
     branches = tuple(
-        (v, _fit(part, positions, names, f"{node_id}.{i}", used | {k})) for i, (v, part) in enumerate(ordered, 1)
+        (v, _fit(part, names, f"{node_id}.{i}", used | {k})) for i, (v, part) in enumerate(ordered, 1)
     )
-    default = Leaf(f"{node_id}.0", majority, len(rows), acting)
+    default = Leaf(f"{node_id}.0", majority, len(rows), acting)  # a value the tree never met: the majority
     return Split(node_id, names[k], branches, default, len(rows))
 
 
 def _entropy(counts: Counter[str | None]) -> float:
-    import math
-
     total = sum(counts.values())
     return -sum(c / total * math.log2(c / total) for c in counts.values() if c)
 
 
-def _common(model: OutcomeModel, group: Sequence[ModelState], subgoal: Literal) -> Pattern:
-    """The literals every state of the group shares (the subgoal's own sensor included)."""
+def _common(model: OutcomeModel, group: Sequence[ModelState]) -> Pattern:
+    """The literals every state of the group shares (the subgoal's own sensor's value included)."""
     literals = []
     for k, name in enumerate(model.names):
         values = {s[k] for s in group}
@@ -200,18 +205,19 @@ def plan_policy(spec: Spec, records: Sequence[Record]) -> Policy:
     states = _enumerate(model)
     value, best, options = _values(model, states, spec.goal)
     is_goal = [model.holds(spec.goal, s) for s in states]
-    solved = [i for i, s in enumerate(states) if not is_goal[i] and best[i] is not None and value[i] < DEAD_END / 2]
+    solved = [
+        i for i, s in enumerate(states) if not is_goal[i] and best[i] is not None and value[i] < DEAD_END / 2
+    ]
     groups: dict[Literal, list[int]] = {}
     for i in solved:
         moves = next(m for a, m, _ in options[i] if a == best[i])
         groups.setdefault(_subgoal(model, states[i], moves, states, value, value[i]), []).append(i)
     ranked = sorted(groups.items(), key=lambda kv: (min(value[i] for i in kv[1]), str(kv[0])))
-    positions = model.positions
     layers: list[Layer] = []
     notes: list[tuple[str, str]] = []
     action_of = {i: best[i] for i in solved}
     for subgoal, members in ranked:
-        condition = _common(model, [states[i] for i in members], subgoal)
+        condition = _common(model, [states[i] for i in members])
         k = model.names.index(subgoal.sensor)
         scope = [
             i
@@ -220,13 +226,16 @@ def plan_policy(spec: Spec, records: Sequence[Record]) -> Policy:
         ]
         mine = set(members)
         rows = [(states[i], action_of[i] if i in mine else None) for i in scope]
-        root = _fit(rows, positions, model.names, "1", frozenset())
+        root = _fit(rows, model.names, "1", frozenset())
         name = f"achieve {subgoal}"
-        tree = Tree(str(subgoal), _to_full(root, model), len(rows), 1.0)
+        tree = Tree(str(subgoal), root, len(rows), 1.0)
         nearest = min(value[i] for i in members)
         notes.append(
-            (name, f"policy: {len(members)} states, {nearest:.1f}-"
-             f"{max(value[i] for i in members):.1f} expected movements from the goal")
+            (
+                name,
+                f"policy: {len(members)} states, {nearest:.1f}-"
+                f"{max(value[i] for i in members):.1f} expected movements from the goal",
+            )
         )
         layers.append(Layer(len(layers), name, condition, subgoal, f"policy {subgoal}", tree=tree))
     visited = {model.project(r.before) for r in records}
@@ -241,8 +250,3 @@ def plan_policy(spec: Spec, records: Sequence[Record]) -> Policy:
         layers=tuple(layers),
         notes=tuple(notes),
     )
-
-
-def _to_full(node: Node, model: OutcomeModel) -> Node:
-    """Trees are fitted on model states and test sensors by name: nothing to remap."""
-    return node

@@ -121,6 +121,14 @@ def knowledge_to_json(k: Knowledge) -> str:
         },
         "network": network_to_dict(k.network),
     }
+    if k.policy is not None:
+        doc["policy"] = {
+            "states": k.policy.states,
+            "goal_states": k.policy.goal_states,
+            "solved": k.policy.solved,
+            "visited": k.policy.visited,
+            "visited_solved": k.policy.visited_solved,
+        }
     return json.dumps(doc, indent=1, sort_keys=True) + "\n"
 
 

@@ -13,17 +13,39 @@ never reaches), and the states it leads to are followed. Reported:
   model says nothing; they count neither way);
 - dead ends: states where no layer is active and there is no fallback;
 - layers never active in any state the data visited.
+
+Given the spec, it also runs the network over the whole quantized state space (the product
+of the sensors' domains) through the learned outcome model (reflexc.learn.model: what the
+data show, generalized, with the designer's known transitions and givens over it), which
+sees the designer-given movements the data never showed: the share of all states from
+which the goal can be reached; cycles with no way out among the states the robot can get
+into from those the data visited; layers never active anywhere. And it lists the chain's
+opposite or self-defeating subgoals, which the report used to be alone to mention.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import itertools
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import networkx as nx
 
 from reflexc.ir import Network, Record, State
+from reflexc.learn.model import learn_model
 from reflexc.plan.executor import Executor
+from reflexc.spec.model import Spec
+
+# An outcome the model gives at least this chance is an edge of the followed graph; rarer ones
+# count as not reaching the goal (the trees' guess leaks a little chance everywhere, and a
+# cycle that leaks out by a few percent a turn is still a cycle the robot circles).
+MIN_EDGE = 0.1
+# A state reaches the goal when following the network gets there with at least this chance
+# within HORIZON movements under the model (a cycle it is likely to circle is a trap).
+REACH_CHANCE = 0.5
+HORIZON = 200
+# The most quantized states the whole-space check runs over.
+MAX_STATES = 200_000
 
 
 @dataclass(frozen=True)
@@ -37,6 +59,38 @@ class Trap:
 
 
 @dataclass(frozen=True)
+class ModelCheck:
+    """The network over the whole quantized state space, through the learned outcome model."""
+
+    states: int  # non-goal states of the whole space
+    reach: int  # ... from which the network reaches the goal with at least REACH_CHANCE
+    entered: int  # non-goal states the robot can get into from those the data visited
+    entered_reach: int  # ... from which the goal can be reached
+    dead_ends: int  # non-goal states where the network has no action
+    traps: tuple[Trap, ...]  # among the states entered
+    never_active: tuple[str, ...]  # layers active in no state at all
+
+    @property
+    def share(self) -> float:
+        return self.reach / self.states if self.states else 1.0
+
+    def summary(self) -> str:
+        text = (
+            f"over all {self.states} non-goal quantized states, under the learned outcome model, the network "
+            f"reaches the goal from {self.reach} ({self.share:.0%}); from {self.entered_reach} of the "
+            f"{self.entered} it can get into from visited states"
+        )
+        parts = []
+        if self.traps:
+            parts.append(f"{len(self.traps)} cycle{'s' * (len(self.traps) != 1)} with no way out")
+        if self.dead_ends:
+            parts.append(f"{self.dead_ends} states where it has no action")
+        if self.never_active:
+            parts.append(f"layers never active in any state: {', '.join(self.never_active)}")
+        return text + ("; " + "; ".join(parts) if parts else "")
+
+
+@dataclass(frozen=True)
 class Verification:
     states: int  # states the data visited that are not the goal
     reach: int  # ... from which the goal can be reached
@@ -44,6 +98,8 @@ class Verification:
     dead_ends: int  # ... where the network has no action
     traps: tuple[Trap, ...]
     never_active: tuple[str, ...]
+    model: ModelCheck | None = None  # with the spec: the whole state space, by the learned model
+    conflicts: tuple[str, ...] = ()  # the chain's opposite or self-defeating subgoals
 
     @property
     def share(self) -> float:
@@ -51,7 +107,8 @@ class Verification:
 
     @property
     def problems(self) -> bool:
-        return bool(self.traps or self.never_active or self.dead_ends)
+        model_traps = self.model is not None and bool(self.model.traps)
+        return bool(self.traps or self.never_active or self.dead_ends or model_traps or self.conflicts)
 
     def summary(self) -> str:
         text = (
@@ -70,8 +127,11 @@ class Verification:
         return text + ("; " + "; ".join(parts) if parts else "")
 
 
-def verify(network: Network, records: Sequence[Record]) -> Verification:
-    """The network run over every state of `records` through the outcomes seen in them."""
+def verify(
+    network: Network, records: Sequence[Record], spec: Spec | None = None, conflicts: Sequence[str] = ()
+) -> Verification:
+    """The network run over every state of `records` through the outcomes seen in them; with
+    the spec, also over the whole state space through the learned outcome model."""
     executor = Executor(network)
     seen: dict[tuple[State, str], set[State]] = {}
     states: set[State] = set()
@@ -106,8 +166,34 @@ def verify(network: Network, records: Sequence[Record]) -> Verification:
     for g in goal:
         if g in graph:  # a goal state some movement was seen to end in
             reach |= nx.ancestors(graph, g)
+    traps = _traps(graph, set(graph.nodes), reach, network, active, chosen)
+    used = set(active.values())
+    never = tuple(layer.name for layer in network.layers if layer.name not in used)
+    non_goal = [s for s in ordered if s not in goal]
+    model = None if spec is None else check_model(network, records, spec)
+    return Verification(
+        len(non_goal),
+        sum(s in reach for s in non_goal),
+        untried,
+        dead,
+        tuple(traps),
+        never,
+        model,
+        tuple(conflicts),
+    )
+
+
+def _traps(
+    graph: nx.DiGraph,
+    keep: set[State],
+    reach: set[State],
+    network: Network,
+    active: dict[State, str],
+    chosen: dict[State, str],
+) -> list[Trap]:
+    """The cycles among `keep` with no way to the goal, largest first."""
+    stuck = graph.subgraph([s for s in keep if s not in reach])
     traps = []
-    stuck = graph.subgraph([s for s in graph.nodes if s not in reach])
     for component in sorted(
         nx.strongly_connected_components(stuck), key=lambda c: (-len(c), sorted(map(str, c)))
     ):
@@ -122,7 +208,77 @@ def verify(network: Network, records: Sequence[Record]) -> Verification:
                 tuple((sensor.name, value) for sensor, value in zip(network.sensors, members[0])),
             )
         )
+    return traps
+
+
+def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[State]) -> dict[State, float]:
+    """Per state, the chance that following the network reaches the goal within HORIZON
+    movements under the model (the goal's states: 1)."""
+    chance = {s: 0.0 for s in moves}
+    for _ in range(HORIZON):
+        delta = 0.0
+        new = {}
+        for s, outcomes in moves.items():
+            c = sum(
+                p * (1.0 if after in goal else chance.get(after, 0.0)) for after, p in outcomes if p >= MIN_EDGE
+            )
+            new[s] = c
+            delta = max(delta, c - chance[s])
+        chance = new
+        if delta < 1e-6:
+            break
+    return chance
+
+
+def check_model(network: Network, records: Sequence[Record], spec: Spec) -> ModelCheck | None:
+    """The network over every quantized state through the learned outcome model (None: the
+    space has more than MAX_STATES states)."""
+    model = learn_model(spec, records, history=True)
+    size = 1
+    for domain in model.domains:
+        size *= len(domain)
+    if size > MAX_STATES:
+        return None
+    executor = Executor(network)
+    graph: nx.DiGraph = nx.DiGraph()
+    goal: set[State] = set()
+    active: dict[State, str] = {}
+    chosen: dict[State, str] = {}
+    moves: dict[State, tuple[tuple[State, float], ...]] = {}
+    dead = 0
+    for state in itertools.product(*model.domains):
+        decision = executor.decide_state(state)
+        if decision.goal_reached:
+            goal.add(state)
+            continue
+        graph.add_node(state)
+        active[state] = decision.layer or "(none)"
+        if decision.action is None:
+            dead += 1
+            continue
+        chosen[state] = decision.action
+        moves[state] = model.outcomes(decision.action, state)
+        for after, p in moves[state]:
+            if p >= MIN_EDGE:
+                graph.add_edge(state, after)
+    chance = _chances(moves, goal)
+    reach = goal | {s for s, c in chance.items() if c >= REACH_CHANCE}
+    visited = {r.before for r in records} | {r.after for r in records}
+    entered: set[State] = set()
+    for s in visited:
+        if s in graph and s not in entered:
+            entered |= {s} | nx.descendants(graph, s)
+    entered -= goal
+    non_goal = [s for s in graph.nodes if s not in goal]
+    traps = _traps(graph, entered, reach, network, active, chosen)
     used = set(active.values())
     never = tuple(layer.name for layer in network.layers if layer.name not in used)
-    non_goal = [s for s in ordered if s not in goal]
-    return Verification(len(non_goal), sum(s in reach for s in non_goal), untried, dead, tuple(traps), never)
+    return ModelCheck(
+        len(non_goal),
+        sum(s in reach for s in non_goal),
+        len(entered),
+        sum(s in reach for s in entered),
+        dead,
+        tuple(traps),
+        never,
+    )
