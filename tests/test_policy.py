@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import random
 import types
 
@@ -105,3 +106,28 @@ def test_both_planners_stand_side_by_side(planner: str) -> None:
     knowledge = compile_records(toy_spec(planner=planner), toy_records(3000, seed=1))
     assert knowledge.network.metadata["planner"] == planner
     assert (knowledge.policy is not None) == (planner == "policy")
+
+
+def test_on_the_gripper_verify_flags_the_chain_and_the_policy_solves_it() -> None:
+    # The gripper needs the jaw open to grasp and closed to carry, the lift down, up and down
+    # again: no one condition per layer serves, and the chain's network circles CLOSE/OPEN.
+    from reflexc.pipeline import compile_raw, verify_raw
+    from reflexc.robots.collect import collect
+    from reflexc.runs.curve import eval_seeds, learned_score
+    from reflexc.spec import load_spec
+
+    spec = load_spec("specs/gripper.rfx")
+    raw = list(collect(spec, 3000, 1))
+    chain_spec = dataclasses.replace(
+        spec, parameters=dataclasses.replace(spec.parameters, values={**spec.parameters.values, "planner": "chain"})
+    )
+    chain = compile_raw(chain_spec, raw)
+    checked = verify_raw(chain_spec, chain, raw)
+    assert checked.model is not None and checked.model.traps and checked.conflicts
+    policy = compile_raw(spec, raw)
+    assert policy.policy is not None
+    checked = verify_raw(spec, policy, raw)
+    assert checked.model is not None and checked.model.entered_reach >= 0.9 * checked.model.entered
+    seeds = eval_seeds(1, 40)
+    assert learned_score(chain_spec, chain, seeds).solved == 0
+    assert learned_score(spec, policy, seeds).solved >= 38

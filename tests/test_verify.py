@@ -67,3 +67,22 @@ def test_verify_and_strict_compile_on_the_command_line(tmp_path: Path) -> None:
     assert "## Verification" in report and "the network reaches the goal" in report
     done = reflexc("verify", spec, str(out))
     assert done.returncode == 0 and "verify: from" in done.stderr
+
+
+def test_over_the_whole_state_space_the_model_sees_the_toy_network_reach_the_goal() -> None:
+    spec = toy_spec()
+    records = toy_records(2000, 1)
+    model = verify(compile_records(spec, records).network, records, spec).model
+    assert model is not None
+    assert model.states == 5 * 2 * 3 * 1  # every prev, bump and angle with the distance not yet 0
+    assert model.reach == model.states and model.entered_reach == model.entered > 0
+    assert not model.traps
+
+
+def test_under_the_model_a_network_that_only_turns_circles_everywhere() -> None:
+    spec = toy_spec()
+    records = toy_records(2000, 1)
+    checked = verify(_turner(compile_records(spec, records).network, "TL"), records, spec)
+    assert checked.model is not None and checked.model.reach == 0 and checked.model.traps
+    assert checked.model.traps[0].actions == ("TL",) and checked.problems
+    assert "under the learned outcome model" in checked.model.summary()

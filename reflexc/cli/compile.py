@@ -85,6 +85,9 @@ def write_compiled(
         print_verification(verification)
 
 
+SHOWN_TRAPS = 3  # the model's cycles printed on the console; report.md lists all
+
+
 def print_verification(verification: Verification) -> None:
     style = "yellow" if verification.problems else "green"
     console.print(Text("verify: " + verification.summary(), style=style))
@@ -98,12 +101,19 @@ def print_verification(verification: Verification) -> None:
         )
     if verification.model is not None:
         console.print(Text("  " + verification.model.summary()))
-        for trap in verification.model.traps:
+        shown = verification.model.traps[:SHOWN_TRAPS]
+        for trap in shown:
             state = ", ".join(f"{name}={value}" for name, value in trap.example)
             console.print(
                 Text(
                     f"  under the model, a cycle of {trap.states} state(s) with no way to the goal: layers "
                     f"{', '.join(trap.layers)}, actions {', '.join(trap.actions) or 'none'} (e.g. {state})"
+                )
+            )
+        if len(verification.model.traps) > len(shown):
+            console.print(
+                Text(
+                    f"  ... and {len(verification.model.traps) - len(shown)} more such cycles (report.md lists them)"
                 )
             )
     for clash in verification.conflicts:

@@ -26,12 +26,13 @@ opposite or self-defeating subgoals, which the report used to be alone to mentio
 from __future__ import annotations
 
 import itertools
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import networkx as nx
 
-from reflexc.ir import Network, Record, State
+from reflexc.ir import Network, Record, State, Value
 from reflexc.learn.model import learn_model
 from reflexc.plan.executor import Executor
 from reflexc.spec.model import Spec
@@ -220,7 +221,9 @@ def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[S
         new = {}
         for s, outcomes in moves.items():
             c = sum(
-                p * (1.0 if after in goal else chance.get(after, 0.0)) for after, p in outcomes if p >= MIN_EDGE
+                p * (1.0 if after in goal else chance.get(after, 0.0))
+                for after, p in outcomes
+                if p >= MIN_EDGE
             )
             new[s] = c
             delta = max(delta, c - chance[s])
@@ -233,12 +236,28 @@ def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[S
 def check_model(network: Network, records: Sequence[Record], spec: Spec) -> ModelCheck | None:
     """The network over every quantized state through the learned outcome model (None: the
     space has more than MAX_STATES states)."""
-    model = learn_model(spec, records, history=True)
+    model = learn_model(spec, records)
+    domains = [sensor.domain for sensor in network.sensors]
     size = 1
-    for domain in model.domains:
+    for domain in domains:
         size *= len(domain)
     if size > MAX_STATES:
         return None
+    # A history sensor records the last movement: after an action, the value it was seen to
+    # take after that action most often (the model leaves history sensors out).
+    history = [i for i, sensor in enumerate(network.sensors) if sensor.history]
+    after_history: dict[str, tuple[Value, ...]] = {}
+    for action in network.actions:
+        seen = [tuple(r.after[i] for i in history) for r in records if r.action == action]
+        common = min(Counter(seen).items(), key=lambda kv: (-kv[1], str(kv[0])))[0] if seen else None
+        after_history[action] = common if common is not None else tuple(domains[i][0] for i in history)
+
+    def full(action: str, after: tuple[Value, ...]) -> State:
+        out = list(after)
+        for i, value in zip(history, after_history[action]):
+            out.insert(i, value)
+        return tuple(out)
+
     executor = Executor(network)
     graph: nx.DiGraph = nx.DiGraph()
     goal: set[State] = set()
@@ -246,7 +265,7 @@ def check_model(network: Network, records: Sequence[Record], spec: Spec) -> Mode
     chosen: dict[State, str] = {}
     moves: dict[State, tuple[tuple[State, float], ...]] = {}
     dead = 0
-    for state in itertools.product(*model.domains):
+    for state in itertools.product(*domains):
         decision = executor.decide_state(state)
         if decision.goal_reached:
             goal.add(state)
@@ -257,7 +276,10 @@ def check_model(network: Network, records: Sequence[Record], spec: Spec) -> Mode
             dead += 1
             continue
         chosen[state] = decision.action
-        moves[state] = model.outcomes(decision.action, state)
+        action = decision.action
+        moves[state] = tuple(
+            (full(action, after), p) for after, p in model.outcomes(action, model.project(state))
+        )
         for after, p in moves[state]:
             if p >= MIN_EDGE:
                 graph.add_edge(state, after)
