@@ -119,7 +119,10 @@ def test_on_the_gripper_verify_flags_the_chain_and_the_policy_solves_it() -> Non
     spec = load_spec("specs/gripper.rfx")
     raw = list(collect(spec, 3000, 1))
     chain_spec = dataclasses.replace(
-        spec, parameters=dataclasses.replace(spec.parameters, values={**spec.parameters.values, "planner": "chain"})
+        spec,
+        parameters=dataclasses.replace(
+            spec.parameters, values={**spec.parameters.values, "planner": "chain"}
+        ),
     )
     chain = compile_raw(chain_spec, raw)
     checked = verify_raw(chain_spec, chain, raw)
