@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from reflexc.files import write_text_atomic
-from reflexc.pipeline import compile_raw
+from reflexc.pipeline import compile_raw, verify_raw
 from reflexc.robots.collect import collect
 from reflexc.runs.curve import Score, eval_seeds, learned_score, qlearning_score, reference_scores
 from reflexc.runs.learn import learn
@@ -43,6 +43,15 @@ def _cell(score: Score) -> dict[str, Any]:
     }
 
 
+def _verified(spec: Spec, knowledge: Any, raw: Any) -> dict[str, Any]:
+    """What verify finds under the learned outcome model: the states the robot can get into
+    from those the data visited, how many reach the goal, and the cycles with no way out."""
+    model = verify_raw(spec, knowledge, raw).model
+    if model is None:
+        return {}
+    return {"entered": model.entered, "entered_reach": model.entered_reach, "model_cycles": len(model.traps)}
+
+
 def with_planner(spec: Spec, planner: str | None) -> Spec:
     """The spec with its `planner` parameter set (None: as the spec sets it)."""
     if planner is None:
@@ -52,7 +61,12 @@ def with_planner(spec: Spec, planner: str | None) -> Spec:
 
 
 def run_seed(
-    spec_path: str, seed: int, sizes: list[int], learn_sizes: list[int], problems: int, planner: str | None = None
+    spec_path: str,
+    seed: int,
+    sizes: list[int],
+    learn_sizes: list[int],
+    problems: int,
+    planner: str | None = None,
 ) -> dict[str, Any]:
     """Every row of one robot and one seed."""
     spec = with_planner(load_spec(spec_path), planner)
@@ -62,11 +76,17 @@ def run_seed(
     raw = list(collect(spec, max(sizes), seed)) if sizes else []
     for n in sizes:
         knowledge = compile_raw(spec, raw[:n])
-        row["compile"][str(n)] = _cell(learned_score(spec, knowledge, seeds))
+        row["compile"][str(n)] = {
+            **_cell(learned_score(spec, knowledge, seeds)),
+            **_verified(spec, knowledge, raw[:n]),
+        }
         row["complete"][f"compile {n}"] = knowledge.complete
     for n in learn_sizes:
-        _, knowledge, _ = learn(spec, n, seed, random_first=400, round_size=100, strategy="directed")
-        row["learn"][str(n)] = _cell(learned_score(spec, knowledge, seeds))
+        raw_n, knowledge, _ = learn(spec, n, seed, random_first=400, round_size=100, strategy="directed")
+        row["learn"][str(n)] = {
+            **_cell(learned_score(spec, knowledge, seeds)),
+            **_verified(spec, knowledge, raw_n),
+        }
         row["complete"][f"learn {n}"] = knowledge.complete
     random_score, scripted = reference_scores(spec, seed, problems)
     row["random"] = _cell(random_score)
@@ -97,7 +117,13 @@ def main() -> int:
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futures = {
             pool.submit(
-                run_seed, f"specs/{robot}.rfx", seed, args.sizes, args.learn_sizes, args.problems, args.planner
+                run_seed,
+                f"specs/{robot}.rfx",
+                seed,
+                args.sizes,
+                args.learn_sizes,
+                args.problems,
+                args.planner,
             ): (
                 robot,
                 seed,

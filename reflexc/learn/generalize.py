@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -436,6 +438,33 @@ def _consequences(spec: Spec, k: int, v: Value, positives: Sequence[Record]) -> 
     return post
 
 
+def wilson_lower(successes: int, n: int, z: float = 1.96) -> float:
+    """The lower end of the Wilson score interval of a success rate (95% by default)."""
+    if n == 0:
+        return 0.0
+    p = successes / n
+    centre = p + z * z / (2 * n)
+    spread = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return (centre - spread) / (1 + z * z / n)
+
+
+def _reliable(
+    spec: Spec,
+    positives: Sequence[Record],
+    tries: Sequence[tuple[Record, bool]],
+    pre: Sequence[Literal],
+    actions: tuple[str, ...],
+) -> bool:
+    """Whether a change with fewer than `min_support` positives is still no coincidence: its
+    chosen action made it under its conditions so reliably that even the low end of the rate's
+    95% interval reaches `evidence_rate` (5 of 5 tries: yes; 3 in 300 tries: no; 2 of 2: no)."""
+    condition = Pattern(tuple(pre))
+    names = spec.sensor_names
+    held = [ok for r, ok in tries if r.action == actions[0] and condition.holds(names, r.before)]
+    made = sum(1 for r in positives if r.action == actions[0] and condition.holds(names, r.before))
+    return wilson_lower(min(made, len(held)), len(held)) >= spec.settings.evidence_rate
+
+
 def _group_operator(
     spec: Spec,
     k: int,
@@ -480,7 +509,7 @@ def _group_operator(
             contradictions=contradictions,
             notes=("designer-given: " + warning,),
         )
-    elif len(positives) < min_support:
+    elif len(positives) < min_support and not _reliable(spec, positives, tries, pre, actions):
         warning = f"only {len(positives)} positives (min_support {min_support}); not used"
     else:
         operator = Operator(

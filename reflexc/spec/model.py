@@ -107,6 +107,11 @@ class Settings:
         3, "planner 'policy': fewest movements for a value of the outcome model's trees to get its own branch"
     )
     min_support: int = _setting(10, "fewest positive records for a learned transition group to be used")
+    evidence_rate: float = _setting(
+        0.4,
+        "...unless its movement made it under its conditions so reliably that the low end of the rate's "
+        "95% interval reaches this",
+    )
     precondition_share: float = _setting(
         0.9, "a literal must hold in at least this share of a group's positives"
     )
