@@ -73,7 +73,7 @@ def test_skip_bad_lines_counts_and_says_why(tmp_path: Path) -> None:
     kept = list(read_log(p, toy_spec(), skip_bad_lines=True, stats=stats))
     assert len(kept) == 2
     assert len(stats.skipped) == 2
-    assert stats.skipped[0].startswith("line 2:") and "JUMP" in stats.skipped[1]
+    assert stats.skipped[0].startswith(f"{p}:2:") and "JUMP" in stats.skipped[1]
 
 
 def test_gzip_log_round_trips_byte_identically(tmp_path: Path) -> None:

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import gzip
-import io
 import json
 import math
 import os
+import zlib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, NoReturn, cast
 
 from reflexc.errors import LogError, Position
 from reflexc.ir import Record, SensorIR, quantize_readings
@@ -42,10 +42,62 @@ class ReadStats:
     skipped: list[str] = field(default_factory=list)
 
 
-def _open_text(path: Path) -> IO[str]:
+def _open_bytes(path: Path) -> IO[bytes]:
     if path.suffix == ".gz":
-        return io.TextIOWrapper(gzip.open(path, "rb"), encoding="utf-8")
-    return open(path, encoding="utf-8")
+        return cast(IO[bytes], gzip.open(path, "rb"))
+    return open(path, "rb")
+
+
+# Episode and step numbers are counts from 0; anything past 2**63 is no count a robot made.
+_COUNT_LIMIT = 2**63
+_JSON_SPACE = " \t\r\n"  # what JSON counts as whitespace; a line of only these is blank
+# JSON numbers this long are no reading; int() of a longer digit string is refused anyway.
+_MAX_DIGITS = 400
+
+
+def _no_constant(name: str) -> NoReturn:
+    raise ValueError(f"{name} is not a JSON number; a reading must be finite")
+
+
+class _LongInteger:
+    """A JSON integer too long for any reading or count (int() refuses past 4300 digits); an
+    unknown key may hold one, a reading or count may not."""
+
+    def __init__(self, digits: int):
+        self.digits = digits
+
+    def __repr__(self) -> str:
+        return f"an integer of {self.digits} digits"
+
+
+def _bounded_int(text: str) -> int | _LongInteger:
+    if len(text) > _MAX_DIGITS:
+        return _LongInteger(len(text.lstrip("-")))
+    return int(text)
+
+
+def _decode(raw: bytes, where: Position) -> str:
+    """One line's bytes as text; invalid UTF-8 is an error at its own line and column."""
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        column = len(raw[: exc.start].decode("utf-8", "replace")) + 1
+        raise LogError(
+            f"not valid UTF-8 (byte 0x{raw[exc.start]:02x}); a log is UTF-8 text",
+            Position(where.file, where.line, column),
+        ) from None
+
+
+def _count(obj: Mapping[str, Any], key: str, where: Position) -> int:
+    value = obj[key]
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < _COUNT_LIMIT:
+        raise LogError(f"'{key}' must be an integer from 0 to 2**63 - 1, not {_shown(value)}", where)
+    return value
+
+
+def _shown(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _check_readings(
@@ -57,7 +109,7 @@ def _check_readings(
     for name in value:
         if name not in names:
             raise LogError(
-                f"'{key}' names sensor {name!r}, which the spec does not declare "
+                f"'{key}' names sensor {_shown(name)}, which the spec does not declare "
                 f"(declared: {', '.join(sorted(names))})",
                 where,
             )
@@ -65,8 +117,17 @@ def _check_readings(
         if s.name not in value:
             raise LogError(f"'{key}' lacks sensor {s.name!r}, which the spec declares", where)
         raw = value[s.name]
-        if isinstance(raw, bool) or not isinstance(raw, (int, float)) or math.isnan(raw):
-            raise LogError(f"'{key}': sensor {s.name!r} reading {raw!r} is not a number", where)
+        if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+            raise LogError(f"'{key}': sensor {s.name!r} reading {_shown(raw)} is not a number", where)
+        try:
+            finite = math.isfinite(raw)
+        except OverflowError:  # an int beyond any float
+            finite = False
+        if not finite:
+            raise LogError(
+                f"'{key}': sensor {s.name!r} reading {_shown(raw)} is not a finite number a float can hold",
+                where,
+            )
         try:
             s.quantize(raw)
         except ValueError as exc:
@@ -86,31 +147,35 @@ def read_log(
     sensors = spec.sensors_ir()
     actions = set(spec.action_names)
     try:
-        handle = _open_text(p)
+        handle = _open_bytes(p)
     except OSError as exc:
         raise LogError(f"cannot open log {p}: {exc.strerror}") from None
     with handle:
         lineno = 0
         while True:
             try:
-                text = handle.readline()
-            except (UnicodeDecodeError, OSError, EOFError, gzip.BadGzipFile) as exc:
+                raw = handle.readline()
+            except (OSError, EOFError, zlib.error) as exc:
+                # A corrupt or cut-off .gz: nothing after this point can be read, so even
+                # skip_bad_lines stops here.
                 raise LogError(
-                    f"cannot read line {lineno + 1}: {exc}", Position(str(p), lineno + 1, 1)
+                    f"cannot read line {lineno + 1}: {str(exc) or type(exc).__name__}",
+                    Position(str(p), lineno + 1, 1),
                 ) from None
-            if not text:
+            if not raw:
                 break
             lineno += 1
             stats.lines += 1
-            if not text.strip():
-                continue
             where = Position(str(p), lineno, 1)
             try:
+                text = _decode(raw, where)
+                if not text.strip(_JSON_SPACE):
+                    continue
                 transition = _parse_line(text, where, lineno, sensors, actions, spec)
             except LogError as exc:
                 if not skip_bad_lines:
                     raise
-                stats.skipped.append(f"line {lineno}: {exc.message}")
+                stats.skipped.append(f"{exc.position or where}: {exc.message}")
                 continue
             if transition is None:
                 continue
@@ -122,42 +187,54 @@ def _parse_line(
     text: str, where: Position, lineno: int, sensors: Sequence[SensorIR], actions: set[str], spec: Spec
 ) -> RawTransition | None:
     try:
-        obj = json.loads(text)
+        obj = json.loads(text, parse_constant=_no_constant, parse_int=_bounded_int)
     except json.JSONDecodeError as exc:
         raise LogError(f"not valid JSON ({exc.msg})", Position(where.file, lineno, exc.colno)) from None
+    except ValueError as exc:  # Infinity or NaN
+        raise LogError(f"not valid in a log: {exc}", where) from None
+    except RecursionError:
+        raise LogError("JSON nested too deeply; a log line is a flat object of readings", where) from None
     if not isinstance(obj, dict):
         raise LogError("each line must be a JSON object", where)
     if "reflexc_log" in obj:
         if lineno != 1:
             raise LogError("a header line may only be the first line", where)
-        if obj["reflexc_log"] != LOG_VERSION:
-            raise LogError(
-                f"log version {obj['reflexc_log']!r} is not supported (expected {LOG_VERSION})", where
-            )
-        for name in obj.get("sensors", []):
-            if name not in spec.sensor_names:
-                raise LogError(f"header names sensor {name!r}, which the spec does not declare", where)
-        for name in obj.get("actions", []):
-            if name not in actions:
-                raise LogError(f"header names action {name!r}, which the spec does not declare", where)
+        _check_header(obj, where, spec, actions)
         return None
     for key in ("episode", "step", "before", "action", "after"):
         if key not in obj:
             raise LogError(f"transition lacks the key '{key}'", where)
-    for key in ("episode", "step"):
-        if isinstance(obj[key], bool) or not isinstance(obj[key], int):
-            raise LogError(f"'{key}' must be an integer, not {obj[key]!r}", where)
+    episode, step = _count(obj, "episode", where), _count(obj, "step", where)
     action = obj["action"]
-    if action not in actions:
+    if not isinstance(action, str) or action not in actions:
         raise LogError(
-            f"action {action!r} is not declared in the spec (declared: {', '.join(sorted(actions))})", where
+            f"action {_shown(action)} is not declared in the spec (declared: {', '.join(sorted(actions))})",
+            where,
         )
     before = _check_readings(where, "before", obj["before"], sensors)
     after = _check_readings(where, "after", obj["after"], sensors)
     ticks = obj.get("ticks")
-    return RawTransition(
-        obj["episode"], obj["step"], before, action, after, ticks, bool(obj.get("solved", False)), lineno
-    )
+    if ticks is not None:
+        ticks = _count(obj, "ticks", where)
+    solved = obj.get("solved", False)
+    if not isinstance(solved, bool):
+        raise LogError(f"'solved' must be true or false, not {_shown(solved)}", where)
+    return RawTransition(episode, step, before, action, after, ticks, solved, lineno)
+
+
+def _check_header(obj: Mapping[str, Any], where: Position, spec: Spec, actions: set[str]) -> None:
+    version = obj["reflexc_log"]
+    if isinstance(version, bool) or version != LOG_VERSION:
+        raise LogError(f"log version {_shown(version)} is not supported (expected {LOG_VERSION})", where)
+    if "robot" in obj and not isinstance(obj["robot"], str):
+        raise LogError(f"header 'robot' must be a string, not {_shown(obj['robot'])}", where)
+    for key, what, known in (("sensors", "sensor", set(spec.sensor_names)), ("actions", "action", actions)):
+        names = obj.get(key, [])
+        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+            raise LogError(f"header '{key}' must be a list of {what} names, not {_shown(names)}", where)
+        for name in names:
+            if name not in known:
+                raise LogError(f"header names {what} {_shown(name)}, which the spec does not declare", where)
 
 
 def quantize_transition(sensors: Sequence[SensorIR], t: RawTransition) -> Record:
