@@ -14,7 +14,7 @@ from rich.table import Table
 from reflexc.cli.check import summary_renderables
 from reflexc.ir import ANY, EQ, IN, NE, UNCHANGED, Literal, Pattern, Quantization
 from reflexc.spec import load_spec, parse_spec
-from reflexc.spec.model import BOOL, CONTINUOUS, DISCRETE, HIGH, LOW, PARAMETERS, Spec
+from reflexc.spec.model import BOOL, CONTINUOUS, DISCRETE, HIGH, LIMITS, LOW, PARAMETERS, Spec
 
 ROOT = Path(__file__).resolve().parent.parent
 ROVER = ROOT / "specs" / "rover.rfx"
@@ -306,10 +306,12 @@ def test_docs_parameter_table_matches_the_model() -> None:
     rows = {}
     for line in docs.split("\n"):
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) == 4 and cells[0].startswith("`") and cells[0].strip("`") in PARAMETERS:
-            rows[cells[0].strip("`")] = (cells[2].strip("`"), cells[3])
+        if len(cells) == 5 and cells[0].startswith("`") and cells[0].strip("`") in PARAMETERS:
+            rows[cells[0].strip("`")] = (cells[2].strip("`"), cells[3], cells[4])
     assert set(rows) == set(PARAMETERS)
     for name, (default, meaning) in PARAMETERS.items():
         shown = "true" if default is True else "false" if default is False else default
         shown = f'"{default}"' if isinstance(default, str) else str(shown)
-        assert rows[name] == (shown, meaning), name
+        limits = LIMITS[name]
+        values = 'a declared action or `""`' if limits.action else (limits.text() or "true, false")
+        assert rows[name] == (shown, values, meaning), name

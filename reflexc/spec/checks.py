@@ -6,6 +6,7 @@ import difflib
 import hashlib
 import keyword
 import re
+import unicodedata
 from dataclasses import dataclass
 from typing import NamedTuple, Sequence
 
@@ -16,6 +17,7 @@ from reflexc.spec.model import (
     CONTINUOUS,
     DISCRETE,
     HIGH,
+    LIMITS,
     LOW,
     PARAMETERS,
     Action,
@@ -33,6 +35,9 @@ _PYTHON_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 # Longer integers are no sensor value or count, and int() refuses very long digit strings.
 _INT = re.compile(r"-?[0-9]{1,18}\Z")
 _ESCAPES = {'"': '"', "\\": "\\", "n": "\n", "t": "\t"}
+# Names become file names (trees/<layer>.dot, with the layer's sensor and value) and Python
+# names; this keeps every file name reflexc derives from them far below the usual 255 bytes.
+MAX_NAME = 64
 
 
 # ---- what the parser hands over: declarations with positions, no lark types -------------
@@ -151,6 +156,14 @@ def unescape(word: Word, lines: Sequence[str]) -> str:
     i = 0
     while i < len(body):
         ch = body[i]
+        if unicodedata.category(ch) == "Cc":
+            pos = Position(word.pos.file, word.pos.line, word.pos.column + 1 + i)
+            raise _error(
+                f"control character {ch!r} in a string; write a newline as \\n and a tab as \\t, "
+                "and leave other control characters out",
+                pos,
+                lines,
+            )
         if ch == "\\":
             nxt = body[i + 1]
             if nxt not in _ESCAPES:
@@ -290,6 +303,7 @@ class _Builder:
 
     def check_name(self, word: Word, what: str) -> None:
         name = word.text
+        self.short(word, f"{what} name")
         if not _PYTHON_NAME.match(name):
             raise self.fail(
                 f"{what} name '{name}' is not safe to emit as a Python name; "
@@ -306,6 +320,14 @@ class _Builder:
             raise self.fail(
                 f"{what} name '{name}' is a Python dunder name, reserved for Python itself; "
                 f"pick another, e.g. '{name.strip('_')}'",
+                word.pos,
+            )
+
+    def short(self, word: Word, what: str) -> None:
+        if len(word.text) > MAX_NAME:
+            raise self.fail(
+                f"{what} '{word.text[:20]}...' has {len(word.text)} characters; names may have at most "
+                f"{MAX_NAME} (they become file and Python names)",
                 word.pos,
             )
 
@@ -372,6 +394,7 @@ class _Builder:
             seen: dict[str, Position] = {}
             for value_word, name_word in d.items:
                 value = self.integer(value_word, "a discrete value")
+                self.short(name_word, "value name")
                 if value in value_names:
                     raise self.fail(
                         f"value {value} is listed twice in {d.name.text}'s values; give each value once",
@@ -450,6 +473,7 @@ class _Builder:
         thresholds: list[float] = []
         for i, (label, below) in enumerate(q.bins):
             last = i == len(q.bins) - 1
+            self.short(label, "bin label")
             if label.text not in ("0", "+", "-") and not label.text[0].isalpha() and label.text[0] != "_":
                 raise self.fail(
                     f"bin label '{label.text}' is not allowed; a label is 0, +, - or a name (e.g. `near`)",
@@ -693,21 +717,25 @@ class _Builder:
                 )
             default = PARAMETERS[key][0]
             values[key] = self.typed(key, default, value, s)
-        for key in ("fallback", "cycle_escape"):
-            named = values.get(key, "")
-            if named and named not in self.actions:
-                pos = next(s.value.pos for s in block.settings if s.key.text == key)
-                raise self.fail(
-                    f"{key} names no action: '{named}'{_suggest(str(named), list(self.actions))}; "
-                    'name a declared action, or "" for none',
-                    pos,
-                )
-        for key in ("cycle_escape_moves", "cycle_repeats"):
-            count = values.get(key, 1)
-            if isinstance(count, int) and count < 1:
-                pos = next(s.value.pos for s in block.settings if s.key.text == key)
-                raise self.fail(f"{key} must be at least 1, not {count}", pos)
+            self.within(key, values[key], s)
         return Parameters(values)
+
+    def within(self, key: str, value: ParamValue, s: RawSetting) -> None:
+        """A typed parameter value inside its LIMITS (and, for an action's name, a declared action)."""
+        limits = LIMITS[key]
+        if limits.action:
+            if value and value not in self.actions:
+                raise self.fail(
+                    f"{key} names no action: '{value}'{_suggest(str(value), list(self.actions))}; "
+                    'name a declared action, or "" for none',
+                    s.value.pos,
+                )
+        elif not limits.allows(value):
+            raise self.fail(
+                f"learning parameter {key} must be {limits.text()}, not {s.value.text} "
+                f"(default {_param_text(PARAMETERS[key][0])}): {PARAMETERS[key][1]}",
+                s.value.pos,
+            )
 
     def typed(self, key: str, default: ParamValue, value: ParamValue, s: RawSetting) -> ParamValue:
         if isinstance(default, bool):

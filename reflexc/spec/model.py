@@ -84,8 +84,51 @@ class Given:
     position: Position | None = None
 
 
-def _setting(default: ParamValue, doc: str) -> Any:
-    return field(default=default, metadata={"doc": doc})
+@dataclass(frozen=True)
+class Limits:
+    """The values a learning parameter may take, beyond its type: a range or a list of choices."""
+
+    low: float | None = None
+    high: float | None = None
+    above: bool = False  # `low` itself is excluded
+    choices: tuple[str, ...] = ()
+    action: bool = False  # names a declared action, or "" for none (checked against the spec)
+
+    def allows(self, value: ParamValue) -> bool:
+        if self.choices:
+            return value in self.choices
+        if isinstance(value, (bool, str)):
+            return True
+        if self.low is not None and (value <= self.low if self.above else value < self.low):
+            return False
+        return self.high is None or value <= self.high
+
+    def text(self) -> str:
+        """What is allowed, as the error says it: `from 0 to 1`, `above 0`, `one of "a", "b"`."""
+        if self.choices:
+            return "one of " + ", ".join(f'"{c}"' for c in self.choices)
+        low = "" if self.low is None else f"{'above' if self.above else 'at least'} {_number(self.low)}"
+        if self.high is None:
+            return low
+        if self.low is not None and not self.above:
+            return f"from {_number(self.low)} to {_number(self.high)}"
+        return f"{low} and at most {_number(self.high)}" if low else f"at most {_number(self.high)}"
+
+
+def _number(x: float) -> str:
+    return str(int(x)) if x == int(x) else f"{x:g}"
+
+
+COUNT = Limits(low=0, high=1e9)  # a number of records, tries or problems
+POSITIVE_COUNT = Limits(low=1, high=1e9)
+SHARE = Limits(low=0, high=1)
+POSITIVE_SHARE = Limits(low=0, above=True, high=1)
+RATIO = Limits(low=1)  # "this many times as often"
+FREE = Limits()  # true/false
+
+
+def _setting(default: ParamValue, doc: str, limits: Limits = FREE) -> Any:
+    return field(default=default, metadata={"doc": doc, "limits": limits})
 
 
 @dataclass(frozen=True)
@@ -97,18 +140,24 @@ class Settings:
     """
 
     generalizer: str = _setting(
-        "contrast", "'contrast' (positives against failed tries) or 'dropping' (the paper's rule)"
+        "contrast",
+        "'contrast' (positives against failed tries) or 'dropping' (the paper's rule)",
+        Limits(choices=("contrast", "dropping")),
     )
-    min_support: int = _setting(10, "fewest positive records for a learned transition group to be used")
+    min_support: int = _setting(
+        10, "fewest positive records for a learned transition group to be used", POSITIVE_COUNT
+    )
     precondition_share: float = _setting(
-        0.9, "a literal must hold in at least this share of a group's positives"
+        0.9, "a literal must hold in at least this share of a group's positives", POSITIVE_SHARE
     )
-    noise_positives: int = _setting(0, "positives that may lack a precondition however few the positives are")
+    noise_positives: int = _setting(
+        0, "positives that may lack a precondition however few the positives are", COUNT
+    )
     safety_conditions: bool = _setting(
         False, "add conditions under which a movement stops undoing its own conditions (measured worse; off)"
     )
     rate_ratio: float = _setting(
-        2.0, "...and make the change at least this many times likelier than its absence"
+        2.0, "...and make the change at least this many times likelier than its absence", RATIO
     )
     not_literals: bool = _setting(
         False,
@@ -117,62 +166,70 @@ class Settings:
     expected_successes: float = _setting(
         3.0,
         "a literal is untested (dropped) unless the tries lacking it would have been expected to succeed this often",
+        Limits(low=0),
     )
     designer_min_support: int = _setting(
-        3, "fewest positives to learn more conditions of a change whose movement is given"
+        3, "fewest positives to learn more conditions of a change whose movement is given", POSITIVE_COUNT
     )
     min_action_share: float = _setting(
-        0.05, "an action joins a group when it made at least this share of its changes"
+        0.05, "an action joins a group when it made at least this share of its changes", SHARE
     )
     consequence_share: float = _setting(
-        0.95, "a consequence is 'unchanged' or 'always v' when this share of positives agree"
+        0.95, "a consequence is 'unchanged' or 'always v' when this share of positives agree", POSITIVE_SHARE
     )
     clobber_margin: float = _setting(
-        0.02, "sibling subgoals are ordered by disturbance only when the rates differ by more"
+        0.02, "sibling subgoals are ordered by disturbance only when the rates differ by more", SHARE
     )
     restore_share: float = _setting(
         0.5,
         "a movement restores a precondition by itself when it does so this share as often as the best other action",
+        Limits(low=0),
     )
     restore_min_tries: int = _setting(
-        10, "tries per action in context before the self-restoring test compares actions"
+        10, "tries per action in context before the self-restoring test compares actions", COUNT
     )
     safety_ratio: float = _setting(
-        3.0, "a safety condition must cut the loss of a movement's own conditions this many times"
+        3.0, "a safety condition must cut the loss of a movement's own conditions this many times", RATIO
     )
-    safety_min_loss: float = _setting(0.1, "...from a loss rate of at least this")
-    safety_min_tries: int = _setting(20, "...seen on at least this many tries each way")
-    tree_max_depth: int = _setting(6, "deepest decision tree")
-    tree_min_samples: int = _setting(15, "fewest rows a tree node needs before it is split")
-    tree_min_gain: float = _setting(0.01, "least information gain (bits) a split must bring")
+    safety_min_loss: float = _setting(0.1, "...from a loss rate of at least this", SHARE)
+    safety_min_tries: int = _setting(20, "...seen on at least this many tries each way", COUNT)
+    tree_max_depth: int = _setting(6, "deepest decision tree", Limits(low=0, high=64))
+    tree_min_samples: int = _setting(15, "fewest rows a tree node needs before it is split", POSITIVE_COUNT)
+    tree_min_gain: float = _setting(0.01, "least information gain (bits) a split must bring", Limits(low=0))
     tree_prior_tries: float = _setting(
-        3.0, "weight, in tries, of a node's overall success rate in each action's smoothed rate"
+        3.0,
+        "weight, in tries, of a node's overall success rate in each action's smoothed rate",
+        Limits(low=0, above=True),
     )
     prediction_min_tries: int = _setting(
-        20, "tries from one (action, sensor, value) before the knowledge check predicts it"
+        20, "tries from one (action, sensor, value) before the knowledge check predicts it", POSITIVE_COUNT
     )
     prediction_min_share: float = _setting(
-        0.02, "share of those tries an outcome needs to count as predicted"
+        0.02, "share of those tries an outcome needs to count as predicted", SHARE
     )
     relearn_on_discrepancy: bool = _setting(
         True, "re-run generalization, trees and compilation on a contradicted movement"
     )
     restart_fraction: float = _setting(
-        0.3, "share of contradicted movements past which the data are discarded"
+        0.3, "share of contradicted movements past which the data are discarded", SHARE
     )
     check_episodes: int = _setting(
-        10, "Controller.needs_relearning averages the contradicted shares of this many recent episodes"
+        10,
+        "Controller.needs_relearning averages the contradicted shares of this many recent episodes",
+        POSITIVE_COUNT,
     )
-    check_episode_min: int = _setting(5, "...each with at least this many checked movements")
-    check_episodes_needed: int = _setting(5, "...once this many episodes had them")
+    check_episode_min: int = _setting(5, "...each with at least this many checked movements", POSITIVE_COUNT)
+    check_episodes_needed: int = _setting(5, "...once this many episodes had them", POSITIVE_COUNT)
     relearn_ratio: float = _setting(
         3.0,
         "reflexc learn: Controller.needs_relearning's per-episode threshold is this many times the share its calibration problems contradicted",
+        Limits(low=0, above=True),
     )
-    relearn_floor: float = _setting(0.12, "...but never below this")
+    relearn_floor: float = _setting(0.12, "...but never below this", SHARE)
     calibrate_problems: int = _setting(
         20,
         "reflexc learn: problems the final controller drives alone to measure that share (0: no per-episode test)",
+        Limits(low=0, high=100000),
     )
     check_first_table: bool = _setting(
         True,
@@ -181,16 +238,26 @@ class Settings:
     check_from: int = _setting(
         1500,
         "transitions the knowledge must be learned from before reflexc learn checks movements against it",
+        COUNT,
     )
     explore_tries: int = _setting(
         3,
         "reflexc learn --strategy directed: tries of each action per layer and subgoal-sensor value before its tree is followed",
+        COUNT,
     )
-    fallback: str = _setting("", "action when no layer matches and the goal does not hold ('' = none)")
-    cycle_escape: str = _setting("", "action Controller.act issues to break a limit cycle ('' = none)")
-    cycle_escape_moves: int = _setting(2, "how many times in a row Controller.act issues it")
+    fallback: str = _setting(
+        "", "action when no layer matches and the goal does not hold ('' = none)", Limits(action=True)
+    )
+    cycle_escape: str = _setting(
+        "", "action Controller.act issues to break a limit cycle ('' = none)", Limits(action=True)
+    )
+    cycle_escape_moves: int = _setting(
+        2, "how many times in a row Controller.act issues it", Limits(low=1, high=1000)
+    )
     cycle_repeats: int = _setting(
-        3, "repeats of a (state, action) sequence of period <= 4 that make a limit cycle"
+        3,
+        "repeats of a (state, action) sequence of period <= 4 that make a limit cycle",
+        Limits(low=1, high=1000),
     )
 
 
@@ -199,6 +266,8 @@ class Settings:
 PARAMETERS: Mapping[str, tuple[ParamValue, str]] = {
     f.name: (cast(ParamValue, f.default), str(f.metadata["doc"])) for f in fields(Settings)
 }
+# The values each parameter may take, beyond its type; `reflexc check` refuses others at their position.
+LIMITS: Mapping[str, Limits] = {f.name: cast(Limits, f.metadata["limits"]) for f in fields(Settings)}
 DEFAULTS = Settings()
 
 
