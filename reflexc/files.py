@@ -1,16 +1,24 @@
-"""The files reflexc writes and reads back: atomic writes, and a compiled folder's knowledge.json.
+"""The files reflexc writes and reads back: atomic writes, whole folders, and a compiled folder's knowledge.json.
 
 Every file reflexc writes goes through AtomicWriter: whole or not at all, with the mode a
 plain open() would give it (0644 under the usual umask), so an interrupted command never
-leaves a half-written file that looks whole.
+leaves a half-written file that looks whole. A folder whose files must agree (knowledge.json,
+controller.py, the diagrams) is written through `updating_folder`: into a fresh folder first,
+then moved into place together.
 """
 
 from __future__ import annotations
 
+import fnmatch
 import gzip
 import io
 import os
+import shutil
+import signal
 import tempfile
+import threading
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
@@ -86,6 +94,66 @@ def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> None:
         raise
 
 
+# Present in a folder while updating_folder moves its new files in; only a crash (SIGKILL, power)
+# in that instant leaves it, and every reader of the folder then refuses it.
+INCOMPLETE = ".reflexc-incomplete"
+
+
+@contextmanager
+def updating_folder(directory: str | os.PathLike[str], stale: Sequence[str] = ()) -> Iterator[Path]:
+    """A fresh, empty folder inside `directory` to write a new version of its files in.
+
+    When the block ends normally, every file written there replaces its namesake in
+    `directory` (subfolders too), and files matching a `stale` pattern (e.g. "trees/*.svg")
+    that the new version lacks are removed; SIGINT and SIGTERM wait until that is done. When
+    the block raises (Ctrl-C included), `directory` keeps its earlier files untouched. Files
+    of `directory` that the new version neither writes nor marks stale are left alone.
+    """
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=".reflexc-new-", dir=out))
+    try:
+        yield stage
+        with _signals_held():
+            _move_in(stage, out, stale)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+@contextmanager
+def _signals_held() -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+
+def _move_in(stage: Path, out: Path, stale: Sequence[str]) -> None:
+    new = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file())
+    marker = out / INCOMPLETE
+    write_text_atomic(
+        marker, "reflexc was moving new files into this folder and stopped part-way; write it again\n"
+    )
+    for rel in new:
+        target = out / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(stage / rel, target)
+    kept = {rel.as_posix() for rel in new}
+    for pattern in stale:
+        folder = (out / pattern).parent
+        if not folder.is_dir():
+            continue
+        for old in sorted(folder.iterdir()):
+            name = old.relative_to(out).as_posix()
+            if old.is_file() and name not in kept and fnmatch.fnmatchcase(name, pattern):
+                old.unlink()
+    marker.unlink()
+
+
 def read_knowledge(
     directory: str | os.PathLike[str], need_chain: bool = False
 ) -> tuple[dict[str, Any], Network]:
@@ -94,6 +162,11 @@ def read_knowledge(
     `need_chain`, a document without its chain section is refused too."""
     path = Path(directory) / "knowledge.json"
     again = f"run `reflexc compile SPEC -o {directory}` first"
+    if (Path(directory) / INCOMPLETE).exists():
+        raise ReflexcError(
+            f"{Path(directory) / INCOMPLETE}: writing this folder stopped part-way, so its files may not "
+            f"belong together; run `reflexc compile SPEC -o {directory}` again"
+        )
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:

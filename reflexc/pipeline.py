@@ -22,7 +22,7 @@ from reflexc.emit.pddl import domain_pddl
 from reflexc.emit.python import emit_python
 from reflexc.emit.report import report_markdown
 from reflexc.errors import ReflexcError
-from reflexc.files import write_bytes_atomic, write_text_atomic
+from reflexc.files import updating_folder, write_bytes_atomic, write_text_atomic
 from reflexc.ir import Network, Record
 from reflexc.learn.generalize import generalize
 from reflexc.logs.jsonl import RawTransition, ReadStats, load_records, quantize_transition
@@ -141,7 +141,11 @@ def write_outputs(
     verification: Verification | None = None,
 ) -> list[Path]:
     """Write OUTPUTS and the diagrams (network, plan, trees/) under `out_dir`; the files written.
-    With `verification`, report.md ends with it."""
+    With `verification`, report.md ends with it.
+
+    The files are written into a fresh folder and moved into `out_dir` together
+    (files.updating_folder): a failure or Ctrl-C part-way leaves the earlier version whole.
+    """
     out = Path(out_dir)
     texts = {
         "knowledge.json": knowledge_to_json(knowledge),
@@ -149,12 +153,11 @@ def write_outputs(
         "controller.py": emit_python(knowledge.network),
         "domain.pddl": domain_pddl(spec, knowledge),
     }
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name in OUTPUTS:
-        write_text_atomic(out / name, texts[name])
-        written.append(out / name)
-    return written + write_diagrams(knowledge, out, warn, dot=dot)
+    with updating_folder(out, DIAGRAM_FILES) as stage:
+        for name in OUTPUTS:
+            write_text_atomic(stage / name, texts[name])
+        drawn = _draw(knowledge, stage, warn, dot, None)
+    return [out / name for name in OUTPUTS] + [out / p.relative_to(stage) for p in drawn]
 
 
 # What write_diagrams draws from: compiled Knowledge, a knowledge.json document, or a Network
@@ -206,11 +209,24 @@ def write_diagrams(
     """Write network.dot/.svg, plan.dot/.svg and trees/<layer>.dot/.svg under `out_dir`.
 
     Without `dot` only the .dot files are written, and `warn` is called once to say so.
-    Tree files left from an earlier render whose layer is gone are removed, so trees/ always
-    matches the network. Returns the files written.
+    Diagram files left from an earlier render that this one does not write (a tree whose
+    layer is gone, an SVG without `dot`) are removed, so the diagrams always match the
+    network; they are written into a fresh folder and moved in together. Returns the files written.
     """
-    network, chain = _resolve(source)
     out = Path(out_dir)
+    with updating_folder(out, DIAGRAM_FILES) as stage:
+        drawn = _draw(source, stage, warn, dot, path)
+    return [out / p.relative_to(stage) for p in drawn]
+
+
+# The files write_diagrams makes; an earlier one it does not make again is stale.
+DIAGRAM_FILES = ("network.svg", "plan.svg", "trees/*.dot", "trees/*.svg")
+
+
+def _draw(
+    source: DiagramSource, out: Path, warn: Callable[[str], None], dot: str, path: str | None
+) -> list[Path]:
+    network, chain = _resolve(source)
     goal = str(network.goal)
     jobs: list[tuple[str, Path]] = [
         (network_dot(network), out / "network.svg"),
@@ -229,14 +245,6 @@ def write_diagrams(
         written.append(svg.with_suffix(".dot"))
         if ok:
             written.append(svg)
-        elif svg.exists():
-            svg.unlink()  # an SVG of an earlier version would contradict the new .dot beside it
-    trees = out / "trees"
-    if trees.is_dir():
-        keep = {p.name for p in written}
-        for stale in sorted(trees.iterdir()):
-            if stale.suffix in (".dot", ".svg") and stale.name not in keep:
-                stale.unlink()
     if not rendered:
         warn(
             f"Graphviz `{dot}` not found: wrote the .dot files only, SVG rendering skipped; "

@@ -147,7 +147,7 @@ def cmd_check(args: argparse.Namespace) -> int:
             note(f"the robot is not checked: {exc.message}")
         else:
             out.print(robot_table(cls))
-    out.print(f"[green]{args.spec}: ok[/green]")
+    out.print(f"{args.spec}: ok", style="green")
     return 0
 
 

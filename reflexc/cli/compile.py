@@ -10,7 +10,7 @@ from typing import Any
 from rich.table import Table
 from rich.text import Text
 
-from reflexc.cli.console import console, note, out, progress_bar
+from reflexc.cli.console import console, note, out, progress_bar, warning
 from reflexc.cli.options import add_robot_options
 from reflexc.emit.python import emit_python
 from reflexc.errors import ReflexcError
@@ -41,7 +41,7 @@ def collect_to(
         try:
             stats = write_log(spec, path, transitions, seed, jobs, on_progress, robot)
         except KeyboardInterrupt:
-            console.print(f"[yellow]interrupted: nothing written to {path}[/yellow]")
+            console.print(f"interrupted: nothing written to {path}", style="yellow")
             raise SystemExit(130) from None
     elapsed = time.perf_counter() - start
     console.print(
@@ -114,7 +114,7 @@ def check_chain(knowledge: Knowledge, allow_partial: bool) -> None:
     msg = f"no complete chain to the goal: no learned or known transition achieves {missing}"
     if not allow_partial:
         raise ReflexcError(msg + "; collect more data, or pass --allow-partial to write it anyway")
-    console.print(f"[yellow]warning: {msg}[/yellow]")
+    warning(msg)
 
 
 def timings_table(stages: tuple[Stage, ...]) -> Table:
@@ -144,7 +144,7 @@ def cmd_compile(args: argparse.Namespace) -> int:
         compiled = compile_logs(spec, logs, args.skip_bad_lines)
     assert compiled.read is not None
     if compiled.read.skipped:
-        console.print(f"[yellow]skipped {len(compiled.read.skipped)} bad lines:[/yellow]")
+        console.print(f"skipped {len(compiled.read.skipped)} bad lines:", style="yellow")
         for reason in compiled.read.skipped[:10]:
             console.print(f"  {reason}", highlight=False, markup=False)
     write_compiled(spec, compiled.knowledge, out_dir, compiled.verification)

@@ -148,17 +148,18 @@ def run_curve(spec: Spec, args: argparse.Namespace, console: Console) -> int:
     except KeyboardInterrupt:
         if kept:
             console.print(
-                f"[yellow]interrupted: {len(kept)} of {wanted} checkpoints kept in {out}/curve.json; "
-                f"go on with:[/yellow]\n  {resume_command(getattr(args, 'spec', spec.source_path), args, out / 'curve.json')}"
+                f"interrupted: {len(kept)} of {wanted} checkpoints kept in {out}/curve.json; go on with:",
+                style="yellow",
+            )
+            console.print(
+                f"  {resume_command(getattr(args, 'spec', spec.source_path), args, out / 'curve.json')}"
             )
         elif args.resume:
             console.print(
-                f"[yellow]interrupted before a new checkpoint finished: {args.resume} unchanged[/yellow]"
+                f"interrupted before a new checkpoint finished: {args.resume} unchanged", style="yellow"
             )
         else:
-            console.print(
-                "[yellow]interrupted before the first checkpoint finished: nothing written[/yellow]"
-            )
+            console.print("interrupted before the first checkpoint finished: nothing written", style="yellow")
         return EXIT_INTERRUPTED
     _write(out, settings, checkpoints)
     if args.json:

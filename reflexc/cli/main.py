@@ -3,8 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from types import FrameType
+
+from rich.text import Text
 
 from reflexc import __version__
 from reflexc.cli import check as check_commands
@@ -12,8 +18,17 @@ from reflexc.cli import compile as compile_commands
 from reflexc.cli import evaluate as evaluate_commands
 from reflexc.cli import learn as learn_commands
 from reflexc.cli import review as review_commands
-from reflexc.cli.console import console
+from reflexc.cli.console import console, visible
 from reflexc.errors import ReflexcError
+
+# The exit codes of a shell for a process ended by SIGINT and by SIGTERM (128 + the signal).
+EXIT_SIGINT = 130
+EXIT_SIGTERM = 143
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that every command's clean-up for Ctrl-C runs for it too:
+    workers ended, temporary files removed, earlier outputs left whole."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,12 +58,54 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    received: list[int] = []
     try:
-        return int(args.func(args))
+        with _stopping_on_signals(received):
+            code = int(args.func(args))
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (Terminated)
+        terminated = isinstance(exc, Terminated) or signal.SIGTERM in received
+        _error_line("terminated" if terminated else "interrupted", "stopped; earlier outputs are unchanged")
+        return EXIT_SIGTERM if terminated else EXIT_SIGINT
+    except SystemExit as exc:  # a command that said what the interrupt left and exited 130
+        if exc.code == EXIT_SIGINT and signal.SIGTERM in received:
+            return EXIT_SIGTERM
+        raise
     except ReflexcError as exc:
-        console.print("[red]error:[/red] ", end="")
-        console.print(exc.render(), highlight=False, markup=False)
+        _error_line("error", exc.render())
         return 1
+    except OSError as exc:  # a disk full, a folder not writable: the file and the reason, no traceback
+        where = f"{exc.filename}: " if exc.filename else ""
+        _error_line("error", f"{where}{exc.strerror or exc}")
+        return 1
+    if signal.SIGTERM in received:  # a command that handled the interrupt itself
+        return EXIT_SIGTERM
+    return code
+
+
+def _error_line(label: str, message: str) -> None:
+    console.print(Text.assemble((f"{label}:", "red"), " ", visible(message)), highlight=False, soft_wrap=True)
+
+
+@contextmanager
+def _stopping_on_signals(received: list[int]) -> Iterator[None]:
+    """SIGINT raises KeyboardInterrupt and SIGTERM Terminated, once: a second signal while the
+    command cleans up is noted, not raised, so the clean-up finishes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum: int, frame: FrameType | None) -> None:
+        first = not received
+        received.append(signum)
+        if first:
+            raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+    before = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in before.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ from rich.table import Table
 from rich.text import Text
 from rich.tree import Tree as RichTree
 
-from reflexc.cli.console import console, out
+from reflexc.cli.console import console, out, warning
 from reflexc.emit.diff import diff_networks
 from reflexc.emit.dot import trace_dot
 from reflexc.errors import Position, ReflexcError
@@ -237,7 +237,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     def warn(message: str) -> None:
         warned.append(message)
-        console.print(f"[yellow]warning:[/yellow] {message}", highlight=False, markup=True)
+        warning(message)
 
     written = write_diagrams((network, doc), directory, warn, dot=dot)
     if args.trace is not None:
