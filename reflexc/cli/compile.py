@@ -38,11 +38,8 @@ def collect_to(
             rate = done / max(time.perf_counter() - start, 1e-9)
             progress.update(task, completed=done, info=f"{rate:.0f} transitions/s")
 
-        try:
-            stats = write_log(spec, path, transitions, seed, jobs, on_progress, robot)
-        except KeyboardInterrupt:
-            console.print(f"interrupted: nothing written to {path}", style="yellow")
-            raise SystemExit(130) from None
+        # Ctrl-C or SIGTERM leaves no file (reflexc.cli.main says so and exits 130/143).
+        stats = write_log(spec, path, transitions, seed, jobs, on_progress, robot)
     elapsed = time.perf_counter() - start
     console.print(
         f"wrote {path}: {stats.transitions} transitions over {stats.problems} problems "

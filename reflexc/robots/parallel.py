@@ -69,17 +69,23 @@ def merge(parts: Sequence[Sequence[RawTransition]]) -> list[RawTransition]:
     return out
 
 
-def _work(spec: Spec, share: Share, results: Any, robot: str | None = None) -> None:
+def _work(
+    spec: Spec, share: Share, results: Any, robot: str | None = None, parent: int | None = None
+) -> None:
     """A worker process: collect its share and send progress, then the transitions (or the error)."""
     # Ctrl-C goes to the whole process group; the parent alone handles it (and ends the workers),
-    # so that an interrupt prints one message and no worker tracebacks.
+    # so that an interrupt prints one message and no worker tracebacks. SIGTERM ends a worker.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
         reported = 0
 
         def on_step(stats: CollectStats) -> None:
             nonlocal reported
             if stats.transitions - reported >= PROGRESS_EVERY:
+                if parent is not None and os.getppid() != parent:
+                    # The parent was killed outright (SIGKILL) and could not end us: stop too.
+                    os._exit(1)
                 results.put(("progress", share.worker, stats.transitions - reported))
                 reported = stats.transitions
 
@@ -120,7 +126,9 @@ def collect_parallel(
     # in whatever state they were; spawn costs an interpreter start per worker, well under a second.
     ctx = multiprocessing.get_context("spawn")
     results = ctx.Queue()
-    procs = [ctx.Process(target=_work, args=(spec, s, results, robot), daemon=True) for s in shares]
+    procs = [
+        ctx.Process(target=_work, args=(spec, s, results, robot, os.getpid()), daemon=True) for s in shares
+    ]
     parts: dict[int, list[RawTransition]] = {}
     collected = 0
     finished = False
@@ -147,13 +155,19 @@ def collect_parallel(
                 raise ReflexcError(f"collection worker {worker} failed: {payload}")
         finished = True
     finally:
+        # On any exception (Ctrl-C and SIGTERM too, which reflexc.cli.main raises as exceptions)
+        # the workers are ended here, so none outlives the command.
         for p in procs:
             if not finished and p.is_alive():
                 p.terminate()
         for p in procs:
             if p.pid is not None:  # started
                 p.join(5.0)
+                if p.is_alive():  # stuck, e.g. writing its part into a full pipe
+                    p.kill()
+                    p.join()
         results.close()
+        results.cancel_join_thread()
     return merge([parts[w] for w in range(jobs)])
 
 
