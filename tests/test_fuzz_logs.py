@@ -156,7 +156,7 @@ def mutate(rng: random.Random, objs: list[dict[str, Any]]) -> list[bytes]:
             continue
         try:
             obj = json.loads(lines[i])
-        except ValueError:
+        except (ValueError, RecursionError):  # a line an earlier mutation broke
             continue
         if not isinstance(obj, dict):
             continue

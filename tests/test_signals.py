@@ -92,8 +92,8 @@ def _check_ended(proc: subprocess.Popen[str], code: int, err: str, how: str) -> 
     _wait_for("the process group to end", lambda: not _group(proc.pid), timeout=15)
 
 
-@pytest.mark.parametrize("how", ["SIGTERM", "SIGINT"])
-def test_collect_with_two_jobs_stops_whole(tmp_path: Path, how: str) -> None:
+@pytest.mark.parametrize(("how", "jobs"), [("SIGTERM", 2), ("SIGINT", 2), ("SIGTERM", 1)])
+def test_collect_stops_whole(tmp_path: Path, how: str, jobs: int) -> None:
     log = tmp_path / "log.jsonl"
     earlier = subprocess.run(
         [sys.executable, "-m", "reflexc.cli", "collect", SPEC, "--transitions", "30", "-o", str(log)],
@@ -105,9 +105,12 @@ def test_collect_with_two_jobs_stops_whole(tmp_path: Path, how: str) -> None:
     )
     assert earlier.returncode == 0
     before = _snapshot(tmp_path)
-    proc = _start("collect", SPEC, "--transitions", "5000000", "--jobs", "2", "-o", str(log), cwd=tmp_path)
-    # The parent, the resource tracker and two workers, and the workers simulating.
-    _wait_for("two collecting workers", lambda: sum(_loaded(p, "pymunk") for p in _group(proc.pid)) >= 2)
+    proc = _start(
+        "collect", SPEC, "--transitions", "5000000", "--jobs", str(jobs), "-o", str(log), cwd=tmp_path
+    )
+    # With two jobs: the parent, the resource tracker and two workers, the workers simulating.
+    _wait_for("collecting", lambda: sum(_loaded(p, "pymunk") for p in _group(proc.pid)) >= jobs)
+    time.sleep(0.5)  # into the writing of the new log (jobs 1) or the workers' loops
     code, err = _stop(proc, how)
     _check_ended(proc, code, err, how)
     assert _snapshot(tmp_path) == before  # the earlier log whole, no .part file beside it

@@ -3,6 +3,8 @@ strings and overlong names are refused by the checker at their position."""
 
 from __future__ import annotations
 
+import os
+
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -11,6 +13,7 @@ from reflexc.errors import SpecError
 from reflexc.spec import parse_spec
 from reflexc.spec.checks import MAX_NAME
 from reflexc.spec.model import LIMITS, PARAMETERS, Limits
+from tests.test_spec_fuzz import _outcome_is_clean, char_mutations, token_mutations
 
 HEAD = 'robot bot "a test robot"\nsensor door: bool\naction push\naction pull\ngoal { door = 1 }\n'
 
@@ -124,3 +127,14 @@ def test_any_description_is_taken_whole_or_refused_at_a_position(piece: str) -> 
         assert any(ch in piece for ch in "\n") or any(ord(c) < 32 or 127 <= ord(c) < 160 for c in piece)
     else:
         assert spec.description == "x" + piece
+
+
+@pytest.mark.slow
+@settings(
+    max_examples=int(os.environ.get("REFLEXC_FUZZ_EXAMPLES", "3000")),
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+@given(char_mutations() | token_mutations())
+def test_mutated_specs_long(text: str) -> None:
+    _outcome_is_clean(text)
