@@ -63,7 +63,9 @@ class AtomicWriter:
 
 def _temp_beside(path: Path) -> tuple[str, IO[bytes]]:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    # The name is cut so that a target name near the file system's 255-byte limit still gets a
+    # temp file beside it.
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name[:80]}.", suffix=".part", dir=path.parent)
     return tmp, os.fdopen(fd, "wb")
 
 

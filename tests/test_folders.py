@@ -93,3 +93,21 @@ def test_an_output_path_that_is_a_file_is_one_line(
     assert main(["emit", str(out), "-o", str(blocker)]) == 1
     err = capsys.readouterr().err
     assert "not a directory" in err and "Traceback" not in err
+
+
+def test_evaluate_refuses_a_controller_left_part_way(tmp_path: Path) -> None:
+    from reflexc.runs.evaluate import load_controller
+
+    out = _compiled(tmp_path, seed=1)
+    assert load_controller(out).decide is not None
+    (out / INCOMPLETE).write_text("")
+    with pytest.raises(ReflexcError, match="stopped part-way"):
+        load_controller(out)
+
+
+def test_a_target_name_near_the_limit_still_gets_its_temp_file(tmp_path: Path) -> None:
+    from reflexc.files import write_text_atomic
+
+    target = tmp_path / ("n" * 240 + ".jsonl")
+    write_text_atomic(target, "x\n")
+    assert target.read_text() == "x\n" and [p.name for p in tmp_path.iterdir()] == [target.name]

@@ -14,6 +14,7 @@ from types import ModuleType
 
 from reflexc.emit import emit_python
 from reflexc.errors import ReflexcError
+from reflexc.files import INCOMPLETE
 from reflexc.ir import Network, quantize_readings
 from reflexc.robots.collect import EVAL_STREAM, problem_seed
 from reflexc.robots.interface import Drivable
@@ -74,6 +75,11 @@ def load_controller(path: str | Path) -> ModuleType:
         p = p / "controller.py"
     if not p.exists():
         raise ReflexcError(f"{p}: no controller module here; run `reflexc compile` first")
+    if (p.parent / INCOMPLETE).exists():
+        raise ReflexcError(
+            f"{p.parent / INCOMPLETE}: writing this folder stopped part-way, so {p.name} may not belong "
+            "with its other files; run `reflexc compile` again"
+        )
     name = f"reflexc_controller_{abs(hash(str(p.resolve())))}"
     spec = importlib.util.spec_from_file_location(name, p)
     if spec is None or spec.loader is None:
