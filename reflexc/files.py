@@ -124,7 +124,8 @@ def updating_folder(directory: str | os.PathLike[str], stale: Sequence[str] = ()
 
 @contextmanager
 def _signals_held() -> Iterator[None]:
-    if threading.current_thread() is not threading.main_thread():
+    # Signals reach the main thread only, and Windows has no signal masks.
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
         yield
         return
     held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
