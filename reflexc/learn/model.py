@@ -17,11 +17,11 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Union
 
 from reflexc.ir import ANY, EQ, UNCHANGED, Pattern, Record, Value
-from reflexc.spec.model import HIGH, Spec
+from reflexc.spec.model import HIGH, Given, KnownTransition, Spec
 
 # A model state: one value per modelled (non-history) sensor, in spec order.
 ModelState = tuple[Value, ...]
@@ -132,28 +132,61 @@ class OutcomeModel:
     trees: Mapping[tuple[str, int], _Node]
     tries: Mapping[str, int]  # records of each action
     seen: Mapping[tuple[ModelState, str], Mapping[ModelState, int]]  # (state, action) -> states after
+    # Read off the spec once (a prediction asks them for every sensor), and the predictions made.
+    names: tuple[str, ...] = field(init=False, repr=False, compare=False)
+    _index: dict[str, int] = field(init=False, repr=False, compare=False)
+    _known: dict[str, KnownTransition] = field(init=False, repr=False, compare=False)
+    _achieves: dict[str, tuple[Given, ...]] = field(init=False, repr=False, compare=False)
+    _invariant_rules: tuple[Given, ...] = field(init=False, repr=False, compare=False)
+    _cache: dict[tuple[str, ModelState], tuple[tuple[ModelState, float], ...]] = field(
+        init=False, repr=False, compare=False
+    )
 
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(self.spec.sensor_names[p] for p in self.positions)
+    def __post_init__(self) -> None:
+        names = tuple(self.spec.sensors[p].name for p in self.positions)
+        known = {
+            a.name: a.transition for a in self.spec.actions if a.level == HIGH and a.transition is not None
+        }
+        achieves = {
+            a.name: tuple(
+                g for g in self.spec.givens if g.kind == "achieves" and g.action == a.name and g.effect is not None
+            )
+            for a in self.spec.actions
+        }
+        invariants = tuple(
+            g
+            for g in self.spec.givens
+            if g.kind == "invariant" and g.effect is not None and g.effect.op == EQ and g.effect.sensor in names
+        )
+        object.__setattr__(self, "names", names)
+        object.__setattr__(self, "_index", {name: i for i, name in enumerate(names)})
+        object.__setattr__(self, "_known", known)
+        object.__setattr__(self, "_achieves", achieves)
+        object.__setattr__(self, "_invariant_rules", invariants)
+        object.__setattr__(self, "_cache", {})
 
     def project(self, full: Sequence[Value]) -> ModelState:
         return tuple(full[p] for p in self.positions)
 
     def holds(self, pattern: Pattern, state: ModelState) -> bool:
         """Whether a pattern over model sensors holds (a literal on a history sensor: it does)."""
-        index = {name: i for i, name in enumerate(self.names)}
+        index = self._index
         return all(lit.sensor not in index or lit.holds(state[index[lit.sensor]]) for lit in pattern.literals)
 
     def applicable(self, action: str, state: ModelState) -> bool:
-        spec_action = next(a for a in self.spec.actions if a.name == action)
-        if spec_action.level != HIGH or spec_action.transition is None:
-            return True
-        return self.holds(spec_action.transition.pre, state)
+        known = self._known.get(action)
+        return known is None or self.holds(known.pre, state)
 
     def outcomes(self, action: str, state: ModelState) -> tuple[tuple[ModelState, float], ...]:
         """The states a movement of `action` from `state` may end in, with their chances, the
         likeliest first: what the data saw from this state, blended with the trees' guess."""
+        key = (action, state)
+        cached = self._cache.get(key)
+        if cached is None:
+            cached = self._cache[key] = self._predict(action, state)
+        return cached
+
+    def _predict(self, action: str, state: ModelState) -> tuple[tuple[ModelState, float], ...]:
         guess = self._factored(action, state)
         seen = self.seen.get((state, action))
         if not seen:
@@ -216,17 +249,16 @@ class OutcomeModel:
 
     def _forced(self, action: str, state: ModelState, name: str) -> Value | None:
         """A value the designer's knowledge sets: a high-level action's post, a given "achieves"."""
-        spec_action = next(a for a in self.spec.actions if a.name == action)
-        if spec_action.level == HIGH and spec_action.transition is not None:
-            lit = spec_action.transition.post.get(name)
+        known = self._known.get(action)
+        if known is not None:
+            lit = known.post.get(name)
             if lit is None or lit.op == UNCHANGED:
-                return state[self.names.index(name)]
+                return state[self._index[name]]
             if lit.op == EQ:
                 return lit.values[0]
             return None  # `*` or `in`: learned (within the `in` set, below)
-        for given in self.spec.givens:
-            if given.kind != "achieves" or given.action != action or given.effect is None:
-                continue
+        for given in self._achieves.get(action, ()):
+            assert given.effect is not None
             if given.effect.sensor == name and given.effect.op == EQ and self.holds(given.condition, state):
                 return given.effect.values[0]
         return None
@@ -235,24 +267,24 @@ class OutcomeModel:
         """Whether the designer's knowledge allows this change (an `in` post; "only when")."""
         if after == before:
             return True
-        spec_action = next(a for a in self.spec.actions if a.name == action)
-        if spec_action.level == HIGH and spec_action.transition is not None:
-            lit = spec_action.transition.post.get(name)
+        known = self._known.get(action)
+        if known is not None:
+            lit = known.post.get(name)
             return lit is None or lit.op in (ANY, UNCHANGED) or lit.holds(after)
-        for given in self.spec.givens:
-            if given.kind == "achieves" and given.action == action and given.effect is not None:
-                if given.effect.sensor == name and given.effect.holds(after):
-                    return self.holds(given.condition, state)
+        for given in self._achieves.get(action, ()):
+            assert given.effect is not None
+            if given.effect.sensor == name and given.effect.holds(after):
+                return self.holds(given.condition, state)
         return True
 
     def _invariants(self, state: ModelState) -> ModelState:
+        if not self._invariant_rules:
+            return state
         out = list(state)
-        names = self.names
-        for given in self.spec.givens:
-            if given.kind != "invariant" or given.effect is None or given.effect.op != EQ:
-                continue
-            if given.effect.sensor in names and self.holds(given.condition, tuple(out)):
-                out[names.index(given.effect.sensor)] = given.effect.values[0]
+        for given in self._invariant_rules:
+            assert given.effect is not None
+            if self.holds(given.condition, tuple(out)):
+                out[self._index[given.effect.sensor]] = given.effect.values[0]
         return tuple(out)
 
 

@@ -214,23 +214,21 @@ def _traps(
 
 def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[State]) -> dict[State, float]:
     """Per state, the chance that following the network reaches the goal within HORIZON
-    movements under the model (the goal's states: 1)."""
-    chance = {s: 0.0 for s in moves}
+    movements under the model (the goal's states: 1); outcomes rarer than MIN_EDGE never do."""
+    states = list(moves)
+    index = {s: i for i, s in enumerate(states)}
+    to_goal = [sum(p for after, p in moves[s] if p >= MIN_EDGE and after in goal) for s in states]
+    edges = [
+        [(index[after], p) for after, p in moves[s] if p >= MIN_EDGE and after in index] for s in states
+    ]
+    chance = [0.0] * len(states)
     for _ in range(HORIZON):
-        delta = 0.0
-        new = {}
-        for s, outcomes in moves.items():
-            c = sum(
-                p * (1.0 if after in goal else chance.get(after, 0.0))
-                for after, p in outcomes
-                if p >= MIN_EDGE
-            )
-            new[s] = c
-            delta = max(delta, c - chance[s])
+        new = [g + sum(p * chance[j] for j, p in out) for g, out in zip(to_goal, edges)]
+        delta = max((a - b for a, b in zip(new, chance)), default=0.0)
         chance = new
         if delta < 1e-6:
             break
-    return chance
+    return dict(zip(states, chance))
 
 
 def check_model(network: Network, records: Sequence[Record], spec: Spec) -> ModelCheck | None:
