@@ -215,17 +215,27 @@ class OutcomeModel:
 
     def _factored(self, action: str, state: ModelState) -> tuple[tuple[ModelState, float], ...]:
         """The trees' guess: sensors taken as independent given the state before."""
-        per_sensor = [self._sensor_outcome(action, state, i) for i in range(len(self.positions))]
+        base = list(state)
+        spread: list[tuple[int, list[tuple[Value, float]]]] = []  # sensors with more than one outcome
+        for i in range(len(self.positions)):
+            choices = self._sensor_outcome(action, state, i)
+            if len(choices) == 1:
+                base[i] = choices[0][0]
+            else:
+                spread.append((i, choices))
         joint: list[tuple[tuple[Value, ...], float]] = [((), 1.0)]
-        for choices in per_sensor:
+        for _, choices in spread:
             joint = [
                 (prefix + (v,), p * q) for prefix, p in joint for v, q in choices if p * q >= MIN_OUTCOME
             ]
             joint.sort(key=lambda kv: -kv[1])
             del joint[MAX_OUTCOMES:]
         merged: dict[ModelState, float] = {}
-        for after, p in joint:
-            after = self._invariants(after)
+        for values, p in joint:
+            out = base[:]
+            for (i, _), v in zip(spread, values):
+                out[i] = v
+            after = self._invariants(tuple(out))
             merged[after] = merged.get(after, 0.0) + p
         total = sum(merged.values())
         ranked = sorted(merged.items(), key=lambda kv: (-kv[1], tuple(map(str, kv[0]))))

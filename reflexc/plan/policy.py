@@ -32,6 +32,8 @@ MAX_STATES = 200_000
 # The cost, in movements, of a state from which the model sees no way to the goal; states
 # whose expected cost reaches half of it get no action.
 DEAD_END = 1000.0
+# Value iteration stops when no value moved by more than 1e-6 movements, or after this many sweeps.
+MAX_SWEEPS = 1000
 
 
 @dataclass(frozen=True)
@@ -95,23 +97,29 @@ def _values(
         options.append(row)
     value = [0.0 if g else DEAD_END for g in is_goal]
     best: list[str | None] = [None] * len(states)
-    for _ in range(10_000):
-        # Sweep in order of the current values: near-goal states settle first, as in Dijkstra.
-        order = sorted(range(len(states)), key=lambda i: value[i])
-        delta = 0.0
+    preds: list[list[int]] = [[] for _ in states]
+    for i, row in enumerate(options):
+        for _, moves, _ in row:
+            for j, _ in moves:
+                preds[j].append(i)
+    # Only a state one of whose outcomes got nearer the goal can get nearer itself.
+    dirty = {i for i, row in enumerate(options) if row}
+    for _ in range(MAX_SWEEPS):
+        if not dirty:
+            break
+        # Near-goal states first, as in Dijkstra: most settle in one pass.
+        order = sorted(dirty, key=lambda i: (value[i], i))
+        dirty = set()
         for i in order:
-            if is_goal[i] or not options[i]:
-                continue
             q_best, a_best = value[i], best[i]
             for action, moves, stay in options[i]:
                 q = (1.0 + sum(p * value[j] for j, p in moves)) / (1.0 - stay)
                 if q < q_best - 1e-12:
                     q_best, a_best = q, action
             if q_best < value[i]:
-                delta = max(delta, value[i] - q_best)
+                if value[i] - q_best > 1e-6:
+                    dirty.update(preds[i])
                 value[i], best[i] = q_best, a_best
-        if delta < 1e-9:
-            break
     return value, best, options
 
 
