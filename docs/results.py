@@ -518,7 +518,12 @@ def robots(p: Page) -> None:
         "the robot's scripted reference that reads the true state (the ceiling), a uniformly random "
         "controller and tabular Q-learning trained on as many transitions as the largest `learn` "
         "size. Each cell: mean success over the seeds (lowest and highest seed in brackets) / mean "
-        "movements per solved problem; `chains` counts the seeds whose chain was complete."
+        "movements per solved problem; `chains` counts the seeds whose chain (or, with the policy "
+        "planner, whose policy) reaches the goal; `verified` is what `reflexc verify` found under the "
+        "learned outcome model: the mean share of the states the robot can get into from those the "
+        "data visited from which the network reaches the goal, and the cycles with no way out over "
+        "all seeds. A robot named with a planner is that robot compiled with the planner its spec "
+        "does not choose: the baseline beside it."
     )
     for robot, entry in sorted(doc["robots"].items()):
         rows = entry["rows"]
@@ -532,17 +537,25 @@ def robots(p: Page) -> None:
             spread = f" ({pct(low)}-{pct(high)})" if low != high else ""
             return f"{pct(mean(shares))}{spread} / {dec(moves) if moves is not None else '-'}"
 
+        def verified(cells: list[dict[str, Any]]) -> str:
+            known = [c for c in cells if c.get("entered")]
+            if not known:
+                return "-"
+            share = mean([c["entered_reach"] / c["entered"] for c in known])
+            cycles = sum(c["model_cycles"] for c in known)
+            return f"{pct(share)}, {cycles} cycle{'s' * (cycles != 1)}"
+
         table = []
         for kind, label in (("compile", "compiled from {n} random"), ("learn", "`learn`, {n} transitions")):
             for n in entry[kind]:
                 cells = [r[kind][str(n)] for r in rows]
                 complete = sum(bool(r["complete"][f"{kind} {n}"]) for r in rows)
-                table.append([label.format(n=n), cell(cells), f"{complete}/{len(rows)}"])
+                table.append([label.format(n=n), cell(cells), f"{complete}/{len(rows)}", verified(cells)])
         q = rows[0]["qlearning"]["transitions"]
         for key, label in (("scripted", "scripted (true state)"), ("random", "uniformly random"), ("qlearning", f"Q-learning, {q} transitions")):
-            table.append([label, cell([r[key] for r in rows]), ""])
+            table.append([label, cell([r[key] for r in rows]), "", ""])
         p.heading(3, f"{robot} ({seeds_text(seeds)})")
-        p.table(["controller", "success / movements per solved", "chains"], "lrr", table)
+        p.table(["controller", "success / movements per solved", "chains", "verified"], "lrrr", table)
     p.command(name)
 
 
