@@ -17,7 +17,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Union
 
-from reflexc.emit.dot import INSTALL_HINT, network_dot, plan_dot, tree_dot, tree_file_stems
+from reflexc.emit.dot import (
+    INSTALL_HINT,
+    layer_problems,
+    network_dot,
+    plan_dot,
+    priority_dot,
+    tree_dot,
+    tree_file_stems,
+)
 from reflexc.emit.pddl import domain_pddl
 from reflexc.emit.python import emit_python
 from reflexc.emit.report import report_markdown
@@ -154,7 +162,7 @@ def write_outputs(
     for name in OUTPUTS:
         write_text_atomic(out / name, texts[name])
         written.append(out / name)
-    return written + write_diagrams(knowledge, out, warn, dot=dot)
+    return written + write_diagrams(knowledge, out, warn, dot=dot, verification=verification)
 
 
 # What write_diagrams draws from: compiled Knowledge, a knowledge.json document, or a Network
@@ -196,14 +204,25 @@ def _resolve(source: DiagramSource) -> tuple[Network, Chain | Mapping[str, Any]]
     return network_from_dict(source["network"]), source
 
 
+def _chain_problems(chain: Chain | Mapping[str, Any]) -> list[str]:
+    if isinstance(chain, Chain):
+        return list(chain.problems)
+    doc = chain.get("chain", chain)
+    problems = doc.get("problems", []) if isinstance(doc, Mapping) else []
+    return [str(p) for p in problems] if isinstance(problems, list) else []
+
+
 def write_diagrams(
     source: DiagramSource,
     out_dir: str | os.PathLike[str],
     warn: Callable[[str], None],
     dot: str = "dot",
     path: str | None = None,
+    verification: Verification | None = None,
 ) -> list[Path]:
-    """Write network.dot/.svg, plan.dot/.svg and trees/<layer>.dot/.svg under `out_dir`.
+    """Write network.dot/.svg (Fig. 13's wiring, with the chain's problems and, given
+    `verification`, its findings marked), priority.dot/.svg (the compact view), plan.dot/.svg
+    and trees/<layer>.dot/.svg under `out_dir`.
 
     Without `dot` only the .dot files are written, and `warn` is called once to say so.
     Tree files left from an earlier render whose layer is gone are removed, so trees/ always
@@ -212,8 +231,10 @@ def write_diagrams(
     network, chain = _resolve(source)
     out = Path(out_dir)
     goal = str(network.goal)
+    problems = layer_problems(network, _chain_problems(chain), verification)
     jobs: list[tuple[str, Path]] = [
-        (network_dot(network), out / "network.svg"),
+        (network_dot(network, problems), out / "network.svg"),
+        (priority_dot(network), out / "priority.svg"),
         (plan_dot(chain, goal), out / "plan.svg"),
     ]
     for layer, stem in tree_file_stems(network):

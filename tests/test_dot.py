@@ -1,6 +1,7 @@
 """Tests of the Graphviz diagrams (reflexc/emit/dot.py) and the `render` command.
 
-The golden files tests/golden/toy_network.dot, toy_tree.dot and toy_plan.dot are the diagrams
+The golden files tests/golden/toy_network.dot (Fig. 13's wiring), toy_priority.dot (the compact
+view), toy_tree.dot and toy_plan.dot are the diagrams
 of `hand_toy()`: the toy robot's network and chain as docs/reference/semantics.md states them, built by
 hand so that a change in the learner does not move them (the compiled toy is still drawn, and
 checked for determinism). After an intended change of the output, regenerate them with
@@ -26,8 +27,11 @@ import pytest
 from reflexc.cli.review import add_commands, cmd_render, read_trace
 from reflexc.emit.dot import (
     implies,
+    layer_problems,
+    leaf_actions,
     network_dot,
     plan_dot,
+    priority_dot,
     trace_dot,
     tree_dot,
     tree_file_stems,
@@ -137,6 +141,10 @@ def test_golden_network(toy: Knowledge) -> None:
     _golden("toy_network.dot", network_dot(toy.network))
 
 
+def test_golden_priority(toy: Knowledge) -> None:
+    _golden("toy_priority.dot", priority_dot(toy.network))
+
+
 def test_golden_tree(toy: Knowledge) -> None:
     layer = _tree_layer(toy)
     assert layer.tree is not None
@@ -169,8 +177,8 @@ def test_compiled_toy_is_drawn_deterministically() -> None:
     assert "0x" not in network_dot(first.network)  # no id()-derived names
 
 
-def test_network_edges(toy: Knowledge) -> None:
-    text = network_dot(toy.network)
+def test_priority_edges(toy: Knowledge) -> None:
+    text = priority_dot(toy.network)
     # Toy chain: distance=0 needs bump=0 and angle=0; angle=0 needs bump=0.
     assert '"layer0" -> "layer1"' in text and '"layer1" -> "layer2"' in text
     suppress = [line for line in text.splitlines() if "arrowhead=tee" in line]
@@ -232,7 +240,10 @@ def test_hostile_names_parse_and_show_as_written() -> None:
     assert net.layers[0].tree is not None
     for text, nodes, edges, lines in (
         # goal, 2 layers, fallback, legend; layout, suppression, fallback and 2 activation edges
-        (network_dot(net), 5, 5, ["IF s", "t=1"]),
+        (priority_dot(net), 5, 5, ["IF s", "t=1"]),
+        # 3 sensors, goal, 2 layers, fallback, S0, S1, I, actuators, legend, and 3 subgraphs
+        # (the sensors' cluster, two ranks); 3 sensor wires, the line's 6 edges, the inhibition
+        (network_dot(net), 15, 10, ["IF s", "t=1"]),
         (tree_dot(net.layers[0].tree), 4, 3, ["s", "t"]),
     ):
         canon = subprocess.run(["dot", "-Tcanon"], input=text.encode(), capture_output=True, check=False)
@@ -247,7 +258,7 @@ def test_hostile_names_parse_and_show_as_written() -> None:
 
 def test_hostile_names_without_dot() -> None:
     net = _hostile_network()
-    text = network_dot(net)
+    text = network_dot(net) + priority_dot(net)
     assert '\\"' in text and "\\{" in text and "\\|" in text and "\\<" in text
     # Node ids are quoted words of safe characters, derived from positions and node ids.
     assert '"n:1%22"' in tree_dot(net.layers[0].tree)  # type: ignore[arg-type]
@@ -315,7 +326,7 @@ def test_write_diagrams_without_dot_warns_once(toy: Knowledge, tmp_path: Path) -
     assert len(warnings) == 1 and "apt-get install graphviz" in warnings[0]
     names = sorted(str(p.relative_to(tmp_path)) for p in written)
     stems = [f"trees/{stem}.dot" for _, stem in tree_file_stems(toy.network)]
-    assert names == sorted(["network.dot", "plan.dot", *stems])
+    assert names == sorted(["network.dot", "plan.dot", "priority.dot", *stems])
     assert all(p.exists() for p in written)
     assert not list(tmp_path.rglob("*.svg"))
 
@@ -328,7 +339,7 @@ def test_write_diagrams_with_dot_and_stale_trees(toy: Knowledge, tmp_path: Path)
     warnings: list[str] = []
     written = write_diagrams(json.loads(knowledge_to_json(toy)), tmp_path, warnings.append)
     assert warnings == []
-    assert len(written) == 2 * (2 + len(tree_file_stems(toy.network)))
+    assert len(written) == 2 * (3 + len(tree_file_stems(toy.network)))
     assert not (tmp_path / "trees" / "achieve_gone_1.svg").exists()
     assert (tmp_path / "trees" / "notes.txt").exists()
     # The same knowledge from the document and from Knowledge gives the same files.
@@ -441,3 +452,55 @@ def test_changed_action_changes_only_its_line(toy: Knowledge) -> None:
     assert [i for i, (x, y) in enumerate(zip(before, after)) if x != y] == [
         next(i for i, line in enumerate(before) if line.startswith('  "layer0" ['))
     ]
+
+
+# --- Fig. 13's wiring -----------------------------------------------------------------------
+
+
+def test_wiring_feeds_each_layer_from_the_sensors_it_reads(toy: Knowledge) -> None:
+    text = network_dot(toy.network)
+    wires = {line.split(" [")[0].strip() for line in text.splitlines() if line.strip().startswith('"sensor:')}
+    wires = {w for w in wires if "->" in w}
+    assert wires == {
+        '"sensor:bump" -> "layer0"',
+        '"sensor:angle" -> "layer0"',
+        '"sensor:distance" -> "layer0"',
+        '"sensor:bump" -> "layer1"',
+        '"sensor:angle" -> "layer1"',
+        '"sensor:bump" -> "layer2"',
+    }
+    # The line: layer 2 enters at S1, which layer 1 suppresses; S1 runs up to S0, which layer 0
+    # suppresses, then through the goal's inhibitor to the actuators.
+    for edge in ('"layer2" -> "s1";', '"layer1" -> "s1" [', '"s0" -> "s1" [dir=back]', '"layer0" -> "s0" ['):
+        assert edge in text
+    assert '"inhibit" -> "s0" [dir=back]' in text and '"inhibit" -> "actuators"' in text
+
+
+def test_wiring_names_every_leaf_with_its_node_id(toy: Knowledge) -> None:
+    layer = _tree_layer(toy)
+    assert layer.tree is not None
+    assert leaf_actions(layer.tree.root) == [("TL", ["1.1", "1.0"]), ("TR", ["1.2"])]
+    assert "TL: #1.1 #1.0\\nTR: #1.2" in network_dot(toy.network)
+
+
+def test_wiring_marks_the_layers_with_problems(toy: Knowledge) -> None:
+    from reflexc.plan.verify import Trap, Verification
+
+    net = toy.network
+    chain = [
+        "cycle: angle=0 needs bump=0, which needs it back; the need was ignored",
+        "order: angle=0 before bump=0 (bump=0 may undo angle=0)",  # a resolution, not a problem
+    ]
+    trap = Trap(3, ("achieve angle=0",), ("TL",), (("bump", 0),))
+    checked = Verification(10, 7, 0, 0, (trap,), ("achieve distance=0",))
+    problems = layer_problems(net, chain, checked)
+    assert problems == {
+        0: ["never active in any state the data visited"],
+        1: [chain[0], "active in a cycle of 3 states with no way to the goal (actions TL)"],
+        2: [chain[0]],
+    }
+    text = network_dot(net, problems)
+    layer1 = next(line for line in text.splitlines() if line.startswith('  "layer1" ['))
+    assert "penwidth=3" in layer1 and "problem P2, P3" in layer1
+    assert "P1: layer 0, never active in any state the data visited" in text
+    assert "red border" in text and "red border" not in network_dot(net)

@@ -1,4 +1,5 @@
-"""Graphviz diagrams of a compiled controller: the network (Fig. 13), its trees (Fig. 11), the plan (Fig. 12).
+"""Graphviz diagrams of a compiled controller: the network wired as in Fig. 13 and as a compact
+priority list, its trees (Fig. 11), the plan (Fig. 12).
 
 The `*_dot` builders are pure: they return DOT text and touch nothing; reflexc.pipeline writes
 the files and runs Graphviz's `dot`. Node ids come from layer positions, tree
@@ -13,7 +14,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from reflexc.ir import EQ, IN, NE, Layer, Leaf, Literal, Network, Node, Tree, Value
+from reflexc.ir import EQ, IN, NE, Layer, Leaf, Literal, Network, Node, Split, Tree, Value
 from reflexc.plan.backward import Chain
 
 INSTALL_HINT = "install Graphviz (apt-get install graphviz, or brew install graphviz)"
@@ -87,7 +88,7 @@ def _header(kind: str, metadata: Mapping[str, object], graph: Sequence[str]) -> 
     return lines
 
 
-# --- the reflexion network (Fig. 13) ----------------------------------------------------------
+# --- the reflexion network as a priority list (the compact view) ------------------------------
 
 
 def _satisfying(lit: Literal, domain: Sequence[Value]) -> set[Value]:
@@ -275,8 +276,9 @@ def _trace_edges(annotation: _Annotation | None) -> list[str]:
     return lines
 
 
-def network_dot(network: Network) -> str:
-    """The reflexion network in the style of Fig. 13: goal on top, layers below by priority."""
+def priority_dot(network: Network) -> str:
+    """The compact view of the network: goal on top, layers below by priority, each suppressing
+    the next, and dashed edges to the layers that achieve a condition (priority.svg)."""
     return "\n".join(_network_lines(network, None)) + "\n"
 
 
@@ -301,6 +303,230 @@ def trace_dot(network: Network, steps: Sequence[str | None], at_goal: Sequence[b
         if not path or path[-1] != node:
             path.append(node)
     return "\n".join(_network_lines(network, _Annotation(counts, tuple(path)))) + "\n"
+
+
+# --- the reflexion network as the paper wires it (Fig. 13) -----------------------------------
+
+SENSOR_FILL = "#f7f7f7"
+WIRE_COLOR = "#9a9a9a"
+
+# Chain notes that are problems: a cycle, subgoals that defeat each other, a layer that may undo
+# what one above needs. The chain's other notes ("order: ...", "dropped ...") say how a conflict
+# was resolved and mark no layer.
+_CHAIN_PROBLEM = re.compile(
+    r"^(cycle:|self-defeating)|may undo .*, which a layer above needs|, but a layer above needs "
+)
+
+
+def layer_problems(
+    network: Network, chain_problems: Sequence[str] = (), verification: object | None = None
+) -> dict[int, list[str]]:
+    """The problems found in each layer, by layer position.
+
+    From the chain: its cycles, self-defeating subgoals and undone needs that name the layer's
+    subgoals (or, for an undone need, its operator). From `verification` (a reflexc.plan.verify.Verification, read by its
+    fields, so that fields added later do no harm): the cycles with no way to the goal the layer
+    is active in, and whether it is never active in the states the data visited.
+    """
+    found: dict[int, list[str]] = {}
+
+    def add(position: int, text: str) -> None:
+        if text not in found.setdefault(position, []):
+            found[position].append(text)
+
+    for problem in chain_problems:
+        text = str(problem)
+        if not _CHAIN_PROBLEM.search(text):
+            continue
+        tokens = [token.strip(",;:()") for token in text.split()]
+        undo = " may undo " in text  # names the operator that undoes; the others, subgoals
+        for i, layer in enumerate(network.layers):
+            if (layer.operator == tokens[0]) if undo else (str(layer.subgoal) in tokens):
+                add(i, text)
+    if verification is not None:
+        positions: dict[str, list[int]] = {}
+        for i, layer in enumerate(network.layers):
+            positions.setdefault(layer.name, []).append(i)
+        for trap in getattr(verification, "traps", ()) or ():
+            n = int(getattr(trap, "states", 0))
+            actions = ", ".join(map(str, getattr(trap, "actions", ()))) or "none"
+            text = (
+                f"active in a cycle of {n} state{'s' * (n != 1)} with no way to the goal (actions {actions})"
+            )
+            for name in getattr(trap, "layers", ()) or ():
+                for i in positions.get(str(name), []):
+                    add(i, text)
+        for name in getattr(verification, "never_active", ()) or ():
+            for i in positions.get(str(name), []):
+                add(i, "never active in any state the data visited")
+    return found
+
+
+def leaf_actions(root: Node) -> list[tuple[str | None, list[str]]]:
+    """A tree's leaves grouped by the action they issue (None: no action needed): each action
+    with its leaves' node ids, in the order the tree lists them (branches, then the default)."""
+    groups: dict[str | None, list[str]] = {}
+    stack: list[Node] = [root]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, Leaf):
+            groups.setdefault(node.action, []).append(node.node_id)
+            continue
+        stack.append(node.default)
+        stack.extend(child for _, child in reversed(node.branches))
+    return list(groups.items())
+
+
+def _issues(layer: Layer) -> list[str]:
+    """What a layer's box says it issues: its fixed action, or each action of its tree with the
+    ids of the leaves that issue it (the node ids explain() and controller.py use)."""
+    if layer.action is not None:
+        return [f"action {layer.action}"]
+    if layer.tree is None:
+        return ["no action"]
+    lines = [f"tree for {layer.tree.pattern}:"]
+    for action, ids in leaf_actions(layer.tree.root):
+        what = action if action is not None else "no action needed"
+        marks = [f"#{node_id}" for node_id in ids]
+        for start in range(0, len(marks), 6):  # six ids a line keeps a wide tree's box narrow
+            lead = f"{what}: " if start == 0 else "  "
+            lines.append(lead + " ".join(marks[start : start + 6]))
+    return lines
+
+
+def _reads(layer: Layer) -> list[str]:
+    """The sensors a layer reads: its condition's, its subgoal's and its tree's splits'."""
+    names = [lit.sensor for lit in layer.condition.literals] + [layer.subgoal.sensor]
+    stack: list[Node] = [layer.tree.root] if layer.tree is not None else []
+    while stack:
+        node = stack.pop()
+        if isinstance(node, Split):
+            names.append(node.sensor)
+            stack.append(node.default)
+            stack.extend(child for _, child in node.branches)
+    return list(dict.fromkeys(names))
+
+
+def _fields(*fields: Sequence[object]) -> str:
+    """A record label whose fields stack top to bottom in a left-to-right graph."""
+    return '"' + "|".join("\\n".join(_record_text(line) for line in field) for field in fields) + '"'
+
+
+def _sensor_id(name: str) -> str:
+    return _id("sensor:", name)
+
+
+def _small_circle(text: str) -> str:
+    return _attrs(shape="circle", label=_label(text), width="0.32", fixedsize="true")
+
+
+def network_dot(network: Network, problems: Mapping[int, Sequence[str]] | None = None) -> str:
+    """The reflexion network wired as the paper's Fig. 13.
+
+    The sensors, on the left, feed each layer that reads them. One box per layer gives its
+    subgoal, its condition, and its action or its tree's actions with the ids of the leaves that
+    issue them. Each layer's output enters the output line at a suppression node S, where it
+    replaces what comes from the layers below while the layer is active; the highest layer
+    enters last, nearest the actuators, and the goal inhibits the line (I). `problems`, from
+    `layer_problems`, marks layers in red and lists each problem in the legend.
+    """
+    problems = problems or {}
+    layers = network.layers
+    lines = _header(
+        "reflexion network",
+        network.metadata,
+        [
+            "rankdir=LR;",
+            "newrank=true;",
+            "nodesep=0.3;",
+            "ranksep=0.8;",
+            'fontname="Helvetica";',
+            'node [fontname="Helvetica", fontsize=11];',
+            'edge [fontname="Helvetica", fontsize=9];',
+        ],
+    )
+    lines += ["  subgraph cluster_sensors {", '    label="sensors";', '    color="#999999";']
+    for s in network.sensors:
+        kind = ["goal sensor"] if s.goal else ["history"] if s.history else []
+        label = _label(s.name, "{" + ", ".join(map(str, s.domain)) + "}", *kind)
+        style = _attrs(shape="box", style='"rounded,filled"', fillcolor=_label(SENSOR_FILL), label=label)
+        lines.append(f"    {_sensor_id(s.name)} {style};")
+    lines.append("  }")
+
+    legend_problems: list[str] = []
+    numbers: dict[int, list[int]] = {}
+    for i in sorted(problems):
+        for text in problems[i]:
+            legend_problems.append(f"P{len(legend_problems) + 1}: layer {i}, {text}")
+            numbers.setdefault(i, []).append(len(legend_problems))
+    goal = _attrs(shape="doubleoctagon", label=_label("GOAL", str(network.goal)))
+    lines.append(f"  {GOAL_ID} {goal};")
+    for i, layer in enumerate(layers):
+        fill = SOURCE_FILL["known"] if layer.action is not None else SOURCE_FILL["learned"]
+        fields = [[f"{i}  achieve {layer.subgoal}"], [f"IF {layer.condition}"], _issues(layer)]
+        attrs = {"shape": "record", "style": "filled", "fillcolor": _label(fill)}
+        if i in numbers:
+            fields.append(["problem " + ", ".join(f"P{n}" for n in numbers[i])])
+            attrs.update(color=_label(SUPPRESSION_COLOR), penwidth="3")
+        attrs["label"] = _fields(*fields)
+        lines.append(f"  {_layer_id(i)} {_attrs(**attrs)};")
+    if network.fallback is not None:
+        lines.append(
+            f"  {NONE_ID} {_attrs(shape='note', label=_label('no layer active', f'fallback {network.fallback}'))};"
+        )
+
+    # The output line: S_i beside layer i (one for every layer but the lowest, which only the
+    # fallback lies below), then the goal's inhibitor I, then the actuators.
+    s_ids = [f'"s{i}"' for i in range(len(layers))]
+    lowest_s = len(layers) - 1 if network.fallback is not None else len(layers) - 2
+    for i in range(lowest_s + 1):
+        lines.append(f"  {s_ids[i]} {_small_circle('S')};")
+    lines.append(f'  "inhibit" {_small_circle("I")};')
+    lines.append(
+        f'  "actuators" {_attrs(shape="box3d", label=_label("actuators", ", ".join(network.actions)))};'
+    )
+
+    column = [GOAL_ID, *(_layer_id(i) for i in range(len(layers)))]
+    column += [NONE_ID] if network.fallback is not None else []
+    lines.append("  { rank=same; " + " ".join(f"{n};" for n in column) + " }")
+    lines.append("  { rank=same; " + " ".join(f"{n};" for n in ['"inhibit"', *s_ids[: lowest_s + 1]]) + " }")
+
+    for i, layer in enumerate(layers):
+        for name in _reads(layer):
+            if any(s.name == name for s in network.sensors):
+                lines.append(
+                    f"  {_sensor_id(name)} -> {_layer_id(i)} {_attrs(color=_label(WIRE_COLOR), arrowsize='0.5')};"
+                )
+    # The line runs upward, from the lowest source to the actuators; an edge up the line is
+    # written downward with dir=back, so that the layout keeps layer 0 on top.
+    red = _label(SUPPRESSION_COLOR)
+    if lowest_s >= 0:
+        base = NONE_ID if network.fallback is not None else _layer_id(len(layers) - 1)
+        lines.append(f"  {base} -> {s_ids[lowest_s]};")
+        for i in range(lowest_s, -1, -1):
+            lines.append(f"  {_layer_id(i)} -> {s_ids[i]} {_attrs(color=red, penwidth='1.6')};")
+            above = s_ids[i - 1] if i > 0 else '"inhibit"'
+            lines.append(f"  {above} -> {s_ids[i]} {_attrs(dir='back')};")
+    elif layers:
+        lines.append(f'  {_layer_id(0)} -> "inhibit";')
+    elif network.fallback is not None:
+        lines.append(f'  {NONE_ID} -> "inhibit";')
+    lines.append(f'  {GOAL_ID} -> "inhibit" {_attrs(arrowhead="odot", color=red, style="dashed")};')
+    lines.append('  "inhibit" -> "actuators";')
+
+    legend = [
+        "grey: the sensors each layer reads (condition, subgoal, tree)",
+        "a layer is active when its condition holds and its subgoal does not",
+        "S: suppression node; an active layer's action replaces what comes from below",
+        "I: while the goal holds, no action goes out",
+        "#id: the tree leaves issuing an action (node ids of explain() and controller.py)",
+    ]
+    if legend_problems:
+        legend.append("red border: a problem found in the chain or by verification")
+        legend += legend_problems
+    lines.append(f'  "legend" {_attrs(shape="note", fontsize="9", label=_label(*legend))};')
+    lines.append("}")
+    return "\n".join(lines) + "\n"
 
 
 # --- one decision tree (Fig. 11) ----------------------------------------------------------------
