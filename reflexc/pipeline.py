@@ -264,3 +264,20 @@ def write_diagrams(
             f"{INSTALL_HINT}, then run `reflexc render` again"
         )
     return written
+
+
+def svg_text(dot_text: str, dot: str = "dot") -> str | None:
+    """Graphviz's SVG of `dot_text`, as text, written nowhere (None: `dot` is not installed);
+    for pages that inline their diagrams (reflexc review)."""
+    exe = shutil.which(dot)
+    if exe is None:
+        return None
+    try:
+        done = subprocess.run(
+            [exe, "-Tsvg"], input=dot_text.encode("utf-8"), capture_output=True, timeout=120, check=False
+        )
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise ReflexcError(f"running {exe} failed ({exc})") from None
+    if done.returncode != 0:
+        raise ReflexcError(f"{exe} -Tsvg failed: {done.stderr.decode('utf-8', 'replace').strip()}")
+    return done.stdout.decode("utf-8")

@@ -1,6 +1,7 @@
-"""The review commands: `inspect`, `explain`, `render` and `diff` of a compiled directory.
+"""The review commands: `inspect`, `explain`, `render`, `diff` and `review` of a compiled directory.
 
-All four read only the directory's knowledge.json, so they work without the spec or the logs.
+The first four read only the directory's knowledge.json, so they work without the spec or the
+logs; `review` also runs the controller on the spec's robot when given the spec.
 """
 
 from __future__ import annotations
@@ -15,13 +16,24 @@ from rich.table import Table
 from rich.text import Text
 from rich.tree import Tree as RichTree
 
-from reflexc.cli.console import console, out
+from reflexc.cli.console import console, out, progress_bar
+from reflexc.cli.options import add_robot_options
+from reflexc.cli.progress import stage
 from reflexc.emit.diff import diff_networks
-from reflexc.emit.dot import trace_dot
+from reflexc.emit.dot import (
+    layer_problems,
+    network_dot,
+    plan_dot,
+    priority_dot,
+    trace_dot,
+    tree_dot,
+    tree_file_stems,
+)
+from reflexc.emit.review import Diagrams, EpisodeStep, ReviewEpisode, ReviewPage, review_html
 from reflexc.errors import Position, ReflexcError
-from reflexc.files import read_knowledge
+from reflexc.files import read_knowledge, write_text_atomic
 from reflexc.ir import Layer, Leaf, Network, Node, tree_size
-from reflexc.pipeline import render, write_diagrams
+from reflexc.pipeline import render, svg_text, write_diagrams
 from reflexc.plan.explain import Explanation, explain_state, explanation_dict, parse_readings, parse_state
 
 # ---- inspect ---------------------------------------------------------------------------
@@ -270,8 +282,167 @@ def cmd_diff(args: argparse.Namespace) -> int:
     return 1
 
 
+# ---- review ----------------------------------------------------------------------------
+
+
+class _Recorder:
+    """An emitted controller driven as a robot runs it (Controller.act), keeping each step's
+    readings, trace record and issued action."""
+
+    def __init__(self, module: Any):
+        self._last: dict[str, Any] = {}
+        self.controller = module.Controller(trace=self._keep)
+        self.steps: list[EpisodeStep] = []
+
+    def _keep(self, record: dict[str, Any]) -> None:
+        self._last = record
+
+    def reset(self) -> None:
+        self.controller.reset()
+        self.steps = []
+
+    def __call__(self, readings: Any) -> str | None:
+        issued: str | None = self.controller.act(readings)
+        self.steps.append(EpisodeStep(dict(readings), dict(self._last), issued))
+        return issued
+
+
+def _picture(problem: Any, trajectory: Any, marks: Any, title: str) -> str:
+    import tempfile
+
+    from reflexc.runs.render import render_episode
+
+    with tempfile.TemporaryDirectory(prefix="reflexc-review-") as tmp:
+        path = Path(tmp) / "episode.svg"
+        render_episode(problem, trajectory, marks, path, title=title)
+        return path.read_text(encoding="utf-8")
+
+
+def record_episodes(
+    spec: Any, directory: str, problems: int, seed: int, robot: str | None, say: Any
+) -> list[ReviewEpisode]:
+    """Run DIR/controller.py on `problems` evaluation problems of `seed` (those of `reflexc
+    evaluate --seed`), recording every step; with the robot's picture when it draws one."""
+    from reflexc.robots.collect import EVAL_STREAM, problem_seed
+    from reflexc.robots.registry import check_robot, open_robot
+    from reflexc.runs.evaluate import load_controller, run_episode
+    from reflexc.runs.render import outcome_text, record_episode
+
+    module = load_controller(directory)
+    sensors = tuple(getattr(module, "SENSORS", ()))
+    if sensors != tuple(spec.sensor_names):
+        raise ReflexcError(
+            f"{directory}/controller.py reads sensors {', '.join(sensors)}, but {spec.source_path} declares "
+            f"{', '.join(spec.sensor_names)}; review it with the spec it was compiled from"
+        )
+    draws = bool(getattr(check_robot(spec, robot), "DRAWS_EPISODES", False)) and robot is None
+    sim = None if draws else open_robot(spec, robot)
+    recorder = _Recorder(module)
+    episodes = []
+    for i in range(problems):
+        problem_id = problem_seed(EVAL_STREAM, seed, i)
+        picture = None
+        if draws:
+            problem, trajectory, marks, episode = record_episode(spec, recorder, problem_id)
+            title = f"problem {i}: {outcome_text(episode)}"
+            picture = _picture(problem, trajectory, marks, title)
+        else:
+            episode = run_episode(spec, sim, recorder, problem_id)  # type: ignore[arg-type]
+            title = f"problem {i}: {outcome_text(episode)}"
+        episodes.append(ReviewEpisode(title, episode.solved, tuple(recorder.steps), picture))
+        say(i + 1, problems, title)
+    return episodes
+
+
+def _diagrams(network: Network, doc: dict[str, Any], verification: Any, dot: str) -> Diagrams:
+    chain = doc.get("chain", {})
+    problems = layer_problems(network, [str(p) for p in chain.get("problems", [])], verification)
+    wiring = network_dot(network, problems)
+    trees = []
+    for layer, _ in tree_file_stems(network):
+        assert layer.tree is not None
+        text = tree_dot(layer.tree, f"layer {layer.index}: {layer.name}")
+        trees.append((network.layers.index(layer), svg_text(text, dot), text))
+    return Diagrams(
+        svg_text(wiring, dot),
+        wiring,
+        svg_text(priority_dot(network), dot),
+        svg_text(plan_dot(doc), dot),
+        tuple(trees),
+    )
+
+
+def cmd_review(args: argparse.Namespace) -> int:
+    from reflexc.logs.jsonl import load_records
+    from reflexc.plan.verify import verify
+    from reflexc.spec import load_spec
+
+    doc, network = read_knowledge(args.dir, need_chain=True)
+    directory = Path(args.dir)
+    target = Path(args.output) if args.output else directory / "review.html"
+    notes: list[str] = []
+    verification = None
+    episodes: list[ReviewEpisode] = []
+    if args.problems < 0:
+        raise ReflexcError(f"--problems must be 0 or more, not {args.problems}")
+    if args.spec is not None:
+        spec = load_spec(args.spec)
+        logs = (
+            [Path(p) for p in args.logs]
+            if args.logs
+            else [p for p in [directory / "transitions.jsonl"] if p.exists()]
+        )
+        if logs:
+            records, _ = load_records(logs, spec)
+            verification = verify(network, records)
+            stage(f"verified over {verification.states} states of {', '.join(map(str, logs))}")
+        else:
+            notes.append("Not verified: no log was given (--logs) and DIR has no transitions.jsonl.")
+        if args.problems:
+            with progress_bar() as progress:
+                task = progress.add_task("episodes", total=args.problems, info="")
+
+                def say(done: int, total: int, title: str) -> None:
+                    progress.update(task, completed=done, info=title)
+                    stage(f"episode {done} of {total}: {title}")
+
+                episodes = record_episodes(spec, str(directory), args.problems, args.seed, args.robot, say)
+    else:
+        notes.append(
+            "No episodes and no verification: give the spec (reflexc review DIR --spec SPEC) to run the "
+            "controller on evaluation problems and verify it over DIR/transitions.jsonl."
+        )
+    changes: list[str] = []
+    if args.since is not None:
+        _, old = read_knowledge(args.since, need_chain=True)
+        changes = diff_networks(old, network)
+    diagrams = _diagrams(network, doc, verification, getattr(args, "dot", "dot"))
+    if diagrams.network is None:
+        notes.append("Graphviz `dot` was not found: the diagrams are given as DOT text.")
+    report = directory / "report.md"
+    page = ReviewPage(
+        network,
+        doc,
+        diagrams,
+        report.read_text(encoding="utf-8") if report.is_file() else None,
+        tuple(episodes),
+        tuple(changes),
+        None if args.since is None else str(args.since),
+        tuple(notes),
+    )
+    write_text_atomic(target, review_html(page))
+    solved = sum(e.solved for e in episodes)
+    console.print(
+        f"wrote {target}: the network, {len(diagrams.trees)} trees, the report"
+        + (f", {len(episodes)} episodes ({solved} solved)" if episodes else ""),
+        highlight=False,
+        markup=False,
+    )
+    return 0
+
+
 def add_commands(sub: Any) -> None:
-    """Register `inspect`, `explain`, `render` and `diff` on the `reflexc` subparsers object."""
+    """Register `inspect`, `explain`, `render`, `diff` and `review` on the `reflexc` subparsers object."""
     p = sub.add_parser(
         "inspect",
         help="print a compiled network: its layers, each layer's tree and the subgoal chain",
@@ -333,3 +504,37 @@ def add_commands(sub: Any) -> None:
     p.add_argument("dir_a", metavar="DIR_A", help="the old compiled directory")
     p.add_argument("dir_b", metavar="DIR_B", help="the new compiled directory")
     p.set_defaults(func=cmd_diff)
+
+    p = sub.add_parser(
+        "review",
+        help="write DIR/review.html: diagrams, report and episodes to step through, in one file",
+        description=(
+            "Write one self-contained HTML page (no network access, no external scripts) to review "
+            "a compiled controller: the network wired as in Fig. 13, its trees, report.md's tables, "
+            "and, given the spec, recorded episodes of DIR/controller.py on evaluation problems to step "
+            "through one movement at a time, with the active layer, the suppressed ones and the tree "
+            "path taken highlighted, and the robot's picture of the episode where it draws one. "
+            "See docs/guides/diagrams.md."
+        ),
+    )
+    p.add_argument("dir", metavar="DIR", help="a directory written by `reflexc compile`, `learn` or `demo`")
+    p.add_argument("--spec", metavar="SPEC", help="the .rfx spec DIR was compiled from: run and verify it")
+    p.add_argument(
+        "--problems",
+        type=int,
+        default=5,
+        help="evaluation problems to record, those of `reflexc evaluate --seed S` (default 5)",
+    )
+    p.add_argument("--seed", type=int, default=1, help="evaluation seed (default 1)")
+    p.add_argument(
+        "--logs",
+        nargs="+",
+        metavar="LOG",
+        help="verify over these logs (default DIR/transitions.jsonl when it exists)",
+    )
+    p.add_argument(
+        "--since", metavar="OLD_DIR", help="an earlier compiled directory: list what changed since"
+    )
+    p.add_argument("-o", "--output", metavar="FILE", help="the page to write (default DIR/review.html)")
+    add_robot_options(p, fault=False)
+    p.set_defaults(func=cmd_review, dot="dot")

@@ -529,6 +529,12 @@ def network_dot(network: Network, problems: Mapping[int, Sequence[str]] | None =
     return "\n".join(lines) + "\n"
 
 
+def node_name(node_id: str) -> str:
+    """The name tree_dot gives a tree node in the DOT text (and Graphviz puts in the SVG's
+    <title>), unquoted; for the first node of that id when a hand-made tree repeats one."""
+    return _id("n:", node_id)[1:-1]
+
+
 # --- one decision tree (Fig. 11) ----------------------------------------------------------------
 
 
