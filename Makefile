@@ -3,7 +3,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test lint bench results clean
+.PHONY: install browser demo test lint bench results clean
 
 $(STAMP): pyproject.toml
 	@command -v dot >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
@@ -16,10 +16,16 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# The browser test of review.html drives headless Chromium; installed when missing and root.
+browser:
+	@command -v chromium >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
+		(apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) || \
+		echo "note: chromium not installed; tests/test_review_browser.py will be skipped"; }
+
 demo: $(STAMP)
 	$(VENV)/bin/reflexc demo specs/rover.rfx --transitions 3000 --seed 1 -o build/rover
 
-test: $(STAMP)
+test: $(STAMP) browser
 	$(VENV)/bin/ruff check reflexc tests
 	$(VENV)/bin/ruff format --check reflexc tests
 	$(VENV)/bin/mypy reflexc
