@@ -9,7 +9,14 @@ from pathlib import Path
 import pytest
 
 from reflexc.cli.review import add_commands
-from reflexc.emit.diff import diff_networks
+from reflexc.emit.diff import (
+    ChainStatus,
+    behaviour_changes,
+    diff_networks,
+    review_diff,
+    review_json,
+    review_lines,
+)
 from reflexc.ir import EQ, NE, Layer, Leaf, Literal, Network, Pattern, Split, Tree
 from reflexc.pipeline import compile_records
 from reflexc.plan.store import knowledge_to_json
@@ -110,13 +117,15 @@ def test_tree_changes_by_path(net: Network) -> None:
     assert diff_networks(net, other) == [
         "layer 'achieve angle=0': tree at root: branch angle=- removed (was leaf TR)",
         "layer 'achieve angle=0': tree at root: branch angle=0 added (leaf (no action needed))",
-        "layer 'achieve angle=0': tree at angle=+: split added, leaf TL -> split on bump",
+        # A new split shows its branches.
+        "layer 'achieve angle=0': tree at angle=+: split added, leaf TL -> "
+        "split on bump (bump=1: leaf MB; bump=(other): leaf TR)",
         "layer 'achieve angle=0': tree at angle=(other): leaf TL -> leaf MF",
     ]
     # The other way round: the split is removed.
     assert (
-        diff_networks(other, net)[2]
-        == "layer 'achieve angle=0': tree at angle=+: split removed, split on bump -> leaf TL"
+        diff_networks(other, net)[2] == "layer 'achieve angle=0': tree at angle=+: split removed, "
+        "split on bump (bump=1: leaf MB; bump=(other): leaf TR) -> leaf TL"
     )
 
 
@@ -130,7 +139,8 @@ def test_tree_nested_leaf_and_resplit(net: Network) -> None:
     c = _with_layer(net, 2, tree=tree("angle", "TR"))
     assert diff_networks(a, b) == ["layer 'achieve bump=0': tree at bump=1 > prev=0: leaf TR -> leaf TL"]
     assert diff_networks(a, c) == [
-        "layer 'achieve bump=0': tree at bump=1: split on prev -> split on angle (the subtree below is replaced)"
+        "layer 'achieve bump=0': tree at bump=1: split on prev -> "
+        "split on angle (angle=0: leaf TR; angle=+: leaf TL; angle=(other): leaf MF) (the subtree below is replaced)"
     ]
 
 
@@ -191,7 +201,7 @@ def test_diff_through_cli_main(tmp_path: Path, capsys: pytest.CaptureFixture[str
 
     a = _dir(tmp_path, "a")
     assert main(["diff", str(a), str(_dir(tmp_path, "b"))]) == 0
-    assert main(["diff", str(a), str(tmp_path / "missing")]) == 1
+    assert main(["diff", str(a), str(tmp_path / "missing")]) == 2  # an error, not "they differ"
     assert "nosuchfile" in "".join(capsys.readouterr().err.split())
 
 
@@ -217,3 +227,59 @@ def test_diff_command_prints_names_as_text(tmp_path: Path, capsys: pytest.Captur
     (b / "knowledge.json").write_text(text)
     assert _diff(a, b) == 1
     assert "fallback: None -> [bold]x[/bold]" in capsys.readouterr().out
+
+
+# --- what a reviewer acts on ---------------------------------------------------------------------
+
+
+def test_behaviour_counts_the_states_that_get_another_action(net: Network) -> None:
+    # Layer 0 (achieve distance=0, IF bump=0, angle=0) issues MB instead of MF: it is active in
+    # every state with bump=0, angle=0 and distance=+, 5 values of prev: 5 states change.
+    other = _with_layer(net, 0, tree=None, action="MB")
+    n, basis, layers = behaviour_changes(net, other)
+    assert n == 5 * 2 * 3 * 2 and basis == "every combination of sensor values"
+    assert [(c.layer, c.active_before, c.active_after, c.changed) for c in layers] == [
+        ("achieve distance=0", 5, 5, 5)
+    ]
+    assert layers[0].examples[0] == ("prev=0, bump=0, angle=0, distance=+", "MF", "MB")
+    assert behaviour_changes(net, hand_toy().network)[2] == ()
+
+
+def test_review_says_the_chain_went_from_incomplete_to_complete(net: Network) -> None:
+    old = {
+        "chain": {
+            "steps": [],
+            "complete": False,
+            "missing": [{"subgoal": "bump=0"}],
+            "problems": ["cycle: x"],
+        }
+    }
+    new = {"chain": {"steps": [], "complete": True, "missing": [], "problems": []}}
+    review = review_diff(old, net, new, net)
+    assert review.differs and review.changes == ()
+    assert review.chain_before == ChainStatus(False, ("bump=0",), ("cycle: x",))
+    lines = review_lines(review)
+    assert lines[0] == "chain: INCOMPLETE (no operator achieves bump=0) -> complete"
+    assert "chain problem gone: cycle: x" in lines
+    assert review_json(review)["chain"]["after"] == {"complete": True, "missing": [], "problems": []}
+    assert not review_diff(new, net, new, net).differs
+
+
+def test_diff_json_and_exit_codes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from reflexc.cli import main
+
+    a = _dir(tmp_path, "a")
+    changed = tmp_path / "changed"
+    changed.mkdir()
+    text = (a / "knowledge.json").read_text().replace('"fallback": null', '"fallback": "MB"')
+    (changed / "knowledge.json").write_text(text)
+    capsys.readouterr()
+    assert main(["diff", str(a), str(changed), "--json"]) == 1
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["same"] is False and "fallback: None -> MB" in doc["changes"]
+    assert doc["chain"]["before"] == doc["chain"]["after"]
+    assert main(["diff", str(a), str(a), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["same"] is True
+    assert main(["diff", str(a), str(tmp_path / "nowhere"), "--json"]) == 2

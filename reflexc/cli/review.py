@@ -19,7 +19,7 @@ from rich.tree import Tree as RichTree
 from reflexc.cli.console import console, out, progress_bar
 from reflexc.cli.options import add_robot_options
 from reflexc.cli.progress import stage
-from reflexc.emit.diff import diff_networks
+from reflexc.emit.diff import review_diff, review_json, review_lines
 from reflexc.emit.dot import (
     layer_problems,
     network_dot,
@@ -267,19 +267,67 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_diff(args: argparse.Namespace) -> int:
-    _, a = read_knowledge(args.dir_a, need_chain=True)
-    _, b = read_knowledge(args.dir_b, need_chain=True)
-    changes = diff_networks(a, b)
-    if not changes:
+def _verified(spec: Any, directory: str, network: Network, logs: list[str] | None) -> Any:
+    """verify() of a directory's network over `logs`, or DIR/transitions.jsonl; None without logs."""
+    from reflexc.logs.jsonl import load_records
+    from reflexc.plan.verify import verify
+
+    paths = (
+        [Path(p) for p in logs]
+        if logs
+        else [p for p in [Path(directory) / "transitions.jsonl"] if p.exists()]
+    )
+    if not paths:
+        return None
+    records, _ = load_records(paths, spec)
+    return verify(network, records)
+
+
+def _diff(args: argparse.Namespace) -> int:
+    from reflexc.spec import load_spec
+
+    doc_a, a = read_knowledge(args.dir_a, need_chain=True)
+    doc_b, b = read_knowledge(args.dir_b, need_chain=True)
+    verified: tuple[Any, Any] = (None, None)
+    if getattr(args, "spec", None) is not None:
+        spec = load_spec(args.spec)
+        logs = getattr(args, "logs", None)
+        verified = (_verified(spec, args.dir_a, a, logs), _verified(spec, args.dir_b, b, logs))
+    review = review_diff(doc_a, a, doc_b, b, verified)
+    if getattr(args, "json", False):
+        out.print(json.dumps(review_json(review), indent=1), markup=False, highlight=False, soft_wrap=True)
+        return 1 if review.differs else 0
+    if not review.differs:
         out.print(f"{args.dir_a} and {args.dir_b}: no differences", highlight=False, markup=False)
+        for line in review_lines(review):
+            out.print(Text("  " + line), highlight=False)
         return 0
-    out.print(f"{len(changes)} changes from {args.dir_a} to {args.dir_b}:", highlight=False, markup=False)
-    for change in changes:
+    out.print(
+        f"{len(review.changes)} changes from {args.dir_a} to {args.dir_b}:", highlight=False, markup=False
+    )
+    for line in review_lines(review):
         # Text, not markup: layer and sensor names may hold "[...]".
-        style = "green" if " added" in change else "red" if " removed" in change else "yellow"
-        out.print(Text("  " + change, style=style), highlight=False)
+        if line.startswith(("chain", "verification", "behaviour")):
+            style = ""
+        elif " added" in line or " new:" in line:
+            style = "green"
+        elif " removed" in line or " gone:" in line:
+            style = "red"
+        else:
+            style = "yellow"
+        out.print(Text("  " + line, style=style), highlight=False)
     return 1
+
+
+def cmd_diff(args: argparse.Namespace) -> int:
+    """Exit 0 when the networks are the same, 1 when they differ, 2 on an error (printed here,
+    so that it is not mistaken for "they differ")."""
+    try:
+        return _diff(args)
+    except ReflexcError as exc:
+        console.print("[red]error:[/red] ", end="")
+        console.print(exc.render(), highlight=False, markup=False)
+        return 2
 
 
 # ---- review ----------------------------------------------------------------------------
@@ -414,8 +462,11 @@ def cmd_review(args: argparse.Namespace) -> int:
         )
     changes: list[str] = []
     if args.since is not None:
-        _, old = read_knowledge(args.since, need_chain=True)
-        changes = diff_networks(old, network)
+        old_doc, old = read_knowledge(args.since, need_chain=True)
+        before = None
+        if args.spec is not None and verification is not None:
+            before = _verified(spec, args.since, old, [str(p) for p in logs])
+        changes = review_lines(review_diff(old_doc, old, doc, network, (before, verification)))
     diagrams = _diagrams(network, doc, verification, getattr(args, "dot", "dot"))
     if diagrams.network is None:
         notes.append("Graphviz `dot` was not found: the diagrams are given as DOT text.")
@@ -493,16 +544,21 @@ def add_commands(sub: Any) -> None:
 
     p = sub.add_parser(
         "diff",
-        help="list what changed between two compiled controllers (exit 0: same, 1: different)",
+        help="what changed between two compiled controllers (exit 0: same, 1: different, 2: error)",
         description=(
-            "Compare DIR_A/knowledge.json with DIR_B/knowledge.json: layers added, removed or moved, "
-            "condition and action changes, tree changes by node path, goal and fallback. "
-            "Exit status 0 when the networks are the same, 1 when they differ (or on an error, "
-            "which is printed as `error: ...`)."
+            "Compare DIR_A/knowledge.json (old) with DIR_B/knowledge.json (new): the chain's "
+            "completeness and problems before and after; with --spec, the verification of each over "
+            "--logs or its own transitions.jsonl; layers added, removed or moved; condition and action "
+            "changes; tree changes by node path, a new split with its branches; and per layer how "
+            "many quantized states (every combination of sensor values) now get a different action, "
+            "with examples. Exit status 0 when they are the same, 1 when they differ, 2 on an error."
         ),
     )
     p.add_argument("dir_a", metavar="DIR_A", help="the old compiled directory")
     p.add_argument("dir_b", metavar="DIR_B", help="the new compiled directory")
+    p.add_argument("--spec", metavar="SPEC", help="the spec both were compiled from: verify both")
+    p.add_argument("--logs", nargs="+", metavar="LOG", help="verify both over these logs")
+    p.add_argument("--json", action="store_true", help="print the review as JSON")
     p.set_defaults(func=cmd_diff)
 
     p = sub.add_parser(

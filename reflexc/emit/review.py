@@ -62,7 +62,7 @@ class ReviewPage:
     diagrams: Diagrams
     report: str | None = None  # report.md
     episodes: tuple[ReviewEpisode, ...] = ()
-    changes: Sequence[str] = ()  # what changed since an earlier version (reflexc.emit.diff)
+    changes: Sequence[str] = ()  # what changed since an earlier version (reflexc.emit.diff.review_lines)
     since: str | None = None  # that version's name
     notes: Sequence[str] = field(default_factory=tuple)  # e.g. why there are no episodes
 
@@ -304,10 +304,8 @@ def _episodes(page: ReviewPage) -> str:
 def _changes(page: ReviewPage) -> str:
     if page.since is None:
         return '<p class="rv-note">No earlier version was given (<code>reflexc review DIR --since OLD_DIR</code>).</p>'
-    if not page.changes:
-        return f"<p>No differences from {_e(page.since)}.</p>"
     items = "".join(f"<li>{_e(c)}</li>" for c in page.changes)
-    return f"<p>{len(page.changes)} changes from {_e(page.since)}:</p><ul class='rv-changes'>{items}</ul>"
+    return f"<p>Compared with {_e(page.since)}:</p><ul class='rv-changes'>{items}</ul>"
 
 
 def review_html(page: ReviewPage) -> str:

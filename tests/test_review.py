@@ -1,0 +1,84 @@
+"""Tests of review.html's builder (reflexc/emit/review.py) and `reflexc review`, without a browser
+(tests/test_review_browser.py drives one)."""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from reflexc.cli.main import main as reflexc_main
+from reflexc.emit.dot import network_dot
+from reflexc.emit.review import Diagrams, EpisodeStep, ReviewEpisode, ReviewPage, markdown_html, review_html
+from reflexc.plan.store import knowledge_to_json
+from tests.test_dot import hand_toy
+
+
+def _page(**changes: object) -> ReviewPage:
+    k = hand_toy()
+    page = ReviewPage(k.network, json.loads(knowledge_to_json(k)), Diagrams(None, network_dot(k.network)))
+    return replace(page, **changes)  # type: ignore[arg-type]
+
+
+def _data(text: str) -> dict[str, object]:
+    found = re.search(r'<script type="application/json" id="rv-data">(.*?)</script>', text, re.S)
+    assert found is not None
+    data: dict[str, object] = json.loads(found.group(1))
+    return data
+
+
+def test_report_markdown_is_escaped_and_its_tables_kept() -> None:
+    text = markdown_html(
+        "## Groups\n\n| a | b |\n|---|---|\n| `x<y` | <script>alert(1)</script> |\n- **1. L** IF s\n"
+    )
+    assert "<h3>Groups</h3>" in text
+    assert "<th>a</th><th>b</th>" in text and "<td><code>x&lt;y</code></td>" in text
+    assert "<script>" not in text and "&lt;script&gt;" in text
+    assert "<li><b>1. L</b> IF s</li>" in text
+
+
+def test_a_hostile_name_cannot_end_the_data_block() -> None:
+    k = hand_toy()
+    layers = (replace(k.network.layers[0], name="</script><script>alert(1)//"), *k.network.layers[1:])
+    net = replace(k.network, layers=layers)
+    step = EpisodeStep({"prev": 0}, {"layer": "</script>", "state": {}}, "MF")
+    text = review_html(_page(network=net, episodes=(ReviewEpisode("<b>t</b>", False, (step,)),)))
+    assert text.count("</script>") == 2  # the data block's and the script's own
+    assert _data(text)["layers"][0]["name"] == "</script><script>alert(1)//"  # type: ignore[index]
+    assert "&lt;b&gt;t&lt;/b&gt; (FAILED)" in text
+
+
+def test_the_page_is_deterministic_and_shows_dot_text_without_graphviz() -> None:
+    assert review_html(_page()) == review_html(_page())
+    text = review_html(_page())
+    assert "Graphviz was not available" in text and "rankdir=LR;" in text
+    assert "No episodes were recorded" in text
+
+
+def test_steps_carry_every_layers_verdict_and_the_tree_paths() -> None:
+    k = hand_toy()
+    state = {"prev": 0, "bump": 0, "angle": "+", "distance": "+"}
+    trace = {"layer": "achieve angle=0", "node": "1.1", "state": state, "path": ["angle=+", "leaf 1.1"]}
+    page = _page(episodes=(ReviewEpisode("p", True, (EpisodeStep({}, trace, "TL"),)),))
+    data = _data(review_html(page))
+    step = data["episodes"][0]["steps"][0]  # type: ignore[index]
+    assert [v["status"] for v in step["verdicts"]] == ["not matched", "active", "subgoal holds"]
+    assert data["layers"][1]["paths"]["1.1"] == ["n:1", "n:1.1"]  # type: ignore[index]
+    assert k.network.layers[1].name == "achieve angle=0"
+
+
+def test_review_without_a_spec_says_what_is_missing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "build"
+    out.mkdir()
+    (out / "knowledge.json").write_text(knowledge_to_json(hand_toy()))
+    assert reflexc_main(["review", str(out), "-o", str(tmp_path / "page.html")]) == 0
+    text = (tmp_path / "page.html").read_text()
+    assert "give the spec" in text and "No report.md found" in text
+    assert "page.html" in capsys.readouterr().err
+    assert reflexc_main(["review", str(tmp_path / "nowhere")]) == 1
+    assert "reflexc compile" in capsys.readouterr().err
