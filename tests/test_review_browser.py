@@ -48,7 +48,13 @@ FLAGS = (
 def dump_dom(page: Path, fragment: str, profile: Path) -> str:
     assert CHROMIUM is not None
     done = subprocess.run(
-        [CHROMIUM, *FLAGS, f"--user-data-dir={profile}", "--dump-dom", f"{page.resolve().as_uri()}#{fragment}"],
+        [
+            CHROMIUM,
+            *FLAGS,
+            f"--user-data-dir={profile}",
+            "--dump-dom",
+            f"{page.resolve().as_uri()}#{fragment}",
+        ],
         capture_output=True,
         timeout=120,
         check=False,

@@ -16,8 +16,9 @@ from reflexc.spec import load_spec
 from reflexc.spec.model import CONTINUOUS, HIGH, PARAMETERS, Sensor, Spec
 
 
-def summary_renderables(spec: Spec) -> list[object]:
-    """Tables of the spec's sensors, actions, events and parameters, plus its goal and givens."""
+def summary_renderables(spec: Spec, all_parameters: bool = False) -> list[object]:
+    """Tables of the spec's sensors, actions and events, its goal and givens, and the parameters
+    the spec sets (every parameter in force with `all_parameters`)."""
     title = Text.assemble((spec.name, "bold"), f"  {spec.description}" if spec.description else "")
     out: list[object] = [title, Text(f"{spec.source_path}  sha256 {spec.source_sha256[:12]}", style="dim")]
     out.append(_sensors(spec))
@@ -27,7 +28,7 @@ def summary_renderables(spec: Spec) -> list[object]:
     out.append(Text.assemble(("goal: ", "bold"), str(spec.goal)))
     if spec.givens:
         out.append(_givens(spec))
-    out.append(_parameters(spec))
+    out.append(_parameters(spec, all_parameters))
     if spec.simulator is not None:
         settings = ", ".join(f"{k} = {v}" for k, v in spec.simulator.settings.items())
         out.append(Text.assemble(("simulator: ", "bold"), spec.simulator.name, f"  {settings}"))
@@ -57,7 +58,7 @@ def _quantization(sensor: Sensor) -> str:
 def _sensors(spec: Spec) -> Table:
     table = Table(title="sensors (g = goal sensor, h = history sensor)", title_justify="left")
     for column in ("", "#", "name", "kind / domain", "quantization", "unit", "description"):
-        table.add_column(column)
+        table.add_column(column, overflow="fold")
     for s in spec.sensors:
         marks = ("g" if s.goal else "") + ("h" if s.history else "")
         index = "" if s.index is None else str(s.index)
@@ -72,7 +73,7 @@ def _transition(pre: Pattern, post: Pattern) -> str:
 def _actions(spec: Spec) -> Table:
     table = Table(title="actions", title_justify="left")
     for column in ("name", "level", "known transition (pre -> post)", "description"):
-        table.add_column(column)
+        table.add_column(column, overflow="fold")
     for a in spec.actions:
         known = _transition(a.transition.pre, a.transition.post) if a.transition else "learned from logs"
         table.add_row(a.name, "high" if a.level == HIGH else "low", known, a.description)
@@ -82,7 +83,7 @@ def _actions(spec: Spec) -> Table:
 def _events(spec: Spec) -> Table:
     table = Table(title="events", title_justify="left")
     for column in ("name", "transition (pre -> post)", "description"):
-        table.add_column(column)
+        table.add_column(column, overflow="fold")
     for e in spec.events:
         table.add_row(e.name, _transition(e.transition.pre, e.transition.post), e.description)
     return table
@@ -90,8 +91,8 @@ def _events(spec: Spec) -> Table:
 
 def _givens(spec: Spec) -> Table:
     table = Table(title="givens (designer knowledge)", title_justify="left")
-    table.add_column("kind")
-    table.add_column("statement")
+    table.add_column("kind", overflow="fold")
+    table.add_column("statement", overflow="fold")
     for g in spec.givens:
         if g.kind == "selector":
             text = f"{g.selector} selects {', '.join(g.targets)}"
@@ -103,13 +104,23 @@ def _givens(spec: Spec) -> Table:
     return table
 
 
-def _parameters(spec: Spec) -> Table:
-    table = Table(title="learning parameters in force", title_justify="left")
+def _parameters(spec: Spec, everything: bool = False) -> Table | Text:
+    """The parameters the spec sets, or with `everything` all those in force; the rest keep
+    their defaults, which `reflexc check --all` lists."""
+    resolved = spec.parameters.resolved()
+    names = [n for n in resolved if everything or n in spec.parameters.values]
+    rest = len(resolved) - len(names)
+    if not names:
+        return Text(f"learning parameters: all {len(resolved)} at their defaults (--all lists them)")
+    title = "learning parameters in force" if everything else "learning parameters the spec sets"
+    if rest:
+        title += f" (the other {rest} at their defaults; --all lists them)"
+    table = Table(title=title, title_justify="left")
     for column in ("parameter", "value", "", "meaning"):
-        table.add_column(column)
-    for name, value in spec.parameters.resolved().items():
+        table.add_column(column, overflow="fold")
+    for name in names:
         source = "spec" if name in spec.parameters.values else "default"
-        table.add_row(name, _spelled(value), source, PARAMETERS[name][1])
+        table.add_row(name, _spelled(resolved[name]), source, PARAMETERS[name][1])
     return table
 
 
@@ -126,7 +137,7 @@ def robot_table(cls: Any) -> Table:
     """What a robot declares: its settings (with defaults) and faults."""
     table = Table(title=f"robot {cls.NAME}: settings and faults", title_justify="left")
     for column in ("", "name", "default", "meaning"):
-        table.add_column(column)
+        table.add_column(column, overflow="fold")
     for name, setting in cls.SETTINGS.items():
         table.add_row("setting", Text(name), Text(str(setting.default)), Text(setting.doc))
     for name, what in getattr(cls, "FAULTS", {}).items():
@@ -138,7 +149,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     from reflexc.robots.registry import check_robot
 
     spec = load_spec(args.spec)
-    for renderable in summary_renderables(spec):
+    for renderable in summary_renderables(spec, getattr(args, "all", False)):
         out.print(renderable)
     if spec.simulator is not None or args.robot is not None:
         try:
@@ -153,7 +164,17 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def add_commands(sub: Any) -> None:
     """Register `check` on the `reflexc` subparsers object."""
-    p = sub.add_parser("check", help="parse and check a .rfx spec, print its summary")
+    p = sub.add_parser(
+        "check",
+        help="parse and check a .rfx spec, print its summary",
+        description=(
+            "Parse and check a .rfx spec and print what it declares: sensors, actions, events, the "
+            "goal, the givens, the learning parameters it sets (--all: every parameter in force) and "
+            "its robot's settings and faults. Errors name the file, line and column. "
+            "See docs/reference/spec-language.md."
+        ),
+    )
     p.add_argument("spec", help="the .rfx spec file")
+    p.add_argument("--all", action="store_true", help="list every learning parameter in force, defaults too")
     add_robot_options(p, fault=False)
     p.set_defaults(func=cmd_check)

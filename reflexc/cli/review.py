@@ -57,7 +57,7 @@ def _by(layer: Layer) -> str:
 def network_table(network: Network) -> Table:
     table = Table(title=f"reflexion network ({len(network.layers)} layers, goal {network.goal})")
     for column in ("#", "layer", "IF", "subgoal", "by"):
-        table.add_column(column)
+        table.add_column(column, overflow="fold")
     for layer in network.layers:
         # Text, not markup: sensor and layer names may hold "[...]".
         table.add_row(
@@ -168,7 +168,7 @@ def explanation_renderables(e: Explanation) -> list[RenderableType]:
     items: list[RenderableType] = [Text("\n".join(lines))]
     table = Table(title="every layer, in priority order")
     for column in ("#", "layer", "verdict", "why"):
-        table.add_column(column)
+        table.add_column(column, overflow="fold")
     for v in e.verdicts:
         table.add_row(str(v.index), Text(v.name), Text(v.status), Text(v.reason))
     items.append(table)
