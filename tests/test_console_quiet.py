@@ -54,3 +54,34 @@ def test_tables_wrap_long_names_instead_of_cutting_them() -> None:
     # The layer column, read down: every name whole.
     column = "".join(line.split("│")[2].strip() for line in text.splitlines() if line.count("│") == 6)
     assert column == "achievedistance=0achieveangle=0achievebump=0"
+
+
+def test_render_run_draws_into_the_controller_folder_by_default(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    pytest.importorskip("pymunk")
+    pytest.importorskip("matplotlib")
+    spec = load_spec(ROVER)
+    build = tmp_path / "build"
+    build.mkdir()
+    (build / "controller.py").write_text(f"SENSORS = {spec.sensor_names!r}\ndef decide(readings):\n    return 'PP'\n")
+    here = tmp_path / "here"
+    here.mkdir()
+    monkeypatch.chdir(here)
+    assert reflexc_main(["render-run", str(ROVER), "--controller", str(build), "--problem", "2"]) == 0
+    assert (build / "episode-2.svg").is_file()
+    assert list(here.iterdir()) == []  # nothing in the current folder
+
+
+def test_long_commands_print_one_line_per_stage_when_not_a_terminal(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    spec = str(ROOT / "specs" / "thermostat.rfx")
+    log, build = tmp_path / "log.jsonl", tmp_path / "build"
+    assert reflexc_main(["collect", spec, "--transitions", "300", "--seed", "1", "-o", str(log)]) == 0
+    assert reflexc_main(["compile", spec, "--logs", str(log), "-o", str(build), "--allow-partial"]) == 0
+    capsys.readouterr()
+    assert reflexc_main(["evaluate", spec, "--controller", str(build), "--problems", "2"]) == 0
+    err = " ".join(capsys.readouterr().err.split())
+    assert "evaluating: learned (controller.py) done on 2 problems" in err
+    assert "evaluating: uniformly random done on 2 problems" in err

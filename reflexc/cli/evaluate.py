@@ -17,6 +17,7 @@ from rich.table import Table
 from reflexc.cli.console import console, progress_bar
 from reflexc.cli.console import out as stdout
 from reflexc.cli.options import add_robot_options
+from reflexc.cli.progress import stage
 from reflexc.errors import ReflexcError
 from reflexc.files import write_text_atomic
 from reflexc.runs import MODES
@@ -130,6 +131,10 @@ def run_curve(spec: Spec, args: argparse.Namespace, console: Console) -> int:
             completed=len(finished),
             info=f"{c.transitions} transitions: learned {_pct(c, 'learned')}, Q-learning {_pct(c, 'qlearning')}",
         )
+        stage(
+            f"learning curve: checkpoint {len(finished)} of {wanted}, {c.transitions} transitions: "
+            f"learned {_pct(c, 'learned')}, Q-learning {_pct(c, 'qlearning')}"
+        )
 
     try:
         with progress:
@@ -236,6 +241,14 @@ def evaluate_controller(
         "learned (controller.py)": ModulePolicy(module),
         "uniformly random": random_policy(spec, seed),
     }
+    done: dict[str, int] = {}
+
+    def on_episode(name: str, episode: object) -> None:
+        progress.advance(task)
+        done[name] = done.get(name, 0) + 1
+        if done[name] == problems:
+            stage(f"evaluating: {name} done on {problems} problems")
+
     with progress_bar() as progress:
         rows = len(policies) + hasattr(robot_class, "reference")
         task = progress.add_task("evaluating", total=problems * rows, info="")
@@ -244,7 +257,7 @@ def evaluate_controller(
             policies,
             problems,
             seed,
-            on_episode=lambda name, ep: progress.advance(task),
+            on_episode=on_episode,
             fault=fault,
             robot=robot,
             reference="scripted (true state)",
@@ -287,13 +300,24 @@ def _controller_policy(spec: Spec, directory: str) -> tuple[Any, str]:
     return decide, "learned controller"
 
 
+def _default_picture(args: argparse.Namespace) -> Path:
+    """Where render-run draws without -o: in the controller's build folder, never the current
+    folder (DIR/episode-P.svg; with --random, build/random-episode-P.svg)."""
+    if args.random:
+        return Path("build") / f"random-episode-{args.problem}.svg"
+    folder = Path(args.controller)
+    if folder.suffix == ".py":
+        folder = folder.parent
+    return folder / f"episode-{args.problem}.svg"
+
+
 def cmd_render_run(args: argparse.Namespace) -> int:
     """Draw one episode of an emitted controller (or a random one) on a fresh problem."""
     from reflexc.robots.collect import EVAL_STREAM, problem_seed
     from reflexc.runs.evaluate import random_policy
     from reflexc.runs.render import FORMATS, outcome_text, record_episode, render_episode
 
-    out = Path(args.output)
+    out = Path(args.output) if args.output else _default_picture(args)
     if out.suffix.lower() not in FORMATS:
         raise ReflexcError(f"{out}: -o must name a .svg or .png file")
     if args.problem < 0:
@@ -358,6 +382,11 @@ def add_commands(sub: Any) -> None:
         help="evaluation seed: the problems are those of `reflexc evaluate --seed S` (default 1)",
     )
     p.add_argument("--problem", type=int, default=0, help="which of those problems, from 0 (default 0)")
-    p.add_argument("-o", "--output", required=True, help="picture to write (.svg or .png)")
+    p.add_argument(
+        "-o",
+        "--output",
+        help="picture to write, .svg or .png (default: DIR/episode-P.svg in the controller's folder; "
+        "with --random, build/random-episode-P.svg)",
+    )
     add_robot_options(p, fault=False)
     p.set_defaults(func=cmd_render_run)

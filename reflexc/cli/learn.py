@@ -13,6 +13,7 @@ from reflexc.cli.compile import check_chain, check_verified, write_compiled
 from reflexc.cli.console import console, progress_bar
 from reflexc.cli.evaluate import evaluate_controller
 from reflexc.cli.options import add_robot_options
+from reflexc.cli.progress import stage
 from reflexc.errors import ReflexcError
 from reflexc.files import AtomicWriter, write_text_atomic
 from reflexc.logs.jsonl import header, transition_line
@@ -55,6 +56,9 @@ def learn_into(spec: Spec, args: argparse.Namespace, out_dir: Path) -> Knowledge
         def on_round(r: Round) -> None:
             how = "with a complete chain" if r.complete else "no complete chain yet"
             progress.update(task, completed=r.spent, info=f"last round {how}, {r.solved} solved")
+            stage(
+                f"learning: {r.spent} of {args.transitions} transitions, last round {how}, {r.solved} solved"
+            )
 
         measured = [-args.curve_every]  # transitions at the last measurement
 
@@ -64,6 +68,7 @@ def learn_into(spec: Spec, args: argparse.Namespace, out_dir: Path) -> Knowledge
                 return
             measured[0] = spent
             progress.update(task, info=f"measuring the controller at {spent} on {curve_problems} problems")
+            stage(f"learning: measuring the controller at {spent} transitions on {curve_problems} problems")
             faulty = fault is not None and fault_at is not None and spent >= fault_at
             score = learned_score(
                 spec, knowledge, eval_seeds(args.seed, curve_problems), fault if faulty else None, robot
