@@ -64,7 +64,9 @@ def test_render_run_draws_into_the_controller_folder_by_default(
     spec = load_spec(ROVER)
     build = tmp_path / "build"
     build.mkdir()
-    (build / "controller.py").write_text(f"SENSORS = {spec.sensor_names!r}\ndef decide(readings):\n    return 'PP'\n")
+    (build / "controller.py").write_text(
+        f"SENSORS = {spec.sensor_names!r}\ndef decide(readings):\n    return 'PP'\n"
+    )
     here = tmp_path / "here"
     here.mkdir()
     monkeypatch.chdir(here)
