@@ -242,8 +242,9 @@ def test_hostile_names_parse_and_show_as_written() -> None:
         # goal, 2 layers, fallback, legend; layout, suppression, fallback and 2 activation edges
         (priority_dot(net), 5, 5, ["IF s", "t=1"]),
         # 3 sensors, goal, 2 layers, fallback, S0, S1, I, actuators, legend, and 3 subgraphs
-        # (the sensors' cluster, two ranks); 3 sensor wires, the line's 6 edges, the inhibition
-        (network_dot(net), 15, 10, ["IF s", "t=1"]),
+        # (the sensors' cluster, two ranks); 3 sensor wires, the line's 6 edges, the inhibition,
+        # 3 invisible edges keeping the layer column in order
+        (network_dot(net), 15, 13, ["IF s", "t=1"]),
         (tree_dot(net.layers[0].tree), 4, 3, ["s", "t"]),
     ):
         canon = subprocess.run(["dot", "-Tcanon"], input=text.encode(), capture_output=True, check=False)
@@ -480,7 +481,7 @@ def test_wiring_names_every_leaf_with_its_node_id(toy: Knowledge) -> None:
     layer = _tree_layer(toy)
     assert layer.tree is not None
     assert leaf_actions(layer.tree.root) == [("TL", ["1.1", "1.0"]), ("TR", ["1.2"])]
-    assert "TL: #1.1 #1.0\\nTR: #1.2" in network_dot(toy.network)
+    assert "TL: #1.1 #1.0<BR/>TR: #1.2" in network_dot(toy.network)
 
 
 def test_wiring_marks_the_layers_with_problems(toy: Knowledge) -> None:
@@ -501,6 +502,6 @@ def test_wiring_marks_the_layers_with_problems(toy: Knowledge) -> None:
     }
     text = network_dot(net, problems)
     layer1 = next(line for line in text.splitlines() if line.startswith('  "layer1" ['))
-    assert "penwidth=3" in layer1 and "problem P2, P3" in layer1
+    assert 'BORDER="4"' in layer1 and "problem P2, P3" in layer1
     assert "P1: layer 0, never active in any state the data visited" in text
     assert "red border" in text and "red border" not in network_dot(net)

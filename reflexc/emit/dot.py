@@ -407,9 +407,24 @@ def _reads(layer: Layer) -> list[str]:
     return list(dict.fromkeys(names))
 
 
-def _fields(*fields: Sequence[object]) -> str:
-    """A record label whose fields stack top to bottom in a left-to-right graph."""
-    return '"' + "|".join("\\n".join(_record_text(line) for line in field) for field in fields) + '"'
+def _html_text(value: object) -> str:
+    """Text for an HTML-like label: markup characters as entities, a newline a line break,
+    other control characters shown as \\xNN."""
+    text = str(value).replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
+    text = _CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}", text)
+    return text.replace("\r\n", "\n").replace("\r", "\n").replace("\n", "<BR/>")
+
+
+def _table(fill: str, border: int, color: str, *fields: Sequence[object]) -> str:
+    """An HTML-like label: one cell per field, stacked, each field's lines one under another.
+    Not a record: Graphviz keeps a column of records in order only with HTML-like labels."""
+    rows = "".join(
+        f"<TR><TD>{'<BR/>'.join(_html_text(line) for line in field)}</TD></TR>" for field in fields
+    )
+    return (
+        f'<<TABLE BORDER="{border}" CELLBORDER="1" CELLSPACING="0" CELLPADDING="3" '
+        f'BGCOLOR="{fill}" COLOR="{color}">{rows}</TABLE>>'
+    )
 
 
 def _sensor_id(name: str) -> str:
@@ -464,12 +479,12 @@ def network_dot(network: Network, problems: Mapping[int, Sequence[str]] | None =
     for i, layer in enumerate(layers):
         fill = SOURCE_FILL["known"] if layer.action is not None else SOURCE_FILL["learned"]
         fields = [[f"{i}  achieve {layer.subgoal}"], [f"IF {layer.condition}"], _issues(layer)]
-        attrs = {"shape": "record", "style": "filled", "fillcolor": _label(fill)}
+        border, color = 1, "#000000"
         if i in numbers:
             fields.append(["problem " + ", ".join(f"P{n}" for n in numbers[i])])
-            attrs.update(color=_label(SUPPRESSION_COLOR), penwidth="3")
-        attrs["label"] = _fields(*fields)
-        lines.append(f"  {_layer_id(i)} {_attrs(**attrs)};")
+            border, color = 4, SUPPRESSION_COLOR
+        label = _table(fill, border, color, *fields)
+        lines.append(f"  {_layer_id(i)} {_attrs(shape='plaintext', margin='0', label=label)};")
     if network.fallback is not None:
         lines.append(
             f"  {NONE_ID} {_attrs(shape='note', label=_label('no layer active', f'fallback {network.fallback}'))};"
@@ -489,6 +504,8 @@ def network_dot(network: Network, problems: Mapping[int, Sequence[str]] | None =
     column = [GOAL_ID, *(_layer_id(i) for i in range(len(layers)))]
     column += [NONE_ID] if network.fallback is not None else []
     lines.append("  { rank=same; " + " ".join(f"{n};" for n in column) + " }")
+    for upper, lower in zip(column, column[1:]):  # keeps the column in priority order
+        lines.append(f"  {upper} -> {lower} {_attrs(style='invis')};")
     lines.append("  { rank=same; " + " ".join(f"{n};" for n in ['"inhibit"', *s_ids[: lowest_s + 1]]) + " }")
 
     for i, layer in enumerate(layers):
