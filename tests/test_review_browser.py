@@ -81,6 +81,9 @@ def walked(dom: str) -> list[dict[str, Any]]:
 @pytest.fixture(scope="module", params=["courier", "rover"])
 def reviewed(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
     robot = str(request.param)
+    if robot == "rover":
+        pytest.importorskip("pymunk", reason="the rover needs reflexc[sim]")
+        pytest.importorskip("matplotlib", reason="the rover's picture needs reflexc[plots]")
     tmp = tmp_path_factory.mktemp(f"review-{robot}")
     spec = str(ROOT / "specs" / f"{robot}.rfx")
     log, out = tmp / "log.jsonl", tmp / "build"
