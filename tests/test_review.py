@@ -82,3 +82,35 @@ def test_review_without_a_spec_says_what_is_missing(
     assert "page.html" in capsys.readouterr().err
     assert reflexc_main(["review", str(tmp_path / "nowhere")]) == 1
     assert "reflexc compile" in capsys.readouterr().err
+
+
+def test_a_robots_recorded_trace_is_an_episode(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from reflexc.emit.python import emit_python
+    from reflexc.runs.evaluate import load_controller
+
+    k = hand_toy()
+    out = tmp_path / "build"
+    out.mkdir()
+    (out / "knowledge.json").write_text(knowledge_to_json(k))
+    (out / "controller.py").write_text(emit_python(k.network))
+    module = load_controller(out / "controller.py")
+    records: list[dict[str, object]] = []
+    controller = module.Controller(trace=records.append)
+    readings = [
+        {"prev": 0, "bump": 1, "angle": 0.5, "distance": 2.0},
+        {"prev": 4, "bump": 0, "angle": 0.5, "distance": 2.0},
+        {"prev": 1, "bump": 0, "angle": 0.0, "distance": 2.0},
+        {"prev": 3, "bump": 0, "angle": 0.0, "distance": 0.0},
+    ]
+    with open(tmp_path / "trace.jsonl", "w") as log:
+        for r in readings:
+            controller.step(r)
+            log.write(json.dumps({**records[-1], "readings": r}) + "\n")
+    assert reflexc_main(["review", str(out), "--trace", str(tmp_path / "trace.jsonl")]) == 0
+    data = _data((out / "review.html").read_text())
+    steps = data["episodes"][0]["steps"]  # type: ignore[index]
+    assert [s["layer"] for s in steps] == [module.explain(r)["layer"] for r in readings]
+    assert steps[-1]["goal"] is True and data["episodes"][0]["solved"] is True  # type: ignore[index]
+    (tmp_path / "bad.jsonl").write_text('{"layer": null}\n{"layer": "achieve nothing"}\n')
+    assert reflexc_main(["review", str(out), "--trace", str(tmp_path / "bad.jsonl")]) == 1
+    assert "bad.jsonl:2:1" in "".join(capsys.readouterr().err.split())

@@ -402,6 +402,48 @@ def record_episodes(
     return episodes
 
 
+def read_trace_episode(path: str | Path, network: Network) -> ReviewEpisode:
+    """A trace a robot recorded, as one episode: JSON Lines, one Controller(trace=...) record per
+    step (explain()'s dict, plus "readings" when the robot logged them). An error names the
+    file and line."""
+    names = {layer.name for layer in network.layers}
+    steps = []
+    try:
+        handle = open(path, encoding="utf-8")
+    except OSError as exc:
+        raise ReflexcError(f"{path}: cannot read the trace ({exc.strerror or exc})") from None
+    with handle:
+        for number, line in enumerate(handle, start=1):
+            if not line.strip():
+                continue
+            where = Position(str(path), number, 1)
+            try:
+                record = json.loads(line)
+            except json.JSONDecodeError as exc:
+                raise ReflexcError(
+                    f"not a JSON object ({exc.msg}); each line must be one step's trace record",
+                    Position(str(path), number, exc.colno),
+                    line,
+                ) from None
+            if not isinstance(record, dict) or "layer" not in record:
+                raise ReflexcError('a step record needs a "layer" key (a layer name or null)', where, line)
+            layer = record["layer"]
+            if layer is not None and layer not in names:
+                raise ReflexcError(
+                    f"layer {layer!r} is not in this knowledge.json; was the trace made by another controller?",
+                    where,
+                    line,
+                )
+            readings = record.get("readings")
+            steps.append(
+                EpisodeStep(
+                    dict(readings) if isinstance(readings, dict) else {}, record, record.get("action")
+                )
+            )
+    solved = bool(steps and steps[-1].trace.get("goal"))
+    return ReviewEpisode(f"trace {path} ({len(steps)} steps)", solved, tuple(steps))
+
+
 def _diagrams(network: Network, doc: dict[str, Any], verification: Any, dot: str) -> Diagrams:
     chain = doc.get("chain", {})
     problems = layer_problems(network, [str(p) for p in chain.get("problems", [])], verification)
@@ -460,6 +502,8 @@ def cmd_review(args: argparse.Namespace) -> int:
             "No episodes and no verification: give the spec (reflexc review DIR --spec SPEC) to run the "
             "controller on evaluation problems and verify it over DIR/transitions.jsonl."
         )
+    for trace in args.trace or []:
+        episodes.append(read_trace_episode(trace, network))
     changes: list[str] = []
     if args.since is not None:
         old_doc, old = read_knowledge(args.since, need_chain=True)
@@ -587,6 +631,12 @@ def add_commands(sub: Any) -> None:
         nargs="+",
         metavar="LOG",
         help="verify over these logs (default DIR/transitions.jsonl when it exists)",
+    )
+    p.add_argument(
+        "--trace",
+        nargs="+",
+        metavar="FILE.jsonl",
+        help="traces a robot recorded, one Controller(trace=...) record per line: each one more episode",
     )
     p.add_argument(
         "--since", metavar="OLD_DIR", help="an earlier compiled directory: list what changed since"
