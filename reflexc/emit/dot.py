@@ -119,7 +119,8 @@ def _how(layer: Layer) -> str:
         return f"action {layer.action}"
     if layer.tree is not None:
         n = _count_leaves(layer.tree.root)
-        return f"tree ({n} {'leaf' if n == 1 else 'leaves'})"
+        actions = ", ".join(a if a is not None else "no action" for a, _ in leaf_actions(layer.tree.root))
+        return f"tree ({n} {'leaf' if n == 1 else 'leaves'}): {actions}"
     return "no action"
 
 
