@@ -114,3 +114,13 @@ def test_a_robots_recorded_trace_is_an_episode(tmp_path: Path, capsys: pytest.Ca
     (tmp_path / "bad.jsonl").write_text('{"layer": null}\n{"layer": "achieve nothing"}\n')
     assert reflexc_main(["review", str(out), "--trace", str(tmp_path / "bad.jsonl")]) == 1
     assert "bad.jsonl:2:1" in "".join(capsys.readouterr().err.split())
+
+
+def test_the_explorer_lists_every_state_with_each_layers_status() -> None:
+    data = _data(review_html(_page()))
+    explore = data["explore"]
+    assert isinstance(explore, dict) and len(explore["states"]) == 5 * 2 * 3 * 2
+    # bump=0, angle=+, distance=+: layer 1 turns left by leaf 1.1; layer 0 does not match, and
+    # layer 2's subgoal bump=0 holds.
+    assert explore["states"]["0|0|+|+"] == [1, "TL", "1.1", "nah", False]
+    assert explore["states"]["0|1|+|0"] == [-1, None, None, "ggg", True]

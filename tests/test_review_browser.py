@@ -136,3 +136,18 @@ def test_the_page_loads_nothing_from_outside(reviewed: Path) -> None:
     text = (reviewed / "review.html").read_text(encoding="utf-8")
     assert not re.search(r"<(script|img|link|iframe)[^>]+(src|href)=", text)
     assert "default-src 'none'" in text  # and the browser is told to refuse anything else
+
+
+def test_the_state_explorer_names_the_layer_explain_does(reviewed: Path, tmp_path: Path) -> None:
+    page = reviewed / "review.html"
+    data = page_data(page)
+    controller = load_controller(reviewed / "controller.py")
+    steps = [s for e in data["episodes"] for s in e["steps"]]
+    picked = [steps[0], steps[len(steps) // 2], steps[-2]]
+    for k, step in enumerate(picked):
+        values = ",".join(str(step["state"][name]) for name in data["sensors"])
+        dom = dump_dom(page, f"state={values}", tmp_path / f"profile{k}")
+        found = re.search(r'<div id="rv-explore-result" data-layer="([^"]*)" data-state="([^"]*)"', dom)
+        assert found is not None, values
+        assert found.group(2) == values
+        assert html.unescape(found.group(1)) == (controller.explain(step["readings"])["layer"] or "")

@@ -14,7 +14,9 @@ back from the diagram's classes) into `<pre id="rv-walk">` (tests/test_review_br
 from __future__ import annotations
 
 import html
+import itertools
 import json
+import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -191,6 +193,34 @@ def _step_data(network: Network, step: EpisodeStep) -> dict[str, Any]:
     }
 
 
+# The state explorer answers for every combination of sensor values, up to this many.
+EXPLORE_STATES = 20_000
+_STATUS = {
+    "active": "a",
+    "suppressed": "s",
+    "stepped aside": "d",
+    "not matched": "n",
+    "subgoal holds": "h",
+    "not scanned": "g",
+}
+
+
+def _explore(net: Network) -> dict[str, Any] | None:
+    """Every combination of sensor values with what the network does there: the active layer's
+    position (-1: none), the action, the leaf's node id, and one status letter per layer."""
+    if math.prod(len(s.domain) for s in net.sensors) > EXPLORE_STATES:
+        return None
+    states: dict[str, list[Any]] = {}
+    for combo in itertools.product(*(s.domain for s in net.sensors)):
+        e = explain_state(net, tuple(combo))
+        d = e.decision
+        active = next((i for i, v in enumerate(e.verdicts) if v.status == "active"), -1)
+        leaf = next((p[len("leaf ") :] for p in d.path if p.startswith("leaf ")), None)
+        codes = "".join(_STATUS.get(v.status, "?") for v in e.verdicts)
+        states["|".join(map(str, combo))] = [active, d.action, leaf, codes, d.goal_reached]
+    return {"values": [[str(v) for v in s.domain] for s in net.sensors], "states": states}
+
+
 def page_data(page: ReviewPage) -> dict[str, Any]:
     """What the page's script reads: the layers, each tree's paths, the episodes step by step."""
     net = page.network
@@ -207,6 +237,7 @@ def page_data(page: ReviewPage) -> dict[str, Any]:
             }
             for i, layer in enumerate(net.layers)
         ],
+        "explore": _explore(net),
         "episodes": [
             {
                 "title": ep.title,
@@ -333,6 +364,11 @@ def review_html(page: ReviewPage) -> str:
 <section id="summary">{_summary(page)}</section>
 <section id="network"><h2>The reflexion network (Fig. 13)</h2>
 <div id="rv-net-source">{_svg(d.network, d.network_dot, "rv-diagram rv-net")}</div>
+<h3>Which layer acts in a state</h3>
+<p>Pick a value per sensor (quantized, as the controller reads them): the network diagram above
+marks the active layer green, the suppressed ones red, those that step aside orange.</p>
+<div id="rv-explore"></div>
+<div id="rv-explore-result" data-layer=""></div>
 {_layers_table(net)}
 <details><summary>priority view and subgoal chain</summary>{priority}{plan}</details>
 </section>
@@ -524,12 +560,72 @@ _SCRIPT = r"""
     found.suppressed.sort();
     return found;
   }
+  // The state explorer, on the main diagram.
+  var mainNodes = titled(source);
+  var words = { a: "active", s: "suppressed", d: "stepped aside (its tree: no action needed)",
+    n: "condition does not hold", h: "subgoal already holds", g: "not scanned (the goal holds)" };
+  var classes = { a: "rv-active", s: "rv-suppressed", d: "rv-declined" };
+  function explore(values) {
+    var ex = data.explore, box = document.getElementById("rv-explore-result");
+    if (!ex) return;
+    var r = ex.states[values.join("|")];
+    clear(mainNodes);
+    box.textContent = "";
+    if (!r) { box.setAttribute("data-layer", ""); return; }
+    var active = r[0];
+    box.setAttribute("data-layer", active >= 0 ? data.layers[active].name : "");
+    box.setAttribute("data-state", values.join(","));
+    if (r[4]) box.appendChild(text("div", "the goal holds: no action"));
+    else if (active >= 0) {
+      box.appendChild(text("div", "active: layer " + active + ", " + data.layers[active].name + "; action " + r[1] +
+        (r[2] !== null ? " (tree leaf #" + r[2] + ")" : " (its fixed action)")));
+      mark(mainNodes, "s" + active, "rv-active");
+    } else box.appendChild(text("div", "no layer active: " + (r[1] === null ? "no action" : "fallback " + r[1])));
+    var table = document.createElement("table");
+    table.className = "rv-table";
+    for (var i = 0; i < r[3].length; i++) {
+      var tr = document.createElement("tr"), c = r[3].charAt(i);
+      tr.className = classes[c] || "";
+      [String(i), data.layers[i].name, words[c] || c, "IF " + data.layers[i].condition].forEach(function (v) {
+        tr.appendChild(text("td", v));
+      });
+      table.appendChild(tr);
+      if (classes[c]) mark(mainNodes, "layer" + i, classes[c]);
+    }
+    box.appendChild(table);
+  }
+  var selects = [];
+  if (data.explore) {
+    var form = document.getElementById("rv-explore");
+    data.sensors.forEach(function (name, i) {
+      var label = text("label", name + " ");
+      var sel = document.createElement("select");
+      sel.setAttribute("data-sensor", name);
+      data.explore.values[i].forEach(function (v) { var o = text("option", v); o.value = v; sel.appendChild(o); });
+      sel.addEventListener("change", function () { explore(selects.map(function (s) { return s.value; })); });
+      label.appendChild(sel);
+      form.appendChild(label);
+      form.appendChild(document.createTextNode(" "));
+      selects.push(sel);
+    });
+  } else {
+    document.getElementById("rv-explore").textContent = "Too many combinations of sensor values to list; step through the episodes below.";
+  }
+  function setState(values) {
+    values.forEach(function (v, i) { if (selects[i]) selects[i].value = v; });
+    explore(selects.map(function (s) { return s.value; }));
+  }
   function fromFragment() {
     var params = {};
     location.hash.replace(/^#/, "").split("&").forEach(function (kv) {
       var p = kv.split("=");
       if (p[0]) params[decodeURIComponent(p[0])] = decodeURIComponent(p[1] || "");
     });
+    if (params.state !== undefined) setState(params.state.split(","));
+    else if (data.episodes.length && data.episodes[0].steps.length) {
+      var first = data.episodes[0].steps[0].state;
+      setState(data.sensors.map(function (s) { return String(first[s]); }));
+    } else if (selects.length) setState(selects.map(function (s) { return s.value; }));
     if (params.walk !== undefined) {
       var e = Number(params.walk), ep = data.episodes[e], log = [];
       if (ep) for (var k = 0; k < ep.steps.length; k++) {
@@ -555,8 +651,8 @@ _SCRIPT = r"""
       if (ev.key === "ArrowRight") show(current.episode, current.step + 1);
       if (ev.key === "ArrowLeft") show(current.episode, current.step - 1);
     });
-    window.addEventListener("hashchange", fromFragment);
-    fromFragment();
   }
+  window.addEventListener("hashchange", fromFragment);
+  fromFragment();
 })();
 """
