@@ -17,7 +17,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Union
 
-from reflexc.emit.dot import INSTALL_HINT, network_dot, plan_dot, tree_dot, tree_file_stems
+from reflexc.emit.dot import (
+    INSTALL_HINT,
+    layer_problems,
+    network_dot,
+    plan_dot,
+    priority_dot,
+    tree_dot,
+    tree_file_stems,
+)
 from reflexc.emit.pddl import domain_pddl
 from reflexc.emit.python import emit_python
 from reflexc.emit.report import report_markdown
@@ -156,7 +164,7 @@ def write_outputs(
     with updating_folder(out, DIAGRAM_FILES) as stage:
         for name in OUTPUTS:
             write_text_atomic(stage / name, texts[name])
-        drawn = _draw(knowledge, stage, warn, dot, None)
+        drawn = _draw(knowledge, stage, warn, dot, None, verification)
     return [out / name for name in OUTPUTS] + [out / p.relative_to(stage) for p in drawn]
 
 
@@ -199,14 +207,25 @@ def _resolve(source: DiagramSource) -> tuple[Network, Chain | Mapping[str, Any]]
     return network_from_dict(source["network"]), source
 
 
+def _chain_problems(chain: Chain | Mapping[str, Any]) -> list[str]:
+    if isinstance(chain, Chain):
+        return list(chain.problems)
+    doc = chain.get("chain", chain)
+    problems = doc.get("problems", []) if isinstance(doc, Mapping) else []
+    return [str(p) for p in problems] if isinstance(problems, list) else []
+
+
 def write_diagrams(
     source: DiagramSource,
     out_dir: str | os.PathLike[str],
     warn: Callable[[str], None],
     dot: str = "dot",
     path: str | None = None,
+    verification: Verification | None = None,
 ) -> list[Path]:
-    """Write network.dot/.svg, plan.dot/.svg and trees/<layer>.dot/.svg under `out_dir`.
+    """Write network.dot/.svg (Fig. 13's wiring, with the chain's problems and, given
+    `verification`, its findings marked), priority.dot/.svg (the compact view), plan.dot/.svg
+    and trees/<layer>.dot/.svg under `out_dir`.
 
     Without `dot` only the .dot files are written, and `warn` is called once to say so.
     Diagram files left from an earlier render that this one does not write (a tree whose
@@ -215,21 +234,28 @@ def write_diagrams(
     """
     out = Path(out_dir)
     with updating_folder(out, DIAGRAM_FILES) as stage:
-        drawn = _draw(source, stage, warn, dot, path)
+        drawn = _draw(source, stage, warn, dot, path, verification)
     return [out / p.relative_to(stage) for p in drawn]
 
 
 # The files write_diagrams makes; an earlier one it does not make again is stale.
-DIAGRAM_FILES = ("network.svg", "plan.svg", "trees/*.dot", "trees/*.svg")
+DIAGRAM_FILES = ("network.svg", "priority.svg", "plan.svg", "trees/*.dot", "trees/*.svg")
 
 
 def _draw(
-    source: DiagramSource, out: Path, warn: Callable[[str], None], dot: str, path: str | None
+    source: DiagramSource,
+    out: Path,
+    warn: Callable[[str], None],
+    dot: str,
+    path: str | None,
+    verification: Verification | None = None,
 ) -> list[Path]:
     network, chain = _resolve(source)
     goal = str(network.goal)
+    problems = layer_problems(network, _chain_problems(chain), verification)
     jobs: list[tuple[str, Path]] = [
-        (network_dot(network), out / "network.svg"),
+        (network_dot(network, problems), out / "network.svg"),
+        (priority_dot(network), out / "priority.svg"),
         (plan_dot(chain, goal), out / "plan.svg"),
     ]
     for layer, stem in tree_file_stems(network):
@@ -251,3 +277,20 @@ def _draw(
             f"{INSTALL_HINT}, then run `reflexc render` again"
         )
     return written
+
+
+def svg_text(dot_text: str, dot: str = "dot") -> str | None:
+    """Graphviz's SVG of `dot_text`, as text, written nowhere (None: `dot` is not installed);
+    for pages that inline their diagrams (reflexc review)."""
+    exe = shutil.which(dot)
+    if exe is None:
+        return None
+    try:
+        done = subprocess.run(
+            [exe, "-Tsvg"], input=dot_text.encode("utf-8"), capture_output=True, timeout=120, check=False
+        )
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise ReflexcError(f"running {exe} failed ({exc})") from None
+    if done.returncode != 0:
+        raise ReflexcError(f"{exe} -Tsvg failed: {done.stderr.decode('utf-8', 'replace').strip()}")
+    return done.stdout.decode("utf-8")
