@@ -86,8 +86,10 @@ def _check_ended(proc: subprocess.Popen[str], code: int, err: str, how: str) -> 
     assert code == (143 if how == "SIGTERM" else 130), err
     assert "Traceback" not in err, err
     lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1, err
-    assert lines[0].startswith("terminated:" if how == "SIGTERM" else "interrupted:"), err
+    # Off a terminal, long commands print one line per stage (learning: N of M ...) before it.
+    *progress, last = lines
+    assert all(line.startswith(("learning:", "collecting:")) for line in progress), err
+    assert last.startswith("terminated:" if how == "SIGTERM" else "interrupted:"), err
     # Workers and multiprocessing's resource tracker end with the command, not later.
     _wait_for("the process group to end", lambda: not _group(proc.pid), timeout=15)
 
