@@ -327,7 +327,8 @@ def layer_problems(
     From the chain: its cycles, self-defeating subgoals and undone needs that name the layer's
     subgoals (or, for an undone need, its operator). From `verification` (a reflexc.plan.verify.Verification, read by its
     fields, so that fields added later do no harm): the cycles with no way to the goal the layer
-    is active in, and whether it is never active in the states the data visited.
+    is active in, through the outcomes seen and under the learned model, and whether it is never
+    active in the states the data visited.
     """
     found: dict[int, list[str]] = {}
 
@@ -360,6 +361,17 @@ def layer_problems(
         for name in getattr(verification, "never_active", ()) or ():
             for i in positions.get(str(name), []):
                 add(i, "never active in any state the data visited")
+        model = getattr(verification, "model", None)
+        for trap in getattr(model, "traps", ()) or ():
+            n = int(getattr(trap, "states", 0))
+            actions = ", ".join(map(str, getattr(trap, "actions", ()))) or "none"
+            text = (
+                f"under the learned model, active in a cycle of {n} state{'s' * (n != 1)} with no way to "
+                f"the goal (actions {actions})"
+            )
+            for name in getattr(trap, "layers", ()) or ():
+                for i in positions.get(str(name), []):
+                    add(i, text)
     return found
 
 
