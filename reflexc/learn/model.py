@@ -149,14 +149,19 @@ class OutcomeModel:
         }
         achieves = {
             a.name: tuple(
-                g for g in self.spec.givens if g.kind == "achieves" and g.action == a.name and g.effect is not None
+                g
+                for g in self.spec.givens
+                if g.kind == "achieves" and g.action == a.name and g.effect is not None
             )
             for a in self.spec.actions
         }
         invariants = tuple(
             g
             for g in self.spec.givens
-            if g.kind == "invariant" and g.effect is not None and g.effect.op == EQ and g.effect.sensor in names
+            if g.kind == "invariant"
+            and g.effect is not None
+            and g.effect.op == EQ
+            and g.effect.sensor in names
         )
         object.__setattr__(self, "names", names)
         object.__setattr__(self, "_index", {name: i for i, name in enumerate(names)})

@@ -218,9 +218,7 @@ def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[S
     states = list(moves)
     index = {s: i for i, s in enumerate(states)}
     to_goal = [sum(p for after, p in moves[s] if p >= MIN_EDGE and after in goal) for s in states]
-    edges = [
-        [(index[after], p) for after, p in moves[s] if p >= MIN_EDGE and after in index] for s in states
-    ]
+    edges = [[(index[after], p) for after, p in moves[s] if p >= MIN_EDGE and after in index] for s in states]
     chance = [0.0] * len(states)
     for _ in range(HORIZON):
         new = [g + sum(p * chance[j] for j, p in out) for g, out in zip(to_goal, edges)]
