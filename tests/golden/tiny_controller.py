@@ -40,7 +40,7 @@ EPISODES_NEEDED = 5
 # Controller.act: a limit cycle is the same (state, action) sequence of period at most
 # CYCLE_PERIOD repeated CYCLE_REPEATS times; CYCLE_ESCAPE (None: no escape) is then issued
 # CYCLE_ESCAPE_MOVES times.
-CYCLE_PERIOD = 4
+CYCLE_PERIOD = 64
 CYCLE_REPEATS = 3
 CYCLE_ESCAPE = None
 CYCLE_ESCAPE_MOVES = 2
@@ -214,7 +214,11 @@ class _Relearning:
 class _CycleGuard:
     """Decisions, out of limit cycles: once the same (state, action) sequence of period at most
     `period` has repeated `repeats` times, `escape` (None: no escape) is issued instead of the
-    decided action for the next `moves` decisions. `cycles` counts the cycles broken."""
+    decided action for the next `moves` decisions. `cycles` counts the cycles broken.
+
+    A long period costs no more than a short one: a cycle of period p ends with the pair just
+    decided also decided p decisions earlier, so only the distances back to the pair's own
+    decisions within the last `period` are tested, not every period."""
 
     def __init__(self, period, repeats, escape, moves):
         self.period = period
@@ -226,7 +230,9 @@ class _CycleGuard:
 
     def reset(self):
         """Forget the decisions so far and any escape moves still due; `cycles` stays."""
-        self._history = []  # the (state, decided action) pairs since the last cycle
+        self._history = []  # the (state, decided action) pairs since the last cycle, the last few
+        self._seen = {}  # pair -> when it was decided within the last `period` decisions
+        self._count = 0  # decisions since the last reset or cycle
         self._left = 0  # escape moves still to issue
 
     def issue(self, state, action):
@@ -238,18 +244,35 @@ class _CycleGuard:
         if self._left:
             self._left -= 1
             issued = self.escape
+        pair = (state, action)
         history = self._history
-        history.append((state, action))
-        repeats = self.repeats
-        if len(history) > self.period * repeats:
+        history.append(pair)
+        span = self.period * self.repeats
+        if len(history) > span:
             del history[0]
-        for period in range(1, self.period + 1):
-            n = period * repeats
-            if len(history) >= n and all(history[-n + i] == history[-n + i % period] for i in range(n)):
+        now = self._count
+        self._count = now + 1
+        before = self._seen.get(pair)
+        if before is None:
+            if len(self._seen) > 4 * span:  # forget pairs no cycle in the window can hold
+                self._seen = {p: t for p, t in self._seen.items() if t[-1] > now - self.period}
+            self._seen[pair] = [now]
+            return issued
+        for then in reversed(before):  # nearest first: the shortest period
+            period = now - then
+            n = period * self.repeats
+            if period > self.period or n > len(history):
+                break
+            if all(history[-n + i] == history[-n + i % period] for i in range(n)):
                 self.cycles += 1
                 self._history = []
+                self._seen = {}
+                self._count = 0
                 self._left = self.moves
-                break
+                return issued
+        before.append(now)
+        while now - before[0] >= self.period:  # too far back to start a cycle the guard looks for
+            del before[0]
         return issued
 # <<< reflexc/runtime/cycles.py
 
