@@ -425,6 +425,30 @@ def test_missing_and_unknown_sensors_are_key_errors_too() -> None:
     assert str(value_error.value) == "sensor 'tactile': reading 7 is not one of [0, 1, 2]"
 
 
+def test_a_mapping_that_invents_readings_still_misses_them() -> None:
+    # A defaultdict's [] would invent a 0 for any sensor: read by presence, so a missing sensor
+    # is always the error, and the readings are left as they were.
+    import collections
+
+    module = load(emit_python(fx.rover()))
+    for call in (module.decide, module.explain, module.Controller().step):
+        empty: collections.defaultdict[str, int] = collections.defaultdict(int)
+        with pytest.raises(module.SensorNameError, match="^missing reading for sensor 'delivered'$"):
+            call(empty)
+        assert len(empty) == 0
+        partial = collections.defaultdict(int, rover_readings())
+        del partial["seen"]
+        with pytest.raises(module.SensorNameError, match="^missing reading for sensor 'seen'$"):
+            call(partial)
+        assert "seen" not in partial
+        swapped = collections.defaultdict(int, rover_readings(), bogus=1)
+        del swapped["seen"]  # as many keys as sensors, one of them wrong
+        with pytest.raises(module.SensorNameError, match="^missing reading for sensor 'seen'$"):
+            call(swapped)
+    full = collections.defaultdict(int, rover_readings())
+    assert module.decide(full) == module.decide(rover_readings())
+
+
 def test_not_a_mapping() -> None:
     module = load(emit_python(fx.rover()))
     for readings in ([1, 2, 3], None, "delivered"):
@@ -456,6 +480,49 @@ def test_step_equals_decide_along_a_run() -> None:
         assert {"transition", "predicted", "contradicted", *EXPLAIN_KEYS} <= set(info)
     assert controller.checks > 0
     assert 0 <= controller.discrepancies <= controller.checks
+
+
+def test_step_on_held_readings_counts_as_with_a_trace() -> None:
+    # step() answers a state held from the last step at once, without a trace; with one it does
+    # the whole step each time. Both must count the same checks and answer the same, through
+    # held readings, act()'s escapes and reset().
+    net = fx.rover()
+    module = load(emit_python(replace(net, metadata={**net.metadata, "cycle_escape": "left"})))
+    rng = random.Random(5)
+    few = random_readings(net, 6, seed=4)  # few states, so that they repeat and cycles form
+    cases = [rng.choice(few) for _ in range(3000)]
+    plain, traced = module.Controller(), module.Controller(trace=lambda info: None)
+    for k, readings in enumerate(cases):
+        for _ in range(rng.choice((1, 1, 2, 5))):
+            how = rng.random()
+            if how < 0.02:
+                plain.reset()
+                traced.reset()
+            elif how < 0.5:
+                assert plain.act(readings) == traced.act(readings)
+            else:
+                assert plain.step(readings) == traced.step(readings) == module.decide(readings)
+            assert (plain.checks, plain.discrepancies, plain.cycles) == (
+                traced.checks,
+                traced.discrepancies,
+                traced.cycles,
+            ), k
+    assert plain.checks > 50 and plain.cycles > 0
+    # After reset() the same state starts a movement, which the next state ends and checks.
+    aiming = dict(rover_readings(), dist=1.0, angle=1.0)
+    controller = module.Controller()
+    assert controller.step(aiming) == "left"
+    controller.reset()
+    assert controller.step(aiming) == "left"
+    controller.step(dict(aiming, angle=-1.0))
+    assert (controller.checks, controller.discrepancies) == (1, 1)
+    # After an escape, the same state starts the decided movement again, as with a trace.
+    ahead = dict(aiming, angle=0.0)
+    for controller in (module.Controller(), module.Controller(trace=lambda info: None)):
+        assert [controller.act(ahead) for _ in range(4)] == ["forward"] * 3 + ["left"]
+        assert controller.step(ahead) == "forward"
+        controller.step(dict(ahead, dist=0.2))
+        assert (controller.checks, controller.discrepancies) == (1, 0)
 
 
 def test_knowledge_checks() -> None:

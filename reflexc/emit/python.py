@@ -280,10 +280,14 @@ def _slow_quantize(program: Program) -> str:
         "def _slow_quantize(readings):",
         '    """_quantize() for readings its fast path does not take: converts what it can, else raises',
         '    ReadingError naming the sensor."""',
+        "    # Every sensor by its presence (`in`) first: a mapping's [] may invent a missing reading",
+        "    # (a defaultdict does), and a missing sensor must be an error.",
         "    try:",
-        *(f"        r_{s.name} = readings[{_lit(s.name)}]" for s in sensors),
-        f"        if len(readings) != {len(sensors)}:",
+        f"        if len(readings) != {len(sensors)}"
+        + "".join(f" or {_lit(s.name)} not in readings" for s in sensors)
+        + ":",
         "            raise KeyError",
+        *(f"        r_{s.name} = readings[{_lit(s.name)}]" for s in sensors),
         "    except (KeyError, TypeError):",
         "        raise _bad_readings(readings, SENSORS, _KNOWN) from None",
     ]
@@ -324,7 +328,7 @@ def _fast_quantize(program: Program, otherwise: str) -> list[str]:
     one place that converts readings and words the errors.
     """
     sensors = program.sensors
-    tests = [f"len(readings) == {len(sensors)}"]
+    tests = []
     for s in sensors:
         if s.kind != DISCRETE:
             tests.append(f"type(r_{s.name}) is float")
@@ -333,15 +337,18 @@ def _fast_quantize(program: Program, otherwise: str) -> list[str]:
         else:
             tests.append(f"type(v_{s.name}) is int and v_{s.name} in _DOMAIN_{s.name}")
     lines = [
+        "    # The fast path takes a plain dict of exactly the sensors (another mapping's [] may invent",
+        "    # a missing reading: a defaultdict does), ints in their domain (they are the values) and",
+        "    # floats; a NaN is caught below. Anything else goes to _slow_quantize(), which words the errors.",
+        f"    if type(readings) is not dict or len(readings) != {len(sensors)}:",
+        f"        return {otherwise}",
         "    try:",
         *(
             f"        {'v' if s.kind == DISCRETE else 'r'}_{s.name} = readings[{_lit(s.name)}]"
             for s in sensors
         ),
-        "        # The fast path: ints in their domain (they are the values), floats, no other keys;",
-        "        # a NaN is caught below. Anything else goes to _slow_quantize(), which words the errors.",
         "        fast = (",
-        "            " + "\n            and ".join(tests),
+        "            " + ("\n            and ".join(tests) or "True"),
         "        )",
         "    except (KeyError, IndexError, TypeError):",
         "        fast = False",
@@ -655,7 +662,24 @@ def _controller(program: Program) -> str:
         pad = "\n" + " " * 16
         tests = [f"state[{s.index}] != start[{s.index}]  # {s.name}" for s in moving]
         moved = "(" + pad + (pad + "or ").join(tests) + "\n" + " " * 12 + ")"
-    return _CONTROLLER.replace("<MOVED>", moved)
+    return _CONTROLLER.replace("<MOVED>", moved).replace("<STEP>", _step_method(program))
+
+
+def _step_method(program: Program) -> str:
+    """Controller.step(): the fast path's quantization in place (it saves a call), then the state
+    held from the last step answered at once, else _step()."""
+    body = _fast_quantize(program, "self._step(_slow_quantize(readings))")
+    return "\n".join(
+        [
+            "    def step(self, readings):",
+            '        """The same answer as decide(readings), after checking the movement that just ended, if any."""',
+            *("    " + line for part in body for line in part.split("\n")),
+            f"        state = {_state_tuple(program)}",
+            "        if state == self._held:",
+            "            return self._decided",
+            "        return self._step(state)",
+        ]
+    )
 
 
 _CONTROLLER = '''
@@ -742,6 +766,8 @@ class Controller:
         self._action = None  # the action of the movement under way, or None
         self._before = None  # the state it started from
         self._state = None  # the state of the last step
+        self._decided = None  # the action step() decided in it
+        self._held = None  # that state while step() may answer it at once, else None
         self._guard = _CycleGuard(CYCLE_PERIOD, CYCLE_REPEATS, CYCLE_ESCAPE, CYCLE_ESCAPE_MOVES)  # act()
 
     @property
@@ -763,6 +789,7 @@ class Controller:
         self._episode = [0, 0]
         self._action = None
         self._before = None
+        self._held = None  # the next step starts a movement even in the same state
         self._guard.reset()
 
     def act(self, readings):
@@ -772,13 +799,21 @@ class Controller:
         action = self.step(readings)
         issued = self._guard.issue(self._state, action)
         self._action = issued  # the movement under way is the one issued (step() set the one decided)
+        if issued != action:
+            self._held = None  # the next step starts a movement, as the escape is not the decision
         return issued
 
-    def step(self, readings):
-        """The same answer as decide(readings), after checking the movement that just ended, if any."""
-        state = _quantize(readings)
+<STEP>
+
+    def _step(self, state):
+        """step() on the quantized state."""
         action = _choose(*state)
         self._state = state
+        # While the state stays this one, the movement goes on and decide() answers the same, so
+        # step() returns `action` at once (readings held while an action runs, the usual case);
+        # not with a trace, which is called on every step.
+        self._held = state if self.trace is None else None
+        self._decided = action
         start = self._before
         previous = self._action
         ended = False  # whether the movement from `start` by `previous` ended with these readings

@@ -257,11 +257,13 @@ class _CycleGuard:
 def _slow_quantize(readings):
     """_quantize() for readings its fast path does not take: converts what it can, else raises
     ReadingError naming the sensor."""
+    # Every sensor by its presence (`in`) first: a mapping's [] may invent a missing reading
+    # (a defaultdict does), and a missing sensor must be an error.
     try:
+        if len(readings) != 2 or 'holding' not in readings or 'angle' not in readings:
+            raise KeyError
         r_holding = readings['holding']
         r_angle = readings['angle']
-        if len(readings) != 2:
-            raise KeyError
     except (KeyError, TypeError):
         raise _bad_readings(readings, SENSORS, _KNOWN) from None
     # holding: discrete, one of [0, 1]
@@ -284,14 +286,16 @@ def _slow_quantize(readings):
 
 def _quantize(readings):
     """The symbolic state of raw `readings`, in SENSORS order; a bad reading raises ReadingError."""
+    # The fast path takes a plain dict of exactly the sensors (another mapping's [] may invent
+    # a missing reading: a defaultdict does), ints in their domain (they are the values) and
+    # floats; a NaN is caught below. Anything else goes to _slow_quantize(), which words the errors.
+    if type(readings) is not dict or len(readings) != 2:
+        return _slow_quantize(readings)
     try:
         v_holding = readings['holding']
         r_angle = readings['angle']
-        # The fast path: ints in their domain (they are the values), floats, no other keys;
-        # a NaN is caught below. Anything else goes to _slow_quantize(), which words the errors.
         fast = (
-            len(readings) == 2
-            and _FAST_holding[v_holding] is v_holding
+            _FAST_holding[v_holding] is v_holding
             and type(r_angle) is float
         )
     except (KeyError, IndexError, TypeError):
@@ -355,14 +359,16 @@ def decide(readings):
     It is _choose(*_quantize(readings)) written out as one function, each layer's tree in place
     of its call, which saves the calls and the state tuple; the steps are theirs, line for line.
     """
+    # The fast path takes a plain dict of exactly the sensors (another mapping's [] may invent
+    # a missing reading: a defaultdict does), ints in their domain (they are the values) and
+    # floats; a NaN is caught below. Anything else goes to _slow_quantize(), which words the errors.
+    if type(readings) is not dict or len(readings) != 2:
+        return _choose(*_slow_quantize(readings))
     try:
         v_holding = readings['holding']
         r_angle = readings['angle']
-        # The fast path: ints in their domain (they are the values), floats, no other keys;
-        # a NaN is caught below. Anything else goes to _slow_quantize(), which words the errors.
         fast = (
-            len(readings) == 2
-            and _FAST_holding[v_holding] is v_holding
+            _FAST_holding[v_holding] is v_holding
             and type(r_angle) is float
         )
     except (KeyError, IndexError, TypeError):
@@ -516,6 +522,8 @@ class Controller:
         self._action = None  # the action of the movement under way, or None
         self._before = None  # the state it started from
         self._state = None  # the state of the last step
+        self._decided = None  # the action step() decided in it
+        self._held = None  # that state while step() may answer it at once, else None
         self._guard = _CycleGuard(CYCLE_PERIOD, CYCLE_REPEATS, CYCLE_ESCAPE, CYCLE_ESCAPE_MOVES)  # act()
 
     @property
@@ -537,6 +545,7 @@ class Controller:
         self._episode = [0, 0]
         self._action = None
         self._before = None
+        self._held = None  # the next step starts a movement even in the same state
         self._guard.reset()
 
     def act(self, readings):
@@ -546,13 +555,51 @@ class Controller:
         action = self.step(readings)
         issued = self._guard.issue(self._state, action)
         self._action = issued  # the movement under way is the one issued (step() set the one decided)
+        if issued != action:
+            self._held = None  # the next step starts a movement, as the escape is not the decision
         return issued
 
     def step(self, readings):
         """The same answer as decide(readings), after checking the movement that just ended, if any."""
-        state = _quantize(readings)
+        # The fast path takes a plain dict of exactly the sensors (another mapping's [] may invent
+        # a missing reading: a defaultdict does), ints in their domain (they are the values) and
+        # floats; a NaN is caught below. Anything else goes to _slow_quantize(), which words the errors.
+        if type(readings) is not dict or len(readings) != 2:
+            return self._step(_slow_quantize(readings))
+        try:
+            v_holding = readings['holding']
+            r_angle = readings['angle']
+            fast = (
+                _FAST_holding[v_holding] is v_holding
+                and type(r_angle) is float
+            )
+        except (KeyError, IndexError, TypeError):
+            fast = False
+        if not fast:
+            return self._step(_slow_quantize(readings))
+        # angle: the sign of the reading, dead band 0.1
+        if r_angle < -0.1:
+            v_angle = '-'
+        elif r_angle > 0.1:
+            v_angle = '+'
+        elif r_angle == r_angle:
+            v_angle = '0'
+        else:  # NaN
+            return self._step(_slow_quantize(readings))
+        state = (v_holding, v_angle)
+        if state == self._held:
+            return self._decided
+        return self._step(state)
+
+    def _step(self, state):
+        """step() on the quantized state."""
         action = _choose(*state)
         self._state = state
+        # While the state stays this one, the movement goes on and decide() answers the same, so
+        # step() returns `action` at once (readings held while an action runs, the usual case);
+        # not with a trace, which is called on every step.
+        self._held = state if self.trace is None else None
+        self._decided = action
         start = self._before
         previous = self._action
         ended = False  # whether the movement from `start` by `previous` ended with these readings
