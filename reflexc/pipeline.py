@@ -25,7 +25,7 @@ from reflexc.errors import ReflexcError
 from reflexc.files import write_bytes_atomic, write_text_atomic
 from reflexc.ir import Network, Record
 from reflexc.learn.generalize import generalize
-from reflexc.logs.jsonl import RawTransition, ReadStats, load_records, quantize_transition
+from reflexc.logs.jsonl import Quantizer, RawTransition, ReadStats, load_records
 from reflexc.plan.backward import Chain, backward_chain
 from reflexc.plan.network import Knowledge, assemble_network, chain_layers
 from reflexc.plan.store import knowledge_to_json, network_from_dict
@@ -101,9 +101,9 @@ def compile_raw(
     spec: Spec, raw: Sequence[RawTransition], operators_from: Sequence[RawTransition] | None = None
 ) -> Knowledge:
     """compile_records of raw transitions, quantized by the spec's sensors."""
-    sensors = spec.sensors_ir()
-    basis = None if operators_from is None else [quantize_transition(sensors, t) for t in operators_from]
-    return compile_records(spec, [quantize_transition(sensors, t) for t in raw], basis)
+    quantize = Quantizer(spec.sensors_ir()).transition
+    basis = None if operators_from is None else [quantize(t) for t in operators_from]
+    return compile_records(spec, [quantize(t) for t in raw], basis)
 
 
 def compile_logs(
@@ -125,8 +125,8 @@ def compile_logs(
 
 def verify_raw(knowledge: Knowledge, raw: Sequence[RawTransition]) -> Verification:
     """verify() of the knowledge's network over raw transitions, quantized by its sensors."""
-    sensors = knowledge.network.sensors
-    return verify(knowledge.network, [quantize_transition(sensors, t) for t in raw])
+    quantize = Quantizer(knowledge.network.sensors).transition
+    return verify(knowledge.network, [quantize(t) for t in raw])
 
 
 OUTPUTS = ("knowledge.json", "report.md", "controller.py", "domain.pddl")

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from reflexc.errors import LogError, Position
-from reflexc.ir import Record, SensorIR, quantize_readings
+from reflexc.ir import Record, SensorIR, State, Value, quantize_readings
 from reflexc.spec.model import Spec
 
 LOG_VERSION = 1
@@ -171,15 +171,53 @@ def quantize_transition(sensors: Sequence[SensorIR], t: RawTransition) -> Record
     )
 
 
+class Quantizer:
+    """quantize_readings and quantize_transition for one tuple of sensors, built once.
+
+    Readings that need no conversion (a plain dict of exactly the sensors, an int of its domain
+    for a discrete sensor, a float that is not NaN for a continuous one) are quantized in one
+    pass; anything else goes to quantize_readings, which gives the same state or the same error.
+    """
+
+    def __init__(self, sensors: Sequence[SensorIR]):
+        self.sensors = tuple(sensors)
+        # Per sensor: (name, the domain of a discrete sensor or None, the classify of a continuous one).
+        self._plan = tuple(
+            (s.name, frozenset(s.domain), None)
+            if s.quantization is None
+            else (s.name, None, s.quantization.classify)
+            for s in self.sensors
+        )
+
+    def readings(self, readings: Mapping[str, float]) -> State:
+        if type(readings) is dict and len(readings) == len(self._plan):
+            out: list[Value] = []
+            for name, domain, classify in self._plan:
+                raw = readings.get(name)
+                if domain is not None:
+                    if type(raw) is not int or raw not in domain:
+                        break
+                    out.append(raw)
+                else:
+                    if type(raw) is not float or raw != raw:
+                        break
+                    out.append(classify(raw))  # type: ignore[misc]
+            else:
+                return tuple(out)
+        return quantize_readings(self.sensors, readings)
+
+    def transition(self, t: RawTransition) -> Record:
+        """quantize_transition(self.sensors, t)."""
+        return Record(self.readings(t.before), t.action, self.readings(t.after), t.episode, t.step, t.line)
+
+
 def load_records(
     paths: Sequence[str | os.PathLike[str]], spec: Spec, skip_bad_lines: bool = False
 ) -> tuple[list[Record], ReadStats]:
     """Read and quantize every transition of the given logs, in order."""
     stats = ReadStats()
-    sensors = spec.sensors_ir()
-    records = [
-        quantize_transition(sensors, t) for path in paths for t in read_log(path, spec, skip_bad_lines, stats)
-    ]
+    quantize = Quantizer(spec.sensors_ir()).transition
+    records = [quantize(t) for path in paths for t in read_log(path, spec, skip_bad_lines, stats)]
     return records, stats
 
 

@@ -24,8 +24,9 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 
 from reflexc.ir import Layer, Network, State, Value, quantize_readings
-from reflexc.logs.jsonl import RawTransition, quantize_transition
-from reflexc.pipeline import compile_raw
+from reflexc.ir import Record
+from reflexc.logs.jsonl import Quantizer, RawTransition
+from reflexc.pipeline import compile_records
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.plan.network import Knowledge
 from reflexc.robots.collect import TRAIN_STREAM, CollectStats, collect, problem_seed
@@ -73,21 +74,27 @@ def useful_actions(spec: Spec) -> Callable[[Mapping[str, float]], list[str]]:
 
 class TryCounts:
     """How often each low-level action was tried in each learned layer's context, per value of
-    the layer's subgoal sensor before the try (the value the layer's tree splits on first)."""
+    the layer's subgoal sensor before the try (the value the layer's tree splits on first).
 
-    def __init__(self, spec: Spec, network: Network):
+    `tried`, when given, counts the (state before, action) pairs made so far: the counts start
+    from it, a pass over the distinct pairs rather than over every transition.
+    """
+
+    def __init__(self, spec: Spec, network: Network, tried: Counter[tuple[State, str]] | None = None):
         self.names = spec.sensor_names
         self.low = [a.name for a in spec.actions if a.level == LOW]
         self.layers = [layer for layer in network.layers if layer.tree is not None]
         self.counts: Counter[tuple[int, Value, str]] = Counter()
+        for (before, action), times in (tried or Counter()).items():
+            self.add(before, action, times)
 
-    def add(self, before: State, action: str) -> None:
+    def add(self, before: State, action: str, times: int = 1) -> None:
         if action not in self.low:
             return
         for layer in self.layers:
             value = before[self.names.index(layer.subgoal.sensor)]
             if layer.condition.holds(self.names, before) and not layer.subgoal.holds(value):
-                self.counts[(layer.index, value, action)] += 1
+                self.counts[(layer.index, value, action)] += times
 
     def least_tried(self, layer: Layer, state: State, wanted: int) -> list[str]:
         """The actions tried fewest times here, when that is fewer than `wanted` (else none)."""
@@ -97,15 +104,18 @@ class TryCounts:
         return [a for a in self.low if tries[a] == fewest] if fewest < wanted else []
 
 
-def contradicted(spec: Spec, predictions: dict[str, list[object]], t: RawTransition) -> bool | None:
+def contradicted(
+    spec: Spec, predictions: dict[str, list[object]], t: RawTransition, record: Record | None = None
+) -> bool | None:
     """Whether the learned outcome table contradicts this movement (None: it predicts nothing).
 
     The emitted Controller's check (reflexc.runtime.outcomes._contradicted), on the table's
     entries for this movement's action and values before. The table names values by their
-    text, so the states are compared as text.
+    text, so the states are compared as text. `record`: `t` quantized, when it already is.
     """
     sensors = spec.sensors_ir()
-    record = quantize_transition(sensors, t)
+    if record is None:
+        record = Quantizer(sensors).transition(t)
     before = tuple(str(v) for v in record.before)
     after = tuple(str(v) for v in record.after)
     tests = []
@@ -190,7 +200,13 @@ class _Loop:
         self.directed = strategy == "directed"
         self.useful = useful_actions(spec) if self.directed else None
         self.sensors = spec.sensors_ir()
+        # The data kept, each transition quantized once as it is made: a round's compile, the
+        # check and the try counts read the records (docs/guides/learning.md).
+        self.quantize = Quantizer(self.sensors).transition
         self.raw: list[RawTransition] = []
+        self.records: list[Record] = []  # self.raw quantized
+        self.basis: list[Record] = []  # the records of the random movements (directed)
+        self.tried: Counter[tuple[State, str]] = Counter()  # (state before, action) of the records
         self.at_random: list[bool] = []  # per kept transition: made in a random phase
         self.rounds: list[Round] = []
         self.spent = 0  # transitions made in all, discarded ones included
@@ -234,9 +250,23 @@ class _Loop:
         k = self.knowledge
         return k is not None and (k.chain.complete or (self.directed and self.random_left == 0))
 
+    def keep(self, t: RawTransition, at_random: bool) -> Record:
+        """Keep a transition: quantized once, here, and counted."""
+        record = self.quantize(t)
+        self.raw.append(t)
+        self.records.append(record)
+        self.at_random.append(at_random)
+        if at_random:
+            self.basis.append(record)
+        self.tried[(record.before, t.action)] += 1
+        return record
+
+    def discard(self) -> None:
+        self.raw, self.records, self.basis, self.at_random = [], [], [], []
+        self.tried = Counter()
+
     def compile(self) -> Knowledge:
-        basis = [t for t, r in zip(self.raw, self.at_random) if r] if self.directed else None
-        return compile_raw(self.spec, self.raw, basis)
+        return compile_records(self.spec, self.records, self.basis if self.directed else None)
 
     def pick(self, readings: Mapping[str, float]) -> str:
         return self.rng.choice(self.spec.action_names if self.useful is None else self.useful(readings))
@@ -257,11 +287,11 @@ class _Loop:
             )
         )
         for t in more:
-            self.at_random.append(True)
-            self.raw.append(
+            self.keep(
                 RawTransition(
                     t.episode + self.episode, t.step, t.before, t.action, t.after, t.ticks, t.solved
-                )
+                ),
+                True,
             )
         self.episode += stats.problems
         self.spent += len(more)
@@ -295,15 +325,14 @@ class _Loop:
                 t = RawTransition(
                     self.episode, step, result.before, action, result.after, result.ticks, result.solved
                 )
-                self.raw.append(t)
-                self.at_random.append(False)
-                mover.tried(t)
+                record = self.keep(t, False)
+                mover.tried(record.before, action)
                 done += 1
                 self.spent += 1
                 readings = result.after
                 if chosen is not None and checking:
                     moves += 1
-                    verdict = contradicted(self.spec, predictions, t)
+                    verdict = contradicted(self.spec, predictions, t, record)
                     if verdict is not None:
                         checked += 1
                         bad += verdict
@@ -316,7 +345,8 @@ class _Loop:
             self.episode += 1
         if restart:
             self.reference = None
-            self.raw, self.at_random, self.window = [], [], []
+            self.discard()
+            self.window = []
             self.random_left = min(self.random_first, self.transitions - self.spent)
             event = "; ".join(e for e in (event, restart) if e)
         self.rounds.append(
@@ -351,11 +381,8 @@ class _Mover:
         self.loop = loop
         self.executor = Executor(knowledge.network)
         self.guard = CycleGuard(self.executor)
-        self.counts = TryCounts(loop.spec, knowledge.network)
+        self.counts = TryCounts(loop.spec, knowledge.network, loop.tried if loop.directed else None)
         self.by_name = {layer.name: layer for layer in knowledge.network.layers}
-        if loop.directed:
-            for t in loop.raw:
-                self.counts.add(quantize_transition(loop.sensors, t).before, t.action)
 
     def choose(self, readings: Mapping[str, float]) -> tuple[str, str | None]:
         """The action, and the knowledge's own choice when it is that (None: explored)."""
@@ -376,9 +403,9 @@ class _Mover:
         chosen = self.guard(readings) if known or loop.rng.random() >= loop.explore else None
         return (chosen if chosen is not None else loop.pick(readings)), chosen
 
-    def tried(self, t: RawTransition) -> None:
+    def tried(self, before: State, action: str) -> None:
         if self.loop.directed:
-            self.counts.add(quantize_transition(self.loop.sensors, t).before, t.action)
+            self.counts.add(before, action)
 
 
 @dataclass(frozen=True)
