@@ -50,8 +50,21 @@ def add_curve_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--jobs",
         type=int,
-        default=1,
-        help="processes evaluating checkpoints (default 1; figures do not depend on it)",
+        default=None,
+        help=(
+            "processes: evaluating checkpoints of the curve (default 1), or running a controller's "
+            "problems (default every core); figures do not depend on it"
+        ),
+    )
+    parser.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="where a controller's problems run: a local process pool (default) or Ray",
+    )
+    parser.add_argument(
+        "--address",
+        help="with --executor ray: the cluster to join (e.g. ray://head:10001, or auto); default a local Ray",
     )
     parser.add_argument("--resume", metavar="FILE", help="a curve.json written before: keep its checkpoints")
     parser.add_argument(
@@ -108,7 +121,7 @@ def curve_table(checkpoints: Sequence[Checkpoint], problems: int) -> Table:
 def resume_command(spec_path: str, args: argparse.Namespace, curve_file: Path) -> str:
     words = ["reflexc", "evaluate", spec_path, "--problems", str(args.problems), "--seed", str(args.seed)]
     words += ["--every", str(args.every), "--max-problems", str(args.max_problems), "--mode", args.mode]
-    words += ["--jobs", str(args.jobs), "--out", str(args.out), "--resume", str(curve_file)]
+    words += ["--jobs", str(args.jobs or 1), "--out", str(args.out), "--resume", str(curve_file)]
     return shlex.join(words)
 
 
@@ -141,7 +154,7 @@ def run_curve(spec: Spec, args: argparse.Namespace, console: Console) -> int:
                 problems=args.problems,
                 max_problems=args.max_problems,
                 mode=args.mode,
-                jobs=args.jobs,
+                jobs=args.jobs or 1,
                 on_checkpoint=on_checkpoint,
                 resume=args.resume,
             )
@@ -225,18 +238,25 @@ def evaluate_controller(
     as_json: bool,
     fault: str | None = None,
     robot: str | None = None,
+    executor: str = "local",
+    jobs: int | None = None,
+    address: str | None = None,
 ) -> None:
-    """The learned controller and a random one on the same fresh problems, as a table or JSON."""
+    """The learned controller and a random one on the same fresh problems, as a table or JSON;
+    the problems run on `executor` (reflexc.robots.executors) with `jobs` workers."""
+    from reflexc.robots.executors import make_executor, pool_closed
     from reflexc.robots.registry import check_robot
-    from reflexc.runs.evaluate import ModulePolicy, Policy, evaluate, load_controller, random_policy
+    from reflexc.runs.evaluate import EmittedPolicy, RandomPolicy, Recipe, evaluate, load_controller
 
     robot_class = check_robot(spec, robot)  # the robot's errors (a missing extra among them) first
-    module = load_controller(controller_dir)
-    policies: dict[str, Policy] = {
-        "learned (controller.py)": ModulePolicy(module),
-        "uniformly random": random_policy(spec, seed),
+    module = load_controller(controller_dir)  # a module that does not import is an error here
+    assert module.__file__ is not None
+    policies: dict[str, Recipe] = {
+        "learned (controller.py)": EmittedPolicy(Path(module.__file__).read_text(encoding="utf-8")),
+        "uniformly random": RandomPolicy(spec, seed),
     }
-    with progress_bar() as progress:
+    pool = make_executor(executor, jobs, address)
+    with pool_closed(pool), progress_bar() as progress:
         rows = len(policies) + hasattr(robot_class, "reference")
         task = progress.add_task("evaluating", total=problems * rows, info="")
         summaries = evaluate(
@@ -248,6 +268,7 @@ def evaluate_controller(
             fault=fault,
             robot=robot,
             reference="scripted (true state)",
+            executor=pool,
         )
     _print_summaries(summaries, as_json)
 
@@ -263,7 +284,16 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                 )
         return run_curve(spec, args, console)
     evaluate_controller(
-        spec, Path(args.controller), args.problems, args.seed, args.json, args.fault, args.robot
+        spec,
+        Path(args.controller),
+        args.problems,
+        args.seed,
+        args.json,
+        args.fault,
+        args.robot,
+        args.executor,
+        args.jobs,
+        args.address,
     )
     return 0
 

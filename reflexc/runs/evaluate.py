@@ -11,6 +11,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
+from typing import Any, Protocol
 
 from reflexc.emit import emit_python
 from reflexc.errors import ReflexcError
@@ -21,6 +22,13 @@ from reflexc.robots.registry import open_robot
 from reflexc.spec.model import LOW, Spec
 
 Policy = Callable[[Mapping[str, float]], "str | None"]
+
+
+class Recipe(Protocol):
+    """What makes a policy in any process (it pickles): `make(robot)` gives the policy."""
+
+    def make(self, sim: Drivable) -> Policy: ...
+
 
 MAX_COMMANDS = 400  # a problem not solved within this many commands counts as failed
 STUCK_COMMANDS = 30  # ... and so does one whose readings repeat unchanged this many commands in a row
@@ -112,10 +120,53 @@ class ModulePolicy:
         return self.controller.act(readings)  # type: ignore[no-any-return]
 
 
+class RandomPolicy:
+    """A uniformly random controller, its choices seeded by `seed` and the problem: a problem's
+    episode is the same whichever problems ran before it, and wherever it runs."""
+
+    def __init__(self, spec: Spec, seed: int):
+        self.seed = seed
+        self.actions = spec.action_names
+        self.rng = random.Random(f"reflexc:random-controller:{seed}")
+
+    def start(self, problem: int) -> None:
+        self.rng = random.Random(f"reflexc:random-controller:{self.seed}:{problem}")
+
+    def __call__(self, readings: Mapping[str, float]) -> str | None:
+        return self.rng.choice(self.actions)
+
+    def make(self, sim: Drivable) -> Policy:
+        return self  # start() seeds each problem afresh, so one serves any number of processes
+
+
 def random_policy(spec: Spec, seed: int) -> Policy:
-    rng = random.Random(f"reflexc:random-controller:{seed}")
-    actions = spec.action_names
-    return lambda readings: rng.choice(actions)
+    return RandomPolicy(spec, seed)
+
+
+@dataclass(frozen=True)
+class EmittedPolicy:
+    """How to make a ModulePolicy in any process: the source of its controller.py."""
+
+    source: str
+
+    def make(self, sim: Drivable) -> Policy:
+        with tempfile.TemporaryDirectory(prefix="reflexc-controller-") as tmp:
+            path = Path(tmp) / "controller.py"
+            path.write_text(self.source, encoding="utf-8")
+            module = load_controller(path)
+        sys.modules.pop(module.__name__, None)
+        return ModulePolicy(module)
+
+
+@dataclass(frozen=True)
+class ReferencePolicy:
+    """How to make the robot's scripted reference policy (it reads the true state) in any process."""
+
+    def make(self, sim: Drivable) -> Policy:
+        policy = sim.reference()  # type: ignore[attr-defined]
+        if policy is None:
+            raise ReflexcError("the robot has no scripted reference policy")
+        return policy  # type: ignore[no-any-return]
 
 
 def run_episode(
@@ -126,6 +177,9 @@ def run_episode(
     reset = getattr(policy, "reset", None)
     if reset is not None:
         reset()  # a stateful controller starts each problem afresh
+    start = getattr(policy, "start", None)
+    if start is not None:
+        start(seed)  # a seeded one seeds this problem's choices
     readings = sim.reset(sim.new_problem(seed))
     commands = movements = 0
     unchanged = 0
@@ -149,33 +203,95 @@ def run_episode(
     return Episode(seed, False, commands, movements, "budget")
 
 
+# The baselines met so far in this process: the random controller and the scripted reference do
+# not depend on what was learned, so a problem set's are computed once and reused (a sweep
+# evaluates many controllers on the same problems).
+_BASELINES: dict[tuple[object, ...], list[Episode]] = {}
+
+
+def _baseline_key(
+    spec: Spec, robot: str | None, fault: str | None, policy: object, seeds: Sequence[int]
+) -> tuple[object, ...] | None:
+    """What a baseline's episodes depend on; None for a policy that is not a baseline."""
+    if isinstance(policy, RandomPolicy):
+        which: tuple[object, ...] = ("random", policy.seed, policy.actions)
+    elif isinstance(policy, ReferencePolicy):
+        which = ("reference",)
+    else:
+        return None
+    return (*which, spec.source_sha256, repr(spec), robot, fault, tuple(seeds))
+
+
+# Problems a worker runs at a time: fewer means a finer progress bar and more even shares,
+# more means less pickling and one controller import per chunk.
+CHUNK = 10
+
+
+def _chunk(
+    spec: Spec, robot: str | None, fault: str | None, recipe: Recipe, seeds: Sequence[int]
+) -> list[Episode]:
+    """One worker's share: the policy `recipe` makes, on the problems of `seeds`, on its own robot."""
+    sim = open_robot(spec, robot, fault)
+    policy = recipe.make(sim)
+    return [run_episode(spec, sim, policy, s) for s in seeds]
+
+
 def evaluate(
     spec: Spec,
-    policies: Mapping[str, Policy],
+    policies: Mapping[str, Policy | Recipe],
     problems: int,
     seed: int,
     on_episode: Callable[[str, Episode], None] | None = None,
     fault: str | None = None,
     robot: str | None = None,
     reference: str | None = None,
+    executor: Any = None,
 ) -> list[Summary]:
     """Every policy on the same `problems` fresh problems (the evaluation seed stream), on a
     robot with `fault` (one of its FAULTS) when one is given; `robot` overrides the spec's.
     With `reference`, the robot's scripted reference policy (it reads the true state) runs
-    too, under that name, when the robot has one."""
+    too, under that name, when the robot has one.
+
+    A policy is a callable, run here on one robot, or a Recipe (EmittedPolicy, RandomPolicy,
+    ReferencePolicy) that makes one in any process: with an `executor`
+    (reflexc.robots.executors) and only recipes, the problems run on it in chunks of CHUNK,
+    each on a robot of its own. Every episode depends on its problem alone, so the summaries
+    are the same wherever they ran.
+    """
     sim = open_robot(spec, robot, fault)
-    scripted = sim.reference() if reference is not None else None
-    if scripted is not None and reference is not None:
-        policies = {**policies, reference: scripted}
+    named: dict[str, Policy | Recipe] = dict(policies)
+    if reference is not None and sim.reference() is not None:
+        named[reference] = ReferencePolicy()
     seeds = [problem_seed(EVAL_STREAM, seed, i) for i in range(problems)]
-    out = []
-    for name, policy in policies.items():
-        episodes = []
-        for s in seeds:
-            ep = run_episode(spec, sim, policy, s)
-            episodes.append(ep)
+    keys = {name: _baseline_key(spec, robot, fault, p, seeds) for name, p in named.items()}
+    known = {name: None if key is None else _BASELINES.get(key) for name, key in keys.items()}
+    todo = [name for name in named if known[name] is None]
+    shippable = executor is not None and all(hasattr(p, "make") for p in named.values())
+    if shippable:
+        chunks = [(name, seeds[i : i + CHUNK]) for name in todo for i in range(0, len(seeds), CHUNK)]
+        jobs = [(spec, robot, fault, named[name], part) for name, part in chunks]
+        results = executor.map(_chunk, jobs)
+    else:
+        made = {name: p.make(sim) if hasattr(p, "make") else p for name, p in named.items()}
+        chunks = [(name, [s]) for name in todo for s in seeds]
+        results = ([run_episode(spec, sim, made[name], s)] for name, [s] in chunks)  # type: ignore[arg-type, misc]
+    by_name: dict[str, list[Episode]] = {name: [] for name in todo}
+    for (name, _), episodes in zip(chunks, results):
+        for ep in episodes:
+            by_name[name].append(ep)
             if on_episode is not None:
                 on_episode(name, ep)
+    out = []
+    for name in named:
+        episodes = known[name] or by_name[name]
+        if known[name] is not None and on_episode is not None:
+            for ep in episodes:
+                on_episode(name, ep)
+        key = keys[name]
+        if key is not None:
+            _BASELINES[key] = episodes
+            while len(_BASELINES) > 64:
+                del _BASELINES[next(iter(_BASELINES))]
         solved = [e for e in episodes if e.solved]
         out.append(
             Summary(

@@ -23,8 +23,7 @@ from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 
-from reflexc.ir import Layer, Network, State, Value, quantize_readings
-from reflexc.ir import Record
+from reflexc.ir import Layer, Network, Record, State, Value, quantize_readings
 from reflexc.logs.jsonl import Quantizer, RawTransition
 from reflexc.pipeline import compile_records
 from reflexc.plan.executor import CycleGuard, Executor

@@ -152,10 +152,15 @@ def segment_clear(
     simulator uses it as hysteresis while the rover drives toward a target it already judged
     reachable, since a real heading misses the exact segment by up to the angle dead band.
     """
+    ax, ay = a
+    dx, dy = b[0] - ax, b[1] - ay
+    n2 = dx * dx + dy * dy
     for obs in obstacles:
         cx, cy = obs.centre
-        # Cheap rejection by the bounding circle before the exact test.
-        if _point_segment((cx, cy), a, b) > obs.bound + clearance:
+        # Cheap rejection by the bounding circle before the exact test: _point_segment((cx, cy),
+        # a, b) written out, the same arithmetic in the same order (it runs every tick).
+        t = 0.0 if n2 == 0 else max(0.0, min(1.0, ((cx - ax) * dx + (cy - ay) * dy) / n2))
+        if math.hypot(cx - (ax + t * dx), cy - (ay + t * dy)) > obs.bound + clearance:
             continue
         d_seg = obs.segment_distance(a, b)
         if d_seg > clearance - slack:

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 from typing import Callable, Mapping
 
 from reflexc.errors import SimulatorError
-from reflexc.ir import Quantization, quantize_readings
+from reflexc.ir import Quantization
+from reflexc.logs.jsonl import Quantizer
 from reflexc.robots.interface import CHANGED, GOAL, TIME, Movement, Setting
 from reflexc.robots.rover.planner import Obstacle, Plan, Planner, Point
 from reflexc.robots.rover.world import (
@@ -227,6 +228,7 @@ class RoverSim:
         self._names = spec.sensor_names
         # prev_move (history=True) changes the moment an action starts, so it never ends one.
         self._watched = tuple(i for i, s in enumerate(self._sensors) if not s.history)
+        self._quantize = Quantizer(self._sensors).readings  # the stop test runs it every tick
         self._dist_q = spec.sensor("target_distance").quantization
         self.arrival = _zero_radius(self._dist_q)
         st = self.settings
@@ -379,8 +381,12 @@ class RoverSim:
 
     def readings(self) -> dict[str, float]:
         """Raw readings now: ints for discrete sensors, floats (metres) for continuous ones."""
+        return self._readings(self._physics.pose)
+
+    def _readings(self, pose: tuple[float, float, float]) -> dict[str, float]:
+        """readings() at the physics' pose now, `pose`, when the caller has just read it."""
         problem = self.problem
-        x, y, h = self._physics.pose
+        x, y, h = pose
         p = (x, y)
         tx, ty = self.current_target
         d = math.hypot(tx - x, ty - y)
@@ -416,7 +422,7 @@ class RoverSim:
 
     def state(self) -> tuple[object, ...]:
         """The quantized state now, in spec order."""
-        return quantize_readings(self._sensors, self.readings())
+        return self._quantize(self.readings())
 
     # ---- actions -----------------------------------------------------------------------------
 
@@ -444,8 +450,8 @@ class RoverSim:
         return StepResult(before, after, action, ticks, ended, collided)
 
     def _watch(self, readings: Mapping[str, float]) -> tuple[object, ...]:
-        state = quantize_readings(self._sensors, readings)
-        return tuple(state[i] for i in self._watched)
+        state = self._quantize(readings)
+        return tuple([state[i] for i in self._watched])
 
     def _move(self, action: str, before: Mapping[str, float]) -> tuple[int, bool]:
         """Tick until a quantized state (other than prev_move) changes, a subgoal is reached, or the cap."""
@@ -463,9 +469,10 @@ class RoverSim:
         collided = False
         physics = self._physics
         ticks = 0
+        x1, y1, h1 = physics.pose  # nothing but physics.step() moves the rover within the loop
         while ticks < self._tick_cap:
             ticks += 1
-            x0, y0, h0 = physics.pose
+            x0, y0, h0 = x1, y1, h1
             physics.step(speed, turn, self._dt)
             x1, y1, h1 = physics.pose
             if speed:
@@ -480,7 +487,7 @@ class RoverSim:
                 # the record must show, so it ends the action even if no class changed.
                 self._subgoal = None
                 handed_over = True
-            if handed_over or stalled or self._watch(self.readings()) != start:
+            if handed_over or stalled or self._watch(self._readings((x1, y1, h1))) != start:
                 break
         physics.stop()
         self.trajectory.append(physics.pose)
