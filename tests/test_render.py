@@ -107,7 +107,7 @@ def test_side_by_side_has_one_panel_each_and_one_legend(episode, tmp_path: Path)
     problem, trajectory, marks, ep = episode
     out = render_side_by_side([(problem, trajectory[:10], marks[:3], "early"), episode], tmp_path / "s.svg")
     text = out.read_text()
-    assert "early" in text and f"solved in {ep.commands} commands" in text
+    assert "early" in text and outcome_text(ep).split(" (")[0] in text and f"{ep.commands} commands" in text
     assert text.count('id="trajectory"') == 2
     assert text.count(f">{LABELS[-1]}</text>") == 1  # the goal's legend entry, once for the figure
     with pytest.raises(ReflexcError):

@@ -381,6 +381,7 @@ class RoverSim:
 
     def readings(self) -> dict[str, float]:
         """Raw readings now: ints for discrete sensors, floats (metres) for continuous ones."""
+        self.problem  # noqa: B018 - no problem loaded is the error to raise, before the physics is read
         return self._readings(self._physics.pose)
 
     def _readings(self, pose: tuple[float, float, float]) -> dict[str, float]:

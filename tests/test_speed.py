@@ -1,0 +1,117 @@
+"""What the speed work must leave as it was: the simulator's logs, the quantized records, the
+evaluation figures wherever they run, and the learning loop's try counts."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import random
+from collections import Counter
+
+import pytest
+
+from reflexc.ir import quantize_readings
+from reflexc.logs.jsonl import Quantizer, RawTransition, quantize_transition, transition_line
+from reflexc.pipeline import compile_records
+from reflexc.robots.collect import collect
+from reflexc.robots.executors import Serial, make_executor
+from reflexc.runs.evaluate import _BASELINES, EmittedPolicy, RandomPolicy, evaluate
+from reflexc.runs.learn import TryCounts
+from reflexc.spec import load_spec
+from tests.sim_helpers import ROVER_RFX
+
+SPEC = load_spec(ROVER_RFX)
+
+# The first 16 hex digits of the sha256 of 600 random rover transitions, seed 7, as transition lines
+# joined by newlines: measured before the simulator was made faster. A change in the physics,
+# the sensors or the problems changes them.
+GOLDEN = {
+    None: "99a97134b3ecaa40",
+    "swap_turns": "4a755ed717efab70",
+    "dead_touch": "27a28694a3d1f1de",
+    "slow_motors": "da9772b328501093",
+    "big_obstacles": "60903f28c902c511",
+}
+
+
+def _digest(raw: list[RawTransition]) -> str:
+    return hashlib.sha256("\n".join(transition_line(t) for t in raw).encode()).hexdigest()[:16]
+
+
+@pytest.mark.parametrize("fault", list(GOLDEN))
+def test_the_rover_logs_what_it_logged_before(fault: str | None) -> None:
+    assert _digest(list(collect(SPEC, 600, 7, fault=fault))) == GOLDEN[fault]
+
+
+def test_the_quantizer_answers_as_quantize_readings() -> None:
+    sensors = SPEC.sensors_ir()
+    quantize = Quantizer(sensors)
+    raw = list(collect(SPEC, 200, 3))
+    for t in raw:
+        assert quantize.transition(t) == quantize_transition(sensors, t)
+    rng = random.Random(1)
+    base = dict(raw[0].before)
+    odd: list[object] = [True, False, 1.0, 2.0, -1, 9, 1.5, math.nan, math.inf, "x", None, 10**400, 0]
+    for _ in range(300):
+        readings: dict[str, object] = dict(base)
+        name = rng.choice(list(readings))
+        readings[name] = rng.choice(odd)
+        if rng.random() < 0.1:
+            del readings[name]
+        if rng.random() < 0.05:
+            readings["bogus"] = 1
+        try:
+            want: object = quantize_readings(sensors, readings)  # type: ignore[arg-type]
+        except (KeyError, ValueError, OverflowError) as exc:
+            want = (type(exc), str(exc))
+        try:
+            got: object = quantize.readings(readings)  # type: ignore[arg-type]
+        except (KeyError, ValueError, OverflowError) as exc:
+            got = (type(exc), str(exc))
+        assert got == want, readings
+
+
+def test_try_counts_from_the_pair_counts_are_the_counts_per_transition() -> None:
+    sensors = SPEC.sensors_ir()
+    records = [quantize_transition(sensors, t) for t in collect(SPEC, 800, 2)]
+    network = compile_records(SPEC, records).network
+    one = TryCounts(SPEC, network)
+    for r in records:
+        one.add(r.before, r.action)
+    pairs = Counter((r.before, r.action) for r in records)
+    assert TryCounts(SPEC, network, pairs).counts == one.counts
+    assert sum(one.counts.values()) > 0
+
+
+def test_evaluate_gives_the_same_figures_on_a_pool_as_in_one_process() -> None:
+    sensors = SPEC.sensors_ir()
+    records = [quantize_transition(sensors, t) for t in collect(SPEC, 600, 1)]
+    from reflexc.emit import emit_python
+
+    policies = {
+        "learned": EmittedPolicy(emit_python(compile_records(SPEC, records).network)),
+        "random": RandomPolicy(SPEC, 3),
+    }
+    serial = evaluate(SPEC, policies, 4, 5, executor=Serial(), reference="scripted")
+    _BASELINES.clear()  # the baselines are reused within a process: run them again
+    pool = make_executor("local", 2)
+    try:
+        pooled = evaluate(SPEC, policies, 4, 5, executor=pool, reference="scripted")
+    finally:
+        pool.close()
+    assert pooled == serial
+    assert [s.name for s in serial] == ["learned", "random", "scripted"]
+    assert len(_BASELINES) == 2  # random and scripted, kept for the next evaluation of these problems
+    # The random controller's episode depends on its problem alone, not on the problems before it.
+    _BASELINES.clear()
+    alone = evaluate(SPEC, {"random": RandomPolicy(SPEC, 3)}, 4, 5)[0]
+    assert alone.episodes == serial[1].episodes
+
+
+def test_an_unknown_executor_or_a_stray_address_says_what_is_right() -> None:
+    from reflexc.errors import ReflexcError
+
+    with pytest.raises(ReflexcError, match="unknown executor 'spark'; one of local, ray, serial"):
+        make_executor("spark")
+    with pytest.raises(ReflexcError, match="--address applies to --executor ray"):
+        make_executor("local", 2, "auto")
