@@ -3,7 +3,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test lint bench results clean
+.PHONY: install demo test lint bench bench-slow results clean
 
 $(STAMP): pyproject.toml
 	@command -v dot >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
@@ -28,7 +28,12 @@ test: $(STAMP)
 results: $(STAMP)
 	$(PY) docs/results.py
 
+# Every speed figure with its anchor, in one process, one table (docs/data/bench.json).
 bench: $(STAMP)
+	$(PY) bench/all.py
+
+# The simulator sweeps kept out of the default test run.
+bench-slow: $(STAMP)
 	$(VENV)/bin/pytest -q -m slow
 
 clean:

@@ -283,9 +283,7 @@ def _slow_quantize(program: Program) -> str:
         "    # Every sensor by its presence (`in`) first: a mapping's [] may invent a missing reading",
         "    # (a defaultdict does), and a missing sensor must be an error.",
         "    try:",
-        f"        if len(readings) != {len(sensors)}"
-        + "".join(f" or {_lit(s.name)} not in readings" for s in sensors)
-        + ":",
+        f"        if len(readings) != {len(sensors)} or not all(name in readings for name in SENSORS):",
         "            raise KeyError",
         *(f"        r_{s.name} = readings[{_lit(s.name)}]" for s in sensors),
         "    except (KeyError, TypeError):",

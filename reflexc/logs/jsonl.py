@@ -49,8 +49,13 @@ def _open_text(path: Path) -> IO[str]:
 
 
 def _check_readings(
-    where: Position, key: str, value: Any, sensors: Sequence[SensorIR]
-) -> Mapping[str, float]:
+    where: Position, key: str, value: Any, sensors: Sequence[SensorIR], quantizer: Quantizer | None = None
+) -> tuple[Mapping[str, float], State]:
+    """The readings, checked against the sensors, and their quantized state; errors name the line."""
+    if quantizer is not None:
+        state = quantizer.fast(value)
+        if state is not None:  # exactly the sensors, each reading of its kind: nothing to word
+            return value, state
     if not isinstance(value, dict):
         raise LogError(f"'{key}' must be an object mapping sensor names to numbers", where)
     names = {s.name for s in sensors}
@@ -61,6 +66,7 @@ def _check_readings(
                 f"(declared: {', '.join(sorted(names))})",
                 where,
             )
+    out: list[Value] = []
     for s in sensors:
         if s.name not in value:
             raise LogError(f"'{key}' lacks sensor {s.name!r}, which the spec declares", where)
@@ -68,10 +74,10 @@ def _check_readings(
         if isinstance(raw, bool) or not isinstance(raw, (int, float)) or math.isnan(raw):
             raise LogError(f"'{key}': sensor {s.name!r} reading {raw!r} is not a number", where)
         try:
-            s.quantize(raw)
+            out.append(s.quantize(raw))
         except ValueError as exc:
             raise LogError(f"'{key}': {exc}", where) from None
-    return value
+    return value, tuple(out)
 
 
 def read_log(
@@ -81,9 +87,18 @@ def read_log(
 
     With skip_bad_lines, a bad line is counted in `stats.skipped` (with its reason) instead.
     """
+    for transition, _ in _read(path, spec, skip_bad_lines, stats):
+        yield transition
+
+
+def _read(
+    path: str | os.PathLike[str], spec: Spec, skip_bad_lines: bool, stats: ReadStats | None
+) -> Iterator[tuple[RawTransition, Record]]:
+    """read_log's transitions, each with its record: read, checked and quantized in one pass."""
     p = Path(path)
     stats = stats if stats is not None else ReadStats()
     sensors = spec.sensors_ir()
+    quantizer = Quantizer(sensors)
     actions = set(spec.action_names)
     try:
         handle = _open_text(p)
@@ -106,21 +121,27 @@ def read_log(
                 continue
             where = Position(str(p), lineno, 1)
             try:
-                transition = _parse_line(text, where, lineno, sensors, actions, spec)
+                parsed = _parse_line(text, where, lineno, sensors, actions, spec, quantizer)
             except LogError as exc:
                 if not skip_bad_lines:
                     raise
                 stats.skipped.append(f"line {lineno}: {exc.message}")
                 continue
-            if transition is None:
+            if parsed is None:
                 continue
             stats.transitions += 1
-            yield transition
+            yield parsed
 
 
 def _parse_line(
-    text: str, where: Position, lineno: int, sensors: Sequence[SensorIR], actions: set[str], spec: Spec
-) -> RawTransition | None:
+    text: str,
+    where: Position,
+    lineno: int,
+    sensors: Sequence[SensorIR],
+    actions: set[str],
+    spec: Spec,
+    quantizer: Quantizer,
+) -> tuple[RawTransition, Record] | None:
     try:
         obj = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -152,12 +173,14 @@ def _parse_line(
         raise LogError(
             f"action {action!r} is not declared in the spec (declared: {', '.join(sorted(actions))})", where
         )
-    before = _check_readings(where, "before", obj["before"], sensors)
-    after = _check_readings(where, "after", obj["after"], sensors)
+    before, start = _check_readings(where, "before", obj["before"], sensors, quantizer)
+    after, end = _check_readings(where, "after", obj["after"], sensors, quantizer)
     ticks = obj.get("ticks")
-    return RawTransition(
-        obj["episode"], obj["step"], before, action, after, ticks, bool(obj.get("solved", False)), lineno
+    episode, step = obj["episode"], obj["step"]
+    transition = RawTransition(
+        episode, step, before, action, after, ticks, bool(obj.get("solved", False)), lineno
     )
+    return transition, Record(start, action, end, episode, step, lineno)
 
 
 def quantize_transition(sensors: Sequence[SensorIR], t: RawTransition) -> Record:
@@ -189,22 +212,26 @@ class Quantizer:
             for s in self.sensors
         )
 
-    def readings(self, readings: Mapping[str, float]) -> State:
-        if type(readings) is dict and len(readings) == len(self._plan):
-            out: list[Value] = []
-            for name, domain, classify in self._plan:
-                raw = readings.get(name)
-                if domain is not None:
-                    if type(raw) is not int or raw not in domain:
-                        break
-                    out.append(raw)
-                else:
-                    if type(raw) is not float or raw != raw:
-                        break
-                    out.append(classify(raw))  # type: ignore[misc]
+    def fast(self, readings: object) -> State | None:
+        """The state of readings that need no conversion, else None."""
+        if type(readings) is not dict or len(readings) != len(self._plan):
+            return None
+        out: list[Value] = []
+        for name, domain, classify in self._plan:
+            raw = readings.get(name)
+            if domain is not None:
+                if type(raw) is not int or raw not in domain:
+                    return None
+                out.append(raw)
             else:
-                return tuple(out)
-        return quantize_readings(self.sensors, readings)
+                if type(raw) is not float or raw != raw:
+                    return None
+                out.append(classify(raw))  # type: ignore[misc]
+        return tuple(out)
+
+    def readings(self, readings: Mapping[str, float]) -> State:
+        state = self.fast(readings)
+        return quantize_readings(self.sensors, readings) if state is None else state
 
     def transition(self, t: RawTransition) -> Record:
         """quantize_transition(self.sensors, t)."""
@@ -216,8 +243,7 @@ def load_records(
 ) -> tuple[list[Record], ReadStats]:
     """Read and quantize every transition of the given logs, in order."""
     stats = ReadStats()
-    quantize = Quantizer(spec.sensors_ir()).transition
-    records = [quantize(t) for path in paths for t in read_log(path, spec, skip_bad_lines, stats)]
+    records = [record for path in paths for _, record in _read(path, spec, skip_bad_lines, stats)]
     return records, stats
 
 

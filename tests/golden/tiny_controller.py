@@ -260,7 +260,7 @@ def _slow_quantize(readings):
     # Every sensor by its presence (`in`) first: a mapping's [] may invent a missing reading
     # (a defaultdict does), and a missing sensor must be an error.
     try:
-        if len(readings) != 2 or 'holding' not in readings or 'angle' not in readings:
+        if len(readings) != 2 or not all(name in readings for name in SENSORS):
             raise KeyError
         r_holding = readings['holding']
         r_angle = readings['angle']
