@@ -39,6 +39,7 @@ class Obstacle:
     # Derived once: segment_clear runs every tick and starts with a bounding-circle test.
     centre: Point = field(init=False, compare=False, repr=False)
     bound: float = field(init=False, compare=False, repr=False)
+    edges: tuple[tuple[Point, Point], ...] = field(init=False, compare=False, repr=False)  # a polygon's
 
     def __post_init__(self) -> None:
         if self.kind == CIRCLE:
@@ -51,6 +52,7 @@ class Obstacle:
             raise ValueError(f"unknown obstacle kind {self.kind!r}")
         object.__setattr__(self, "centre", centre)
         object.__setattr__(self, "bound", bound)
+        object.__setattr__(self, "edges", tuple(_edges(self.points)) if self.kind == POLYGON else ())
 
     @staticmethod
     def circle(x: float, y: float, r: float) -> Obstacle:
@@ -74,18 +76,18 @@ class Obstacle:
         if self.kind == CIRCLE:
             c = self.points[0]
             return max(0.0, math.hypot(p[0] - c[0], p[1] - c[1]) - self.radius)
-        if _inside_convex(self.points, p):
+        if _inside_edges(self.edges, p):
             return 0.0
-        return min(_point_segment(p, a, b) for a, b in _edges(self.points))
+        return min(_point_segment(p, a, b) for a, b in self.edges)
 
     def segment_distance(self, a: Point, b: Point) -> float:
         """Distance from the segment ab to the shape; 0 when they meet."""
         if self.kind == CIRCLE:
             return max(0.0, _point_segment(self.points[0], a, b) - self.radius)
-        if _inside_convex(self.points, a) or _inside_convex(self.points, b):
+        if _inside_edges(self.edges, a) or _inside_edges(self.edges, b):
             return 0.0
         best = math.inf
-        for c, d in _edges(self.points):
+        for c, d in self.edges:
             if _segments_cross(a, b, c, d):
                 return 0.0
             best = min(best, _point_segment(c, a, b), _point_segment(a, c, d), _point_segment(b, c, d))
@@ -98,10 +100,10 @@ class Obstacle:
             dx, dy = p[0] - cx, p[1] - cy
             n = math.hypot(dx, dy) or 1.0
             return (cx + dx / n * r, cy + dy / n * r)
-        if _inside_convex(self.points, p):
+        if _inside_edges(self.edges, p):
             return p
         best, best_d = p, math.inf
-        for a, b in _edges(self.points):
+        for a, b in self.edges:
             q = _project(p, a, b)
             d = math.hypot(p[0] - q[0], p[1] - q[1])
             if d < best_d:
@@ -113,9 +115,11 @@ def _edges(pts: Sequence[Point]) -> list[tuple[Point, Point]]:
     return [(pts[i], pts[(i + 1) % len(pts)]) for i in range(len(pts))]
 
 
-def _inside_convex(pts: Sequence[Point], p: Point) -> bool:
-    for (ax, ay), (bx, by) in _edges(pts):
-        if (bx - ax) * (p[1] - ay) - (by - ay) * (p[0] - ax) < 0:
+def _inside_edges(edges: Sequence[tuple[Point, Point]], p: Point) -> bool:
+    """Whether p is inside the convex polygon of these (counter-clockwise) edges, or on one."""
+    px, py = p
+    for (ax, ay), (bx, by) in edges:
+        if (bx - ax) * (py - ay) - (by - ay) * (px - ax) < 0:
             return False
     return True
 
