@@ -43,11 +43,22 @@ def _best_action(
     rows: Sequence[Row], fallback: str | None, prior_tries: float = PRIOR_TRIES
 ) -> tuple[str | None, int]:
     """The action with the best smoothed success rate among these rows (ties: most successes, name)."""
-    tries: Counter[str] = Counter(r.action for r in rows)
-    wins: Counter[str] = Counter(r.action for r in rows if r.success)
+    return _best_weighted([(r, 1) for r in rows], fallback, prior_tries)
+
+
+def _best_weighted(
+    rows: Sequence[tuple[Row, int]], fallback: str | None, prior_tries: float = PRIOR_TRIES
+) -> tuple[str | None, int]:
+    """_best_action of rows given as (row, how many times it occurs)."""
+    tries: Counter[str] = Counter()
+    wins: Counter[str] = Counter()
+    for r, n in rows:
+        tries[r.action] += n
+        if r.success:
+            wins[r.action] += n
     if not wins:
         return fallback, 0
-    prior = sum(wins.values()) / len(rows)
+    prior = sum(wins.values()) / sum(tries.values())
     best = min(
         tries, key=lambda a: (-(wins[a] + prior_tries * prior) / (tries[a] + prior_tries), -wins[a], a)
     )
@@ -80,51 +91,62 @@ def learn_tree(
     branches all name the parent's action is not kept. Each leaf names the action with the
     best smoothed success rate among the tries that reach it.
     """
-    overall, _ = _best_action(rows, default_action, prior_tries)
+    # Equal rows split and count alike, so the tree grows over the distinct rows, each with how
+    # many times it occurs (in the order each first occurs, so every count, sum and tie is met
+    # in the order the rows give it): its cost follows the distinct states, not the log's length.
+    weights: dict[Row, int] = {}
+    for r in rows:
+        weights[r] = weights.get(r, 0) + 1
+    distinct = list(weights.items())
+    overall, _ = _best_weighted(distinct, default_action, prior_tries)
 
     def label(r: Row) -> str:
         return f"{r.action}:{int(r.success)}"
 
     def grow(
-        subset: Sequence[Row], depth: int, node_id: str, used: frozenset[int], parent: str | None
+        subset: Sequence[tuple[Row, int]], depth: int, node_id: str, used: frozenset[int], parent: str | None
     ) -> Node:
-        action, wins = _best_action(subset, parent, prior_tries)
-        leaf = Leaf(node_id, action, len(subset), wins)
-        if depth >= max_depth or len(subset) < 2 * min_samples:
+        action, wins = _best_weighted(subset, parent, prior_tries)
+        size = sum(n for _, n in subset)
+        leaf = Leaf(node_id, action, size, wins)
+        if depth >= max_depth or size < 2 * min_samples:
             return leaf
-        base = _entropy(Counter(label(r) for r in subset))
+        labels: Counter[str] = Counter()
+        for r, n in subset:
+            labels[label(r)] += n
+        base = _entropy(labels)
         best: tuple[float, int, str] | None = None
         for index, name in features:
             if index in used:
                 continue
             groups: dict[Value, Counter[str]] = {}
-            for r in subset:
-                groups.setdefault(r.state[index], Counter())[label(r)] += 1
+            for r, n in subset:
+                groups.setdefault(r.state[index], Counter())[label(r)] += n
             if sum(1 for c in groups.values() if sum(c.values()) >= min_samples) < 2:
                 continue
-            remainder = sum(sum(c.values()) / len(subset) * _entropy(c) for c in groups.values())
+            remainder = sum(sum(c.values()) / size * _entropy(c) for c in groups.values())
             gain = base - remainder
             if gain >= min_gain and (best is None or gain > best[0] + 1e-12):
                 best = (gain, index, name)
         if best is None:
             return leaf
         _, index, name = best
-        values = sorted({r.state[index] for r in subset}, key=lambda x: (isinstance(x, str), str(x)))
+        values = sorted({r.state[index] for r, _ in subset}, key=lambda x: (isinstance(x, str), str(x)))
         branches: list[tuple[Value, Node]] = []
         for i, value in enumerate(values, start=1):
-            part = [r for r in subset if r.state[index] == value]
-            if len(part) < min_samples:
+            part = [(r, n) for r, n in subset if r.state[index] == value]
+            if sum(n for _, n in part) < min_samples:
                 continue
             branches.append((value, grow(part, depth + 1, f"{node_id}.{i}", used | {index}, action)))
         if all(isinstance(child, Leaf) and child.action == action for _, child in branches):
             return leaf
-        default = Leaf(f"{node_id}.0", action, len(subset), wins)
-        return Split(node_id, name, tuple(branches), default, len(subset))
+        default = Leaf(f"{node_id}.0", action, size, wins)
+        return Split(node_id, name, tuple(branches), default, size)
 
-    root = grow(rows, 0, "1", frozenset(), overall)
+    root = grow(distinct, 0, "1", frozenset(), overall)
     table, _ = tree_tables(root, {name: i for i, name in features})
-    correct = sum(1 for r in rows if r.success and _walk(table, r.state)[0] == r.action)
-    positives = sum(1 for r in rows if r.success)
+    correct = sum(n for r, n in distinct if r.success and _walk(table, r.state)[0] == r.action)
+    positives = sum(n for r, n in distinct if r.success)
     return Tree(pattern, root, len(rows), correct / positives if positives else 0.0)
 
 
