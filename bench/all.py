@@ -37,7 +37,6 @@ import subprocess
 import sys
 import tempfile
 import time
-import timeit
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -188,28 +187,37 @@ def micro_rows(spec: Spec, net: Network, raw: Sequence[RawTransition], quick: bo
         "step": dl.Timing(module.Controller().step, readings, False, budget),
         "step held": dl.Timing(module.Controller().step, held, False, budget),
     }
-    anchor_best = math.inf
-    for _ in range(rounds):
+    # The simulator tick: collect()'s time over its ticks (physics, sensing, the stop test, and
+    # the high-level actions' planning), each round beside the anchor's run.
+    n = 100 if quick else 400
+    anchor_best = tick_best = math.inf
+    for k in range(rounds):
         for t in timings.values():
             t.once()
         start = time.perf_counter()
         anchor()
         anchor_best = min(anchor_best, (time.perf_counter() - start) / sim_ticks * 1e6)
+        if k < 5:
+            start = time.perf_counter()
+            got = list(collect(spec, n, 2))
+            seconds = time.perf_counter() - start
+            tick_best = min(tick_best, seconds / sum(t.ticks or 0 for t in got) * 1e6)
     us = {name: t.best for name, t in timings.items()}
-    # The simulator tick: collect()'s time over its ticks, on the problems of seed 2 (best of 2).
-    n = 200 if quick else 1500
-    tick_best = math.inf
-    for _ in range(2):
-        start = time.perf_counter()
-        got = list(collect(spec, n, 2))
-        seconds = time.perf_counter() - start
-        tick_best = min(tick_best, seconds / sum(t.ticks or 0 for t in got) * 1e6)
     return [
         _row("emitted decide()", us["decide"], "µs", "hand-written if-chain", us["if-chain"], 1.5),
         _row("emitted decide()", us["decide"], "µs", "decide_latency.py floor", us["floor"], 1.2),
         _row("Controller.step(), every call a movement", us["step"], "µs", "decide()", us["decide"], None),
-        _row(f"Controller.step(), reading held {hold} calls", us["step held"], "µs", "decide()", us["decide"], 1.2),
-        _row("simulator tick (collect)", tick_best, "µs", "pymunk step + 4 rays + decide()", anchor_best, 1.2),
+        _row(
+            f"Controller.step(), reading held {hold} calls",
+            us["step held"],
+            "µs",
+            "decide()",
+            us["decide"],
+            1.2,
+        ),
+        _row(
+            "simulator tick (collect)", tick_best, "µs", "pymunk step + 4 rays + decide()", anchor_best, 1.2
+        ),
     ]
 
 
@@ -257,7 +265,13 @@ def compile_rows(spec: Spec, raw: Sequence[RawTransition], sizes: Sequence[int])
         episodes = max(t.episode for t in raw) + 1
         for k in range(max(sizes) // len(raw) + 1):
             for t in raw:
-                lines.append(transition_line(RawTransition(t.episode + k * episodes, t.step, t.before, t.action, t.after, t.ticks, t.solved)))
+                lines.append(
+                    transition_line(
+                        RawTransition(
+                            t.episode + k * episodes, t.step, t.before, t.action, t.after, t.ticks, t.solved
+                        )
+                    )
+                )
         for size in sizes:
             log.write_text("\n".join(lines[: size + 1]) + "\n", encoding="utf-8")
             code = (
@@ -273,13 +287,27 @@ def compile_rows(spec: Spec, raw: Sequence[RawTransition], sizes: Sequence[int])
             env = dict(os.environ, PYTHONPATH=str(ROOT))
             done = subprocess.run(
                 [sys.executable, "-c", code, str(ROOT / "specs/rover.rfx"), str(log)],
-                capture_output=True, text=True, check=True, env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+                env=env,
             )
             seconds, mb, stages = done.stdout.split(" ", 2)
-            growth = "" if previous is None else f"{math.log(float(seconds) / previous[1]) / math.log(size / previous[0]):.2f}"
+            growth = (
+                ""
+                if previous is None
+                else f"{math.log(float(seconds) / previous[1]) / math.log(size / previous[0]):.2f}"
+            )
             previous = (size, float(seconds))
             out.append(
-                _row(f"compile {size} transitions (s; peak MB {float(mb):.0f}; growth {growth or '-'})", float(seconds), "s", "target 4 s at 100k", 4.0, None)
+                _row(
+                    f"compile {size} transitions (s; peak MB {float(mb):.0f}; growth {growth or '-'})",
+                    float(seconds),
+                    "s",
+                    "target 4 s at 100k",
+                    4.0,
+                    None,
+                )
                 | {"peak_mb": round(float(mb)), "stages": stages.strip(), "growth": growth}
             )
     return out
@@ -291,24 +319,25 @@ def learn_rows(spec: Spec, sizes: Sequence[int]) -> list[Row]:
     from reflexc.robots.rover.rover import RoverSim as Sim
 
     out = []
+    spent = {"execute": 0.0, "compile": 0.0}
+    execute, compile_ = Sim.execute, learn_module.compile_records
+
+    def timed_execute(self: Any, action: str) -> Any:
+        t = time.perf_counter()
+        try:
+            return execute(self, action)
+        finally:
+            spent["execute"] += time.perf_counter() - t
+
+    def timed_compile(*args: Any, **kwargs: Any) -> Any:
+        t = time.perf_counter()
+        try:
+            return compile_(*args, **kwargs)
+        finally:
+            spent["compile"] += time.perf_counter() - t
+
     for size in sizes:
-        spent = {"execute": 0.0, "compile": 0.0}
-        execute, compile_ = Sim.execute, learn_module.compile_records
-
-        def timed_execute(self: Any, action: str) -> Any:
-            t = time.perf_counter()
-            try:
-                return execute(self, action)
-            finally:
-                spent["execute"] += time.perf_counter() - t
-
-        def timed_compile(*args: Any, **kwargs: Any) -> Any:
-            t = time.perf_counter()
-            try:
-                return compile_(*args, **kwargs)
-            finally:
-                spent["compile"] += time.perf_counter() - t
-
+        spent.update(execute=0.0, compile=0.0)
         Sim.execute, learn_module.compile_records = timed_execute, timed_compile  # type: ignore[method-assign]
         try:
             start = time.perf_counter()
@@ -317,7 +346,14 @@ def learn_rows(spec: Spec, sizes: Sequence[int]) -> list[Row]:
         finally:
             Sim.execute, learn_module.compile_records = execute, compile_  # type: ignore[method-assign]
         out.append(
-            _row(f"reflexc learn {size} (compile share {spent['compile'] / total:.0%})", total, "s", "its simulation alone", spent["execute"], 1.3 if size >= 6000 else None)
+            _row(
+                f"reflexc learn {size} (compile share {spent['compile'] / total:.0%})",
+                total,
+                "s",
+                "its simulation alone",
+                spent["execute"],
+                1.3 if size >= 6000 else None,
+            )
             | {"compile_share": round(spent["compile"] / total, 3)}
         )
     return out
@@ -341,13 +377,30 @@ def evaluate_rows(spec: Spec, net: Network, problems: int) -> list[Row]:
     ev.evaluate(spec, policies, problems, 1, reference="scripted")
     again = time.perf_counter() - start
     return [
-        _row(f"evaluate {problems} problems, local pool of {cpu_count()}", walls["local"], "s", "one process", walls["serial"], None),
-        _row(f"evaluate {problems} problems, baselines reused", again, "s", "one process", walls["serial"], None),
+        _row(
+            f"evaluate {problems} problems, local pool of {cpu_count()}",
+            walls["local"],
+            "s",
+            "one process",
+            walls["serial"],
+            None,
+        ),
+        _row(
+            f"evaluate {problems} problems, baselines reused",
+            again,
+            "s",
+            "one process",
+            walls["serial"],
+            None,
+        ),
     ]
 
 
 def table(rows: Sequence[Row]) -> str:
-    lines = ["| figure | value | anchor (same run) | anchor value | ratio | target | met |", "|---|---:|---|---:|---:|---:|---|"]
+    lines = [
+        "| figure | value | anchor (same run) | anchor value | ratio | target | met |",
+        "|---|---:|---|---:|---:|---:|---|",
+    ]
     for r in rows:
         target = "" if r["target"] is None else f"<= {r['target']}x"
         met = "" if r["met"] is None else ("yes" if r["met"] else "no")
@@ -360,7 +413,9 @@ def table(rows: Sequence[Row]) -> str:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small sizes: a smoke run, not figures")
-    ap.add_argument("--out", default=str(ROOT / "docs/data/bench.json"), help="where the JSON goes ('-': nowhere)")
+    ap.add_argument(
+        "--out", default=str(ROOT / "docs/data/bench.json"), help="where the JSON goes ('-': nowhere)"
+    )
     ap.add_argument("--only", nargs="+", choices=("micro", "collect", "compile", "learn", "evaluate"))
     args = ap.parse_args()
     spec = load_spec(ROOT / "specs/rover.rfx")
@@ -378,11 +433,13 @@ def main() -> int:
     if "compile" in parts:
         rows += compile_rows(spec, raw, [1000, 3000] if quick else [10000, 30000, 100000])
     if "learn" in parts:
-        rows += learn_rows(spec, [300, 600] if quick else [600, 3000])
+        rows += learn_rows(spec, [300, 600] if quick else [600, 6000])
     if "evaluate" in parts:
         rows += evaluate_rows(spec, net, 10 if quick else 40)
     text = table(rows)
-    print(f"Python {platform.python_version()}, {cpu_count()} cores, load {os.getloadavg()[0]:.2f}; {time.perf_counter() - start:.0f} s")
+    print(
+        f"Python {platform.python_version()}, {cpu_count()} cores, load {os.getloadavg()[0]:.2f}; {time.perf_counter() - start:.0f} s"
+    )
     print(text)
     if args.out != "-" and not quick:
         doc = {
