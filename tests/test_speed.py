@@ -115,3 +115,15 @@ def test_an_unknown_executor_or_a_stray_address_says_what_is_right() -> None:
         make_executor("spark")
     with pytest.raises(ReflexcError, match="--address applies to --executor ray"):
         make_executor("local", 2, "auto")
+
+
+def test_collection_on_an_executor_is_the_parallel_collection() -> None:
+    from reflexc.robots.parallel import collect_on, collect_parallel
+
+    pool = make_executor("local", 2)
+    try:
+        shipped = collect_on(pool, SPEC, 120, 4, 2)
+    finally:
+        pool.close()
+    assert shipped == collect_parallel(SPEC, 120, 4, 2)
+    assert collect_on(Serial(), SPEC, 60, 4, 1) == list(collect(SPEC, 60, 4))

@@ -25,10 +25,23 @@ from reflexc.spec.model import Spec
 
 
 def collect_to(
-    spec: Spec, path: Path, transitions: int, seed: int, jobs: int = 1, robot: str | None = None
+    spec: Spec,
+    path: Path,
+    transitions: int,
+    seed: int,
+    jobs: int = 1,
+    robot: str | None = None,
+    executor: str = "local",
+    address: str | None = None,
 ) -> None:
-    """Collect `transitions` random movements into the log at `path`, with a progress bar."""
+    """Collect `transitions` random movements into the log at `path`, with a progress bar; with
+    executor "ray", the `jobs` shares run as Ray tasks (at `address`), the same log."""
+    from reflexc.robots.executors import make_executor, pool_closed
     from reflexc.robots.parallel import write_log
+
+    pool = None if executor == "local" else make_executor(executor, jobs, address)
+    if pool is None and address is not None:
+        raise ReflexcError("--address applies to --executor ray")
 
     start = time.perf_counter()
     with progress_bar() as progress:
@@ -39,7 +52,11 @@ def collect_to(
             progress.update(task, completed=done, info=f"{rate:.0f} transitions/s")
 
         try:
-            stats = write_log(spec, path, transitions, seed, jobs, on_progress, robot)
+            if pool is None:
+                stats = write_log(spec, path, transitions, seed, jobs, on_progress, robot)
+            else:
+                with pool_closed(pool):
+                    stats = write_log(spec, path, transitions, seed, jobs, on_progress, robot, pool)
         except KeyboardInterrupt:
             console.print(f"[yellow]interrupted: nothing written to {path}[/yellow]")
             raise SystemExit(130) from None
@@ -60,7 +77,16 @@ def collect_to(
 
 def cmd_collect(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
-    collect_to(spec, Path(args.output), args.transitions, args.seed, args.jobs, args.robot)
+    collect_to(
+        spec,
+        Path(args.output),
+        args.transitions,
+        args.seed,
+        args.jobs,
+        args.robot,
+        args.executor,
+        args.address,
+    )
     return 0
 
 
@@ -217,6 +243,13 @@ def add_commands(sub: Any) -> None:
     p.add_argument("--transitions", type=int, default=3000, help="how many transitions to log (default 3000)")
     p.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1; output depends on it)")
+    p.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="where the --jobs shares run: local processes (default) or Ray tasks; the same log",
+    )
+    p.add_argument("--address", help="with --executor ray: the cluster to join (default a local Ray)")
     p.add_argument("-o", "--output", required=True, help="log file to write (.jsonl or .jsonl.gz)")
     add_robot_options(p, fault=False)
     p.set_defaults(func=cmd_collect)

@@ -157,6 +157,19 @@ def collect_parallel(
     return merge([parts[w] for w in range(jobs)])
 
 
+def _collect_share(spec: Spec, share: Share, robot: str | None) -> list[RawTransition]:
+    return list(collect(spec, share.transitions, share.seed, robot=robot))
+
+
+def collect_on(
+    executor: Any, spec: Spec, transitions: int, seed: int, jobs: int, robot: str | None = None
+) -> list[RawTransition]:
+    """collect_parallel's shares run on `executor` (reflexc.robots.executors, e.g. Ray) and merged
+    the same way: the same list as collect_parallel(spec, transitions, seed, jobs)."""
+    shares = plan_shares(transitions, seed, jobs)
+    return merge(list(executor.map(_collect_share, [(spec, share, robot) for share in shares])))
+
+
 def count(stats: CollectStats, goal_sensors: tuple[str, ...], t: RawTransition) -> None:
     """Add one transition to `stats` the way `collect` counts (problems by new episode numbers)."""
     if stats.transitions == 0 or t.step == 0:
@@ -178,6 +191,7 @@ def write_log(
     jobs: int = 1,
     progress: Progress | None = None,
     robot: str | None = None,
+    executor: Any = None,
 ) -> CollectStats:
     """Collect with `jobs` processes and write header + transitions to `path` whole or not at all.
 
@@ -185,12 +199,15 @@ def write_log(
     more jobs collect in memory with `collect_parallel`, then write. Any exception, Ctrl-C
     included, leaves no file (and no temp file) behind and propagates to the caller.
     `progress(done, total)` is called every PROGRESS_EVERY transitions and at the end.
+    With an `executor` (Ray, say), the `jobs` shares run there instead (collect_on): the same bytes.
     """
     goal_sensors = tuple(s.name for s in spec.sensors if s.goal)
     stats = CollectStats()
     with AtomicWriter(path) as handle:
         handle.write(json.dumps(header(spec)) + "\n")
-        if jobs == 1:
+        if executor is not None:
+            source = iter(collect_on(executor, spec, transitions, seed, jobs, robot))
+        elif jobs == 1:
             # Streaming keeps memory flat for long single-process runs.
             source = collect(spec, transitions, seed, robot=robot)
         else:
@@ -198,8 +215,13 @@ def write_log(
         for t in source:
             handle.write(transition_line(t) + "\n")
             count(stats, goal_sensors, t)
-            if jobs == 1 and progress is not None and stats.transitions % PROGRESS_EVERY == 0:
+            if (
+                jobs == 1
+                and executor is None
+                and progress is not None
+                and stats.transitions % PROGRESS_EVERY == 0
+            ):
                 progress(stats.transitions, transitions)
-    if jobs == 1 and progress is not None and stats.transitions % PROGRESS_EVERY:
+    if (jobs == 1 or executor is not None) and progress is not None and stats.transitions % PROGRESS_EVERY:
         progress(stats.transitions, transitions)
     return stats
