@@ -127,3 +127,16 @@ def test_collection_on_an_executor_is_the_parallel_collection() -> None:
         pool.close()
     assert shipped == collect_parallel(SPEC, 120, 4, 2)
     assert collect_on(Serial(), SPEC, 60, 4, 1) == list(collect(SPEC, 60, 4))
+
+
+def test_ray_gives_what_the_local_run_gives() -> None:
+    pytest.importorskip("ray")  # the optional extra `ray`; not installed by `.[dev]`
+    from reflexc.robots.parallel import collect_on, collect_parallel
+
+    ray = make_executor("ray", 2)
+    assert collect_on(ray, SPEC, 100, 4, 2) == collect_parallel(SPEC, 100, 4, 2)
+    policies = {"random": RandomPolicy(SPEC, 2)}
+    _BASELINES.clear()
+    shipped = evaluate(SPEC, policies, 3, 1, executor=ray, reference="scripted")
+    _BASELINES.clear()
+    assert shipped == evaluate(SPEC, policies, 3, 1, executor=Serial(), reference="scripted")
