@@ -17,12 +17,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Union
 
-from reflexc.emit.dot import INSTALL_HINT, network_dot, plan_dot, tree_dot, tree_file_stems
+from reflexc.emit.dot import (
+    INSTALL_HINT,
+    layer_problems,
+    network_dot,
+    plan_dot,
+    priority_dot,
+    tree_dot,
+    tree_file_stems,
+)
 from reflexc.emit.pddl import domain_pddl
 from reflexc.emit.python import emit_python
 from reflexc.emit.report import report_markdown
 from reflexc.errors import ReflexcError
-from reflexc.files import write_bytes_atomic, write_text_atomic
+from reflexc.files import updating_folder, write_bytes_atomic, write_text_atomic
 from reflexc.ir import Network, Record
 from reflexc.learn.generalize import generalize
 from reflexc.logs.jsonl import Quantizer, RawTransition, ReadStats, load_records
@@ -141,7 +149,11 @@ def write_outputs(
     verification: Verification | None = None,
 ) -> list[Path]:
     """Write OUTPUTS and the diagrams (network, plan, trees/) under `out_dir`; the files written.
-    With `verification`, report.md ends with it."""
+    With `verification`, report.md ends with it.
+
+    The files are written into a fresh folder and moved into `out_dir` together
+    (files.updating_folder): a failure or Ctrl-C part-way leaves the earlier version whole.
+    """
     out = Path(out_dir)
     texts = {
         "knowledge.json": knowledge_to_json(knowledge),
@@ -149,12 +161,11 @@ def write_outputs(
         "controller.py": emit_python(knowledge.network),
         "domain.pddl": domain_pddl(spec, knowledge),
     }
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name in OUTPUTS:
-        write_text_atomic(out / name, texts[name])
-        written.append(out / name)
-    return written + write_diagrams(knowledge, out, warn, dot=dot)
+    with updating_folder(out, DIAGRAM_FILES) as stage:
+        for name in OUTPUTS:
+            write_text_atomic(stage / name, texts[name])
+        drawn = _draw(knowledge, stage, warn, dot, None, verification)
+    return [out / name for name in OUTPUTS] + [out / p.relative_to(stage) for p in drawn]
 
 
 # What write_diagrams draws from: compiled Knowledge, a knowledge.json document, or a Network
@@ -196,24 +207,55 @@ def _resolve(source: DiagramSource) -> tuple[Network, Chain | Mapping[str, Any]]
     return network_from_dict(source["network"]), source
 
 
+def _chain_problems(chain: Chain | Mapping[str, Any]) -> list[str]:
+    if isinstance(chain, Chain):
+        return list(chain.problems)
+    doc = chain.get("chain", chain)
+    problems = doc.get("problems", []) if isinstance(doc, Mapping) else []
+    return [str(p) for p in problems] if isinstance(problems, list) else []
+
+
 def write_diagrams(
     source: DiagramSource,
     out_dir: str | os.PathLike[str],
     warn: Callable[[str], None],
     dot: str = "dot",
     path: str | None = None,
+    verification: Verification | None = None,
 ) -> list[Path]:
-    """Write network.dot/.svg, plan.dot/.svg and trees/<layer>.dot/.svg under `out_dir`.
+    """Write network.dot/.svg (Fig. 13's wiring, with the chain's problems and, given
+    `verification`, its findings marked), priority.dot/.svg (the compact view), plan.dot/.svg
+    and trees/<layer>.dot/.svg under `out_dir`.
 
     Without `dot` only the .dot files are written, and `warn` is called once to say so.
-    Tree files left from an earlier render whose layer is gone are removed, so trees/ always
-    matches the network. Returns the files written.
+    Diagram files left from an earlier render that this one does not write (a tree whose
+    layer is gone, an SVG without `dot`) are removed, so the diagrams always match the
+    network; they are written into a fresh folder and moved in together. Returns the files written.
     """
-    network, chain = _resolve(source)
     out = Path(out_dir)
+    with updating_folder(out, DIAGRAM_FILES) as stage:
+        drawn = _draw(source, stage, warn, dot, path, verification)
+    return [out / p.relative_to(stage) for p in drawn]
+
+
+# The files write_diagrams makes; an earlier one it does not make again is stale.
+DIAGRAM_FILES = ("network.svg", "priority.svg", "plan.svg", "trees/*.dot", "trees/*.svg")
+
+
+def _draw(
+    source: DiagramSource,
+    out: Path,
+    warn: Callable[[str], None],
+    dot: str,
+    path: str | None,
+    verification: Verification | None = None,
+) -> list[Path]:
+    network, chain = _resolve(source)
     goal = str(network.goal)
+    problems = layer_problems(network, _chain_problems(chain), verification)
     jobs: list[tuple[str, Path]] = [
-        (network_dot(network), out / "network.svg"),
+        (network_dot(network, problems), out / "network.svg"),
+        (priority_dot(network), out / "priority.svg"),
         (plan_dot(chain, goal), out / "plan.svg"),
     ]
     for layer, stem in tree_file_stems(network):
@@ -229,17 +271,26 @@ def write_diagrams(
         written.append(svg.with_suffix(".dot"))
         if ok:
             written.append(svg)
-        elif svg.exists():
-            svg.unlink()  # an SVG of an earlier version would contradict the new .dot beside it
-    trees = out / "trees"
-    if trees.is_dir():
-        keep = {p.name for p in written}
-        for stale in sorted(trees.iterdir()):
-            if stale.suffix in (".dot", ".svg") and stale.name not in keep:
-                stale.unlink()
     if not rendered:
         warn(
             f"Graphviz `{dot}` not found: wrote the .dot files only, SVG rendering skipped; "
             f"{INSTALL_HINT}, then run `reflexc render` again"
         )
     return written
+
+
+def svg_text(dot_text: str, dot: str = "dot") -> str | None:
+    """Graphviz's SVG of `dot_text`, as text, written nowhere (None: `dot` is not installed);
+    for pages that inline their diagrams (reflexc review)."""
+    exe = shutil.which(dot)
+    if exe is None:
+        return None
+    try:
+        done = subprocess.run(
+            [exe, "-Tsvg"], input=dot_text.encode("utf-8"), capture_output=True, timeout=120, check=False
+        )
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise ReflexcError(f"running {exe} failed ({exc})") from None
+    if done.returncode != 0:
+        raise ReflexcError(f"{exe} -Tsvg failed: {done.stderr.decode('utf-8', 'replace').strip()}")
+    return done.stdout.decode("utf-8")
