@@ -85,7 +85,9 @@ def _stop(proc: subprocess.Popen[str], how: str) -> tuple[int, str]:
 def _check_ended(proc: subprocess.Popen[str], code: int, err: str, how: str) -> None:
     assert code == (143 if how == "SIGTERM" else 130), err
     assert "Traceback" not in err, err
-    lines = [line for line in err.splitlines() if line.strip()]
+    # One line says how it ended; before it only the run's own progress lines (how far learning
+    # got by the signal depends on the machine's speed).
+    lines = [line for line in err.splitlines() if line.strip() and not line.startswith("learning: ")]
     assert len(lines) == 1, err
     assert lines[0].startswith("terminated:" if how == "SIGTERM" else "interrupted:"), err
     # Workers and multiprocessing's resource tracker end with the command, not later.
