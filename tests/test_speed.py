@@ -7,6 +7,7 @@ import hashlib
 import math
 import random
 from collections import Counter
+from pathlib import Path
 
 import pytest
 
@@ -140,3 +141,18 @@ def test_ray_gives_what_the_local_run_gives() -> None:
     shipped = evaluate(SPEC, policies, 3, 1, executor=ray, reference="scripted")
     _BASELINES.clear()
     assert shipped == evaluate(SPEC, policies, 3, 1, executor=Serial(), reference="scripted")
+
+
+def test_the_curve_refuses_an_executor_it_would_not_use(tmp_path: Path) -> None:
+    import argparse
+
+    from reflexc.cli.evaluate import add_commands
+    from reflexc.errors import ReflexcError
+
+    parser = argparse.ArgumentParser()
+    add_commands(parser.add_subparsers())
+    for extra in (["--executor", "ray"], ["--address", "auto"]):
+        args = parser.parse_args(["evaluate", str(ROVER_RFX), "--out", str(tmp_path), *extra])
+        with pytest.raises(ReflexcError, match="apply to one controller"):
+            args.func(args)
+    assert list(tmp_path.iterdir()) == []

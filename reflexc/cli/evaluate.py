@@ -290,6 +290,11 @@ def evaluate_controller(
 def cmd_evaluate(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
     if args.controller is None:
+        if args.executor != "local" or args.address is not None:
+            raise ReflexcError(
+                "--executor and --address apply to one controller (--controller DIR); the learning "
+                "curve runs its checkpoints on --jobs local processes"
+            )
         for option in ("robot", "fault"):
             if getattr(args, option, None) is not None:
                 raise ReflexcError(

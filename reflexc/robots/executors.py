@@ -97,7 +97,11 @@ class RayPool:
             ) from None
         self._ray = ray
         if not ray.is_initialized():
-            ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+            try:
+                ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+            except Exception as exc:  # noqa: BLE001 - Ray raises many kinds; each is one line here
+                where = f"the Ray cluster at {address}" if address else "a local Ray"
+                raise ReflexcError(f"--executor ray: cannot start or join {where} ({exc})") from None
         self.workers = workers or int(ray.cluster_resources().get("CPU", 1))
 
     def map(self, fn: Callable[..., Any], jobs: Iterable[Sequence[Any]]) -> Iterator[Any]:
