@@ -33,7 +33,7 @@ from reflexc.errors import ReflexcError
 from reflexc.files import updating_folder, write_bytes_atomic, write_text_atomic
 from reflexc.ir import Network, Record
 from reflexc.learn.generalize import generalize
-from reflexc.logs.jsonl import RawTransition, ReadStats, load_records, quantize_transition
+from reflexc.logs.jsonl import Quantizer, RawTransition, ReadStats, load_records
 from reflexc.plan.backward import Chain, backward_chain, conflicts
 from reflexc.plan.network import Knowledge, assemble_network, chain_layers
 from reflexc.plan.policy import plan_policy
@@ -117,9 +117,9 @@ def compile_raw(
     spec: Spec, raw: Sequence[RawTransition], operators_from: Sequence[RawTransition] | None = None
 ) -> Knowledge:
     """compile_records of raw transitions, quantized by the spec's sensors."""
-    sensors = spec.sensors_ir()
-    basis = None if operators_from is None else [quantize_transition(sensors, t) for t in operators_from]
-    return compile_records(spec, [quantize_transition(sensors, t) for t in raw], basis)
+    quantize = Quantizer(spec.sensors_ir()).transition
+    basis = None if operators_from is None else [quantize(t) for t in operators_from]
+    return compile_records(spec, [quantize(t) for t in raw], basis)
 
 
 def compile_logs(
@@ -148,8 +148,8 @@ def verify_knowledge(spec: Spec, knowledge: Knowledge, records: Sequence[Record]
 
 def verify_raw(spec: Spec, knowledge: Knowledge, raw: Sequence[RawTransition]) -> Verification:
     """verify_knowledge() over raw transitions, quantized by the network's sensors."""
-    sensors = knowledge.network.sensors
-    return verify_knowledge(spec, knowledge, [quantize_transition(sensors, t) for t in raw])
+    quantize = Quantizer(knowledge.network.sensors).transition
+    return verify_knowledge(spec, knowledge, [quantize(t) for t in raw])
 
 
 OUTPUTS = ("knowledge.json", "report.md", "controller.py", "domain.pddl")

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import IO, Any, NoReturn, cast
 
 from reflexc.errors import LogError, Position
-from reflexc.ir import Record, SensorIR, quantize_readings
+from reflexc.ir import Record, SensorIR, State, Value, quantize_readings
 from reflexc.spec.model import Spec
 
 LOG_VERSION = 1
@@ -101,8 +101,13 @@ def _shown(value: Any) -> str:
 
 
 def _check_readings(
-    where: Position, key: str, value: Any, sensors: Sequence[SensorIR]
-) -> Mapping[str, float]:
+    where: Position, key: str, value: Any, sensors: Sequence[SensorIR], quantizer: Quantizer | None = None
+) -> tuple[Mapping[str, float], State]:
+    """The readings, checked against the sensors, and their quantized state; errors name the line."""
+    if quantizer is not None:
+        state = quantizer.fast(value, finite=True)
+        if state is not None:  # exactly the sensors, each reading of its kind: nothing to word
+            return value, state
     if not isinstance(value, dict):
         raise LogError(f"'{key}' must be an object mapping sensor names to numbers", where)
     names = {s.name for s in sensors}
@@ -113,6 +118,7 @@ def _check_readings(
                 f"(declared: {', '.join(sorted(names))})",
                 where,
             )
+    out: list[Value] = []
     for s in sensors:
         if s.name not in value:
             raise LogError(f"'{key}' lacks sensor {s.name!r}, which the spec declares", where)
@@ -129,10 +135,10 @@ def _check_readings(
                 where,
             )
         try:
-            s.quantize(raw)
+            out.append(s.quantize(raw))
         except ValueError as exc:
             raise LogError(f"'{key}': {exc}", where) from None
-    return value
+    return value, tuple(out)
 
 
 def read_log(
@@ -142,9 +148,18 @@ def read_log(
 
     With skip_bad_lines, a bad line is counted in `stats.skipped` (with its reason) instead.
     """
+    for transition, _ in _read(path, spec, skip_bad_lines, stats):
+        yield transition
+
+
+def _read(
+    path: str | os.PathLike[str], spec: Spec, skip_bad_lines: bool, stats: ReadStats | None
+) -> Iterator[tuple[RawTransition, Record]]:
+    """read_log's transitions, each with its record: read, checked and quantized in one pass."""
     p = Path(path)
     stats = stats if stats is not None else ReadStats()
     sensors = spec.sensors_ir()
+    quantizer = Quantizer(sensors)
     actions = set(spec.action_names)
     try:
         handle = _open_bytes(p)
@@ -171,21 +186,27 @@ def read_log(
                 text = _decode(raw, where)
                 if not text.strip(_JSON_SPACE):
                     continue
-                transition = _parse_line(text, where, lineno, sensors, actions, spec)
+                parsed = _parse_line(text, where, lineno, sensors, actions, spec, quantizer)
             except LogError as exc:
                 if not skip_bad_lines:
                     raise
                 stats.skipped.append(f"{exc.position or where}: {exc.message}")
                 continue
-            if transition is None:
+            if parsed is None:
                 continue
             stats.transitions += 1
-            yield transition
+            yield parsed
 
 
 def _parse_line(
-    text: str, where: Position, lineno: int, sensors: Sequence[SensorIR], actions: set[str], spec: Spec
-) -> RawTransition | None:
+    text: str,
+    where: Position,
+    lineno: int,
+    sensors: Sequence[SensorIR],
+    actions: set[str],
+    spec: Spec,
+    quantizer: Quantizer,
+) -> tuple[RawTransition, Record] | None:
     try:
         obj = json.loads(text, parse_constant=_no_constant, parse_int=_bounded_int)
     except json.JSONDecodeError as exc:
@@ -211,15 +232,16 @@ def _parse_line(
             f"action {_shown(action)} is not declared in the spec (declared: {', '.join(sorted(actions))})",
             where,
         )
-    before = _check_readings(where, "before", obj["before"], sensors)
-    after = _check_readings(where, "after", obj["after"], sensors)
+    before, start = _check_readings(where, "before", obj["before"], sensors, quantizer)
+    after, end = _check_readings(where, "after", obj["after"], sensors, quantizer)
     ticks = obj.get("ticks")
     if ticks is not None:
         ticks = _count(obj, "ticks", where)
     solved = obj.get("solved", False)
     if not isinstance(solved, bool):
         raise LogError(f"'solved' must be true or false, not {_shown(solved)}", where)
-    return RawTransition(episode, step, before, action, after, ticks, solved, lineno)
+    transition = RawTransition(episode, step, before, action, after, ticks, solved, lineno)
+    return transition, Record(start, action, end, episode, step, lineno)
 
 
 def _check_header(obj: Mapping[str, Any], where: Position, spec: Spec, actions: set[str]) -> None:
@@ -248,15 +270,57 @@ def quantize_transition(sensors: Sequence[SensorIR], t: RawTransition) -> Record
     )
 
 
+class Quantizer:
+    """quantize_readings and quantize_transition for one tuple of sensors, built once.
+
+    Readings that need no conversion (a plain dict of exactly the sensors, an int of its domain
+    for a discrete sensor, a float that is not NaN for a continuous one) are quantized in one
+    pass; anything else goes to quantize_readings, which gives the same state or the same error.
+    """
+
+    def __init__(self, sensors: Sequence[SensorIR]):
+        self.sensors = tuple(sensors)
+        # Per sensor: (name, the domain of a discrete sensor or None, the classify of a continuous one).
+        self._plan = tuple(
+            (s.name, frozenset(s.domain), None)
+            if s.quantization is None
+            else (s.name, None, s.quantization.classify)
+            for s in self.sensors
+        )
+
+    def fast(self, readings: object, finite: bool = False) -> State | None:
+        """The state of readings that need no conversion, else None; with `finite`, None for an
+        infinite reading too (a log holds finite readings only)."""
+        if type(readings) is not dict or len(readings) != len(self._plan):
+            return None
+        out: list[Value] = []
+        for name, domain, classify in self._plan:
+            raw = readings.get(name)
+            if domain is not None:
+                if type(raw) is not int or raw not in domain:
+                    return None
+                out.append(raw)
+            else:
+                if type(raw) is not float or raw != raw or (finite and not math.isfinite(raw)):
+                    return None
+                out.append(classify(raw))  # type: ignore[misc]
+        return tuple(out)
+
+    def readings(self, readings: Mapping[str, float]) -> State:
+        state = self.fast(readings)
+        return quantize_readings(self.sensors, readings) if state is None else state
+
+    def transition(self, t: RawTransition) -> Record:
+        """quantize_transition(self.sensors, t)."""
+        return Record(self.readings(t.before), t.action, self.readings(t.after), t.episode, t.step, t.line)
+
+
 def load_records(
     paths: Sequence[str | os.PathLike[str]], spec: Spec, skip_bad_lines: bool = False
 ) -> tuple[list[Record], ReadStats]:
     """Read and quantize every transition of the given logs, in order."""
     stats = ReadStats()
-    sensors = spec.sensors_ir()
-    records = [
-        quantize_transition(sensors, t) for path in paths for t in read_log(path, spec, skip_bad_lines, stats)
-    ]
+    records = [record for path in paths for _, record in _read(path, spec, skip_bad_lines, stats)]
     return records, stats
 
 
