@@ -134,3 +134,27 @@ def test_on_the_gripper_verify_flags_the_chain_and_the_policy_solves_it() -> Non
     seeds = eval_seeds(1, 40)
     assert learned_score(chain_spec, chain, seeds).solved == 0
     assert learned_score(spec, policy, seeds).solved >= 38
+
+
+def test_movements_that_end_on_the_robots_time_limit_are_checked_too() -> None:
+    # With the rail swapped, the carriage drives away from the target until the robot's time
+    # limit ends the movement with no reading changed: the controller hears it and checks it.
+    from reflexc.pipeline import compile_raw
+    from reflexc.robots.collect import collect
+    from reflexc.robots.registry import open_robot
+    from reflexc.runs.evaluate import ModulePolicy, emitted_controller, run_episode
+    from reflexc.spec import load_spec
+
+    spec = load_spec("specs/gripper.rfx")
+    knowledge = compile_raw(spec, list(collect(spec, 3000, 1)))
+    checks = {}
+    for told in (True, False):
+        with emitted_controller(knowledge.network) as module:
+            policy = ModulePolicy(module)
+            if not told:
+                policy.ended = lambda how: None  # type: ignore[method-assign]  # a robot that never says
+            sim = open_robot(spec, fault="swapped_rail")
+            for seed in range(5):
+                run_episode(spec, sim, policy, 1000 + seed)
+            checks[told] = policy.controller.checks
+    assert checks[True] > 10 * max(checks[False], 1)

@@ -666,16 +666,20 @@ def _controller(program: Program) -> str:
 def _step_method(program: Program) -> str:
     """Controller.step(): the fast path's quantization in place (it saves a call), then the state
     held from the last step answered at once, else _step()."""
-    body = _fast_quantize(program, "self._step(_slow_quantize(readings))")
+    body = _fast_quantize(program, "self._step(_slow_quantize(readings), ended)")
     return "\n".join(
         [
-            "    def step(self, readings):",
-            '        """The same answer as decide(readings), after checking the movement that just ended, if any."""',
+            "    def step(self, readings, ended=False):",
+            '        """The same answer as decide(readings), after checking the movement that just ended, if any.',
+            "",
+            "        A movement ends when a sensor that is not a history sensor changes; `ended=True` says",
+            "        the robot ended it though none did (its time limit), so that it is checked as well.",
+            '        """',
             *("    " + line for part in body for line in part.split("\n")),
             f"        state = {_state_tuple(program)}",
-            "        if state == self._held:",
+            "        if state == self._held and not ended:",
             "            return self._decided",
-            "        return self._step(state)",
+            "        return self._step(state, ended)",
         ]
     )
 
@@ -790,11 +794,11 @@ class Controller:
         self._held = None  # the next step starts a movement even in the same state
         self._guard.reset()
 
-    def act(self, readings):
-        """step(readings), but out of limit cycles: once the same (state, action) sequence of
+    def act(self, readings, ended=False):
+        """step(readings, ended), but out of limit cycles: once the same (state, action) sequence of
         period at most CYCLE_PERIOD has repeated CYCLE_REPEATS times, CYCLE_ESCAPE is issued for
         the next CYCLE_ESCAPE_MOVES calls instead (and checked as the movement made)."""
-        action = self.step(readings)
+        action = self.step(readings, ended)
         issued = self._guard.issue(self._state, action)
         self._action = issued  # the movement under way is the one issued (step() set the one decided)
         if issued != action:
@@ -803,7 +807,7 @@ class Controller:
 
 <STEP>
 
-    def _step(self, state):
+    def _step(self, state, ended_by_robot=False):
         """step() on the quantized state."""
         action = _choose(*state)
         self._state = state
@@ -816,8 +820,9 @@ class Controller:
         previous = self._action
         ended = False  # whether the movement from `start` by `previous` ended with these readings
         if start is not None:
-            # A movement ends when a sensor that is not a history sensor changes.
-            if <MOVED>:
+            # A movement ends when a sensor that is not a history sensor changes, or when the
+            # robot says it ended (its time limit).
+            if ended_by_robot or <MOVED>:
                 ended = True
                 wrong = _contradicted(_CHECKS, previous, start, state)
                 if wrong is not None:  # a movement is checked once, contradicted if any sensor is

@@ -18,7 +18,7 @@ from reflexc.errors import ReflexcError
 from reflexc.files import INCOMPLETE
 from reflexc.ir import Network, quantize_readings
 from reflexc.robots.collect import EVAL_STREAM, problem_seed
-from reflexc.robots.interface import Drivable
+from reflexc.robots.interface import TIME, Drivable
 from reflexc.robots.registry import open_robot
 from reflexc.spec.model import LOW, Spec
 
@@ -118,12 +118,20 @@ class ModulePolicy:
 
     def __init__(self, module: ModuleType):
         self.controller = module.Controller()
+        self._ended = False  # whether the robot ended the last movement on its time limit
 
     def reset(self) -> None:
         self.controller.reset()
+        self._ended = False
+
+    def ended(self, how: str) -> None:
+        """How the robot ended the movement just made (Movement.ended): one that ran out of time
+        with no reading changed is checked too."""
+        self._ended = how == TIME
 
     def __call__(self, readings: Mapping[str, float]) -> str | None:
-        return self.controller.act(readings)  # type: ignore[no-any-return]
+        ended, self._ended = self._ended, False
+        return self.controller.act(readings, ended)  # type: ignore[no-any-return]
 
 
 class RandomPolicy:
@@ -198,6 +206,9 @@ def run_episode(
         if in_limit_cycle(history):
             return Episode(seed, False, commands, movements, "cycle")
         result = sim.execute(action)
+        told = getattr(policy, "ended", None)
+        if told is not None:
+            told(result.ended)  # a controller that checks movements hears how this one ended
         commands += 1
         movements += action in low
         unchanged = unchanged + 1 if result.after == readings else 0

@@ -571,24 +571,28 @@ class Controller:
         self._held = None  # the next step starts a movement even in the same state
         self._guard.reset()
 
-    def act(self, readings):
-        """step(readings), but out of limit cycles: once the same (state, action) sequence of
+    def act(self, readings, ended=False):
+        """step(readings, ended), but out of limit cycles: once the same (state, action) sequence of
         period at most CYCLE_PERIOD has repeated CYCLE_REPEATS times, CYCLE_ESCAPE is issued for
         the next CYCLE_ESCAPE_MOVES calls instead (and checked as the movement made)."""
-        action = self.step(readings)
+        action = self.step(readings, ended)
         issued = self._guard.issue(self._state, action)
         self._action = issued  # the movement under way is the one issued (step() set the one decided)
         if issued != action:
             self._held = None  # the next step starts a movement, as the escape is not the decision
         return issued
 
-    def step(self, readings):
-        """The same answer as decide(readings), after checking the movement that just ended, if any."""
+    def step(self, readings, ended=False):
+        """The same answer as decide(readings), after checking the movement that just ended, if any.
+
+        A movement ends when a sensor that is not a history sensor changes; `ended=True` says
+        the robot ended it though none did (its time limit), so that it is checked as well.
+        """
         # The fast path takes a plain dict of exactly the sensors (another mapping's [] may invent
         # a missing reading: a defaultdict does), ints in their domain (they are the values) and
         # floats; a NaN is caught below. Anything else goes to _slow_quantize(), which words the errors.
         if type(readings) is not dict or len(readings) != 2:
-            return self._step(_slow_quantize(readings))
+            return self._step(_slow_quantize(readings), ended)
         try:
             v_holding = readings['holding']
             r_angle = readings['angle']
@@ -599,7 +603,7 @@ class Controller:
         except (KeyError, IndexError, TypeError):
             fast = False
         if not fast:
-            return self._step(_slow_quantize(readings))
+            return self._step(_slow_quantize(readings), ended)
         # angle: the sign of the reading, dead band 0.1
         if r_angle < -0.1:
             v_angle = '-'
@@ -608,13 +612,13 @@ class Controller:
         elif r_angle == r_angle:
             v_angle = '0'
         else:  # NaN
-            return self._step(_slow_quantize(readings))
+            return self._step(_slow_quantize(readings), ended)
         state = (v_holding, v_angle)
-        if state == self._held:
+        if state == self._held and not ended:
             return self._decided
-        return self._step(state)
+        return self._step(state, ended)
 
-    def _step(self, state):
+    def _step(self, state, ended_by_robot=False):
         """step() on the quantized state."""
         action = _choose(*state)
         self._state = state
@@ -627,8 +631,9 @@ class Controller:
         previous = self._action
         ended = False  # whether the movement from `start` by `previous` ended with these readings
         if start is not None:
-            # A movement ends when a sensor that is not a history sensor changes.
-            if state != start:
+            # A movement ends when a sensor that is not a history sensor changes, or when the
+            # robot says it ended (its time limit).
+            if ended_by_robot or state != start:
                 ended = True
                 wrong = _contradicted(_CHECKS, previous, start, state)
                 if wrong is not None:  # a movement is checked once, contradicted if any sensor is
