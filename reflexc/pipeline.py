@@ -163,7 +163,7 @@ def write_outputs(
     dot: str = "dot",
     verification: Verification | None = None,
 ) -> list[Path]:
-    """Write OUTPUTS and the diagrams (network, plan, trees/) under `out_dir`; the files written.
+    """Write OUTPUTS and the diagrams (network, priority, plan, trees/) under `out_dir`; the files written.
     With `verification`, report.md ends with it.
 
     The files are written into a fresh folder and moved into `out_dir` together

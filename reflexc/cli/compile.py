@@ -102,7 +102,7 @@ def write_compiled(
         table.add_row(str(layer.index), layer.name, str(layer.condition), layer.action or "tree")
     console.print(table)
     console.print(
-        f"wrote {out_dir}/knowledge.json, report.md, controller.py, domain.pddl and diagrams (network, plan, trees/)"
+        f"wrote {out_dir}/knowledge.json, report.md, controller.py, domain.pddl and diagrams (network, priority, plan, trees/)"
     )
     if verification is not None:
         print_verification(verification)
