@@ -13,7 +13,7 @@ from reflexc.cli.options import add_robot_options
 from reflexc.errors import MissingExtra
 from reflexc.ir import Pattern
 from reflexc.spec import load_spec
-from reflexc.spec.model import CONTINUOUS, HIGH, PARAMETERS, Sensor, Spec
+from reflexc.spec.model import CONTINUOUS, HIGH, LIMITS, PARAMETERS, Sensor, Spec
 
 
 def summary_renderables(spec: Spec, all_parameters: bool = False) -> list[object]:
@@ -116,11 +116,12 @@ def _parameters(spec: Spec, everything: bool = False) -> Table | Text:
     if rest:
         title += f" (the other {rest} at their defaults; --all lists them)"
     table = Table(title=title, title_justify="left")
-    for column in ("parameter", "value", "", "meaning"):
+    for column in ("parameter", "value", "", "allowed", "meaning"):
         table.add_column(column, overflow="fold")
     for name in names:
         source = "spec" if name in spec.parameters.values else "default"
-        table.add_row(name, _spelled(resolved[name]), source, PARAMETERS[name][1])
+        allowed = LIMITS[name].text() or ("true, false" if isinstance(resolved[name], bool) else "")
+        table.add_row(name, _spelled(resolved[name]), source, allowed, PARAMETERS[name][1])
     return table
 
 
