@@ -52,11 +52,11 @@ def _verified(spec: Spec, knowledge: Any, raw: Any) -> dict[str, Any]:
     return {"entered": model.entered, "entered_reach": model.entered_reach, "model_cycles": len(model.traps)}
 
 
-def with_planner(spec: Spec, planner: str | None) -> Spec:
-    """The spec with its `planner` parameter set (None: as the spec sets it)."""
-    if planner is None:
+def with_parameters(spec: Spec, overrides: dict[str, str]) -> Spec:
+    """The spec with these learning parameters set (none: as the spec sets them)."""
+    if not overrides:
         return spec
-    values = {**spec.parameters.values, "planner": planner}
+    values = {**spec.parameters.values, **overrides}
     return dataclasses.replace(spec, parameters=dataclasses.replace(spec.parameters, values=values))
 
 
@@ -66,10 +66,10 @@ def run_seed(
     sizes: list[int],
     learn_sizes: list[int],
     problems: int,
-    planner: str | None = None,
+    overrides: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """Every row of one robot and one seed."""
-    spec = with_planner(load_spec(spec_path), planner)
+    spec = with_parameters(load_spec(spec_path), overrides or {})
     seeds = eval_seeds(seed, problems)
     row: dict[str, Any] = {"seed": seed, "compile": {}, "learn": {}, "complete": {}}
     start = time.perf_counter()
@@ -111,7 +111,13 @@ def main() -> int:
         choices=["chain", "policy"],
         help="override the specs' planner; the rows are filed as 'ROBOT (planner P)'",
     )
+    ap.add_argument(
+        "--generalizer",
+        choices=["contrast", "dropping"],
+        help="override the specs' generalizer ('dropping': the paper's rule, the faithful baseline)",
+    )
     args = ap.parse_args()
+    overrides = {k: v for k, v in (("planner", args.planner), ("generalizer", args.generalizer)) if v}
     tasks = [(robot, seed) for robot in args.robots for seed in args.seeds]
     results: dict[str, list[dict[str, Any]]] = {robot: [] for robot in args.robots}
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
@@ -151,7 +157,8 @@ def main() -> int:
         lines = [line for line in str(doc.get("command", "")).split("\n") if line]
         doc["command"] = "\n".join(lines if command in lines else [*lines, command])
         for robot, rows in results.items():
-            key = robot if args.planner is None else f"{robot} (planner {args.planner})"
+            named = ", ".join(f"{k} {v}" for k, v in overrides.items())
+            key = f"{robot} ({named})" if named else robot
             doc["robots"][key] = {
                 "compile": args.sizes,
                 "learn": args.learn_sizes,
