@@ -129,7 +129,7 @@ def main() -> int:
                 args.sizes,
                 args.learn_sizes,
                 args.problems,
-                args.planner,
+                overrides,
             ): (
                 robot,
                 seed,
