@@ -108,8 +108,14 @@ class Verification:
 
     @property
     def problems(self) -> bool:
-        model_traps = self.model is not None and bool(self.model.traps)
-        return bool(self.traps or self.never_active or self.dead_ends or model_traps or self.conflicts)
+        """A cycle either way, a dead end, a chain conflict, or a layer never active: in no state at
+        all when the whole space was checked (a layer for states the random data never reached,
+        such as the last step to the goal, is no problem), else in no state the data visited."""
+        if self.model is not None:
+            whole = bool(self.model.never_active) or bool(self.model.traps)
+        else:
+            whole = bool(self.never_active)
+        return bool(self.traps or self.dead_ends or self.conflicts or whole)
 
     def summary(self) -> str:
         text = (
@@ -124,7 +130,7 @@ class Verification:
         if self.dead_ends:
             parts.append(f"{self.dead_ends} states where it has no action")
         if self.never_active:
-            parts.append(f"layers never active: {', '.join(self.never_active)}")
+            parts.append(f"layers never active in the states it visited: {', '.join(self.never_active)}")
         return text + ("; " + "; ".join(parts) if parts else "")
 
 
