@@ -78,3 +78,16 @@ def need_extra(extra: str, what: str, *modules: str) -> None:
             f"{what} needs {', '.join(missing)} (not installed here); "
             f"install the extra with: pip install 'reflexc[{extra}]'"
         )
+
+
+# The exception a SIGINT or SIGTERM raised, once the command line's handler has raised it.
+# Code run from C, such as a physics engine's callback, may swallow an exception raised while
+# it runs (pymunk's callbacks print it and go on), so the long loops of collection, learning
+# and evaluation call stop_if_signalled() once per movement and raise it again.
+SIGNALLED: list[type[BaseException]] = []
+
+
+def stop_if_signalled() -> None:
+    """Raise the exception of a signal the command line received, if any (once per call)."""
+    if SIGNALLED:
+        raise SIGNALLED[0]()

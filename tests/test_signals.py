@@ -144,3 +144,19 @@ def test_collect_workers_end_when_their_parent_is_killed_outright(tmp_path: Path
     proc.send_signal(signal.SIGKILL)
     proc.communicate(timeout=30)
     _wait_for("the workers to end", lambda: not _group(proc.pid), timeout=30)
+
+
+def test_a_signal_swallowed_by_a_callback_is_raised_again_at_the_next_movement() -> None:
+    # The handler notes the signal in reflexc.errors.SIGNALLED; the collection loop raises it.
+    from reflexc.errors import SIGNALLED
+    from reflexc.robots.collect import collect
+    from reflexc.spec import load_spec
+
+    spec = load_spec(SPEC)
+    SIGNALLED.append(KeyboardInterrupt)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            next(iter(collect(spec, 100, 1)))
+    finally:
+        SIGNALLED.clear()
+    assert len(list(collect(spec, 3, 1))) == 3  # and with none noted, collection runs

@@ -19,7 +19,7 @@ from reflexc.cli import evaluate as evaluate_commands
 from reflexc.cli import learn as learn_commands
 from reflexc.cli import review as review_commands
 from reflexc.cli.console import console, visible
-from reflexc.errors import ReflexcError
+from reflexc.errors import SIGNALLED, ReflexcError
 
 # The exit codes of a shell for a process ended by SIGINT and by SIGTERM (128 + the signal).
 EXIT_SIGINT = 130
@@ -86,6 +86,20 @@ def _error_line(label: str, message: str) -> None:
     console.print(Text.assemble((f"{label}:", "red"), " ", visible(message)), highlight=False, soft_wrap=True)
 
 
+# Python code that a C library calls back (pymunk's space queries, through cffi): an exception
+# raised there is printed and swallowed, and the command would go on. There the signal is only
+# noted; collection, learning and evaluation raise it at their next movement (stop_if_signalled).
+_C_CALLBACK_CODE = ("/pymunk/", "/cffi/")
+
+
+def _in_c_callback(frame: FrameType | None) -> bool:
+    while frame is not None:
+        if any(part in frame.f_code.co_filename for part in _C_CALLBACK_CODE):
+            return True
+        frame = frame.f_back
+    return False
+
+
 @contextmanager
 def _stopping_on_signals(received: list[int]) -> Iterator[None]:
     """SIGINT raises KeyboardInterrupt and SIGTERM Terminated, once: a second signal while the
@@ -98,7 +112,10 @@ def _stopping_on_signals(received: list[int]) -> Iterator[None]:
         first = not received
         received.append(signum)
         if first:
-            raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+            raised = Terminated if signum == signal.SIGTERM else KeyboardInterrupt
+            SIGNALLED.append(raised)  # the long loops raise it at their next movement
+            if not _in_c_callback(frame):
+                raise raised()
 
     before = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
@@ -106,6 +123,7 @@ def _stopping_on_signals(received: list[int]) -> Iterator[None]:
     finally:
         for sig, handler in before.items():
             signal.signal(sig, handler)
+        SIGNALLED.clear()
 
 
 if __name__ == "__main__":

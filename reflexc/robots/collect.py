@@ -6,6 +6,7 @@ import random
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 
+from reflexc.errors import stop_if_signalled
 from reflexc.logs.jsonl import RawTransition
 from reflexc.robots.registry import open_robot
 from reflexc.spec.model import Spec
@@ -52,6 +53,7 @@ def collect(
     step = budget
     readings: Mapping[str, float] = {}
     while stats.transitions < transitions:
+        stop_if_signalled()
         if step >= budget or sim.solved:
             episode += 1
             step = 0

@@ -14,7 +14,7 @@ from types import ModuleType
 from typing import Any, Protocol
 
 from reflexc.emit import emit_python
-from reflexc.errors import ReflexcError
+from reflexc.errors import ReflexcError, stop_if_signalled
 from reflexc.files import INCOMPLETE
 from reflexc.ir import Network, quantize_readings
 from reflexc.robots.collect import EVAL_STREAM, problem_seed
@@ -199,6 +199,7 @@ def run_episode(
     unchanged = 0
     history: list[tuple[object, str]] = []
     while commands < max_commands:
+        stop_if_signalled()
         action = policy(readings)
         if action is None:
             return Episode(seed, sim.solved, commands, movements, "solved" if sim.solved else "no action")

@@ -23,6 +23,7 @@ from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 
+from reflexc.errors import stop_if_signalled
 from reflexc.ir import Layer, Network, Record, State, Value, quantize_readings
 from reflexc.logs.jsonl import Quantizer, RawTransition
 from reflexc.pipeline import compile_records
@@ -319,6 +320,7 @@ class _Loop:
             for step in range(self.budget):
                 if done >= size:
                     break
+                stop_if_signalled()
                 action, chosen = mover.choose(readings)
                 result = self.sim.execute(action)
                 t = RawTransition(
