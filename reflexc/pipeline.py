@@ -33,6 +33,7 @@ from reflexc.errors import ReflexcError
 from reflexc.files import updating_folder, write_bytes_atomic, write_text_atomic
 from reflexc.ir import Network, Record
 from reflexc.learn.generalize import generalize
+from reflexc.learn.model import OutcomeModel
 from reflexc.logs.jsonl import Quantizer, RawTransition, ReadStats, load_records
 from reflexc.plan.backward import Chain, backward_chain, conflicts
 from reflexc.plan.network import Knowledge, assemble_network, chain_layers
@@ -134,16 +135,21 @@ def compile_logs(
     compiled = run_compile(spec, records, clock=clock)
     # Verified here, once, not in run_compile: the learning loop compiles every round and
     # verifies only its final knowledge (verify_raw).
-    checked = verify_knowledge(spec, compiled.knowledge, records)
+    # The policy planner's outcome model was learned from these very records: not learned twice.
+    policy = compiled.knowledge.policy
+    checked = verify_knowledge(spec, compiled.knowledge, records, None if policy is None else policy.model)
     clock.lap("verify", checked.states, "states")
     return Compiled(compiled.knowledge, tuple(clock.stages), read, checked)
 
 
-def verify_knowledge(spec: Spec, knowledge: Knowledge, records: Sequence[Record]) -> Verification:
+def verify_knowledge(
+    spec: Spec, knowledge: Knowledge, records: Sequence[Record], model: OutcomeModel | None = None
+) -> Verification:
     """verify() of the knowledge's network, over the whole state space too, with the chain's
-    conflicts when the chain's layers are the network's."""
+    conflicts when the chain's layers are the network's; `model`: the outcome model of these
+    records, when one was learned already."""
     clashes = conflicts(knowledge.chain.problems) if knowledge.policy is None else ()
-    return verify(knowledge.network, records, spec, clashes)
+    return verify(knowledge.network, records, spec, clashes, model)
 
 
 def verify_raw(spec: Spec, knowledge: Knowledge, raw: Sequence[RawTransition]) -> Verification:
@@ -198,20 +204,28 @@ def render(
     """
     svg = Path(svg_path)
     write_bytes_atomic(svg.with_suffix(".dot"), dot_text.encode("utf-8"))
+    drawn = _run_dot(dot_text, dot, path, f"{svg.with_suffix('.dot')}: ")
+    if drawn is None:
+        return False
+    write_bytes_atomic(svg, drawn)
+    return True
+
+
+def _run_dot(dot_text: str, dot: str, path: str | None, where: str) -> bytes | None:
+    """Graphviz's SVG of `dot_text` (None: `dot` is not found); a failure names `where`."""
     exe = shutil.which(dot, path=path)
     if exe is None:
-        return False
+        return None
     try:
         done = subprocess.run(
             [exe, "-Tsvg"], input=dot_text.encode("utf-8"), capture_output=True, timeout=120, check=False
         )
     except (OSError, subprocess.TimeoutExpired) as exc:
-        raise ReflexcError(f"{svg.with_suffix('.dot')}: running {exe} failed ({exc})") from None
+        raise ReflexcError(f"{where}running {exe} failed ({exc})") from None
     if done.returncode != 0:
         message = done.stderr.decode("utf-8", "replace").strip()
-        raise ReflexcError(f"{svg.with_suffix('.dot')}: {exe} -Tsvg failed: {message}")
-    write_bytes_atomic(svg, done.stdout)
-    return True
+        raise ReflexcError(f"{where}{exe} -Tsvg failed: {message}")
+    return done.stdout
 
 
 def _resolve(source: DiagramSource) -> tuple[Network, Chain | Mapping[str, Any]]:
@@ -297,15 +311,5 @@ def _draw(
 def svg_text(dot_text: str, dot: str = "dot") -> str | None:
     """Graphviz's SVG of `dot_text`, as text, written nowhere (None: `dot` is not installed);
     for pages that inline their diagrams (reflexc review)."""
-    exe = shutil.which(dot)
-    if exe is None:
-        return None
-    try:
-        done = subprocess.run(
-            [exe, "-Tsvg"], input=dot_text.encode("utf-8"), capture_output=True, timeout=120, check=False
-        )
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        raise ReflexcError(f"running {exe} failed ({exc})") from None
-    if done.returncode != 0:
-        raise ReflexcError(f"{exe} -Tsvg failed: {done.stderr.decode('utf-8', 'replace').strip()}")
-    return done.stdout.decode("utf-8")
+    drawn = _run_dot(dot_text, dot, None, "")
+    return None if drawn is None else drawn.decode("utf-8")

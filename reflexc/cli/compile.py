@@ -115,24 +115,12 @@ def print_verification(verification: Verification) -> None:
     style = "yellow" if verification.problems else "green"
     console.print(Text("verify: " + verification.summary(), style=style))
     for trap in verification.traps:
-        state = ", ".join(f"{name}={value}" for name, value in trap.example)
-        console.print(
-            Text(
-                f"  a cycle of {trap.states} state(s) with no way to the goal: layers {', '.join(trap.layers)}, "
-                f"actions {', '.join(trap.actions) or 'none'} (e.g. {state})"
-            )
-        )
+        console.print(Text("  " + trap.text()))
     if verification.model is not None:
         console.print(Text("  " + verification.model.summary()))
         shown = verification.model.traps[:SHOWN_TRAPS]
         for trap in shown:
-            state = ", ".join(f"{name}={value}" for name, value in trap.example)
-            console.print(
-                Text(
-                    f"  under the model, a cycle of {trap.states} state(s) with no way to the goal: layers "
-                    f"{', '.join(trap.layers)}, actions {', '.join(trap.actions) or 'none'} (e.g. {state})"
-                )
-            )
+            console.print(Text("  under the model, " + trap.text()))
         if len(verification.model.traps) > len(shown):
             console.print(
                 Text(

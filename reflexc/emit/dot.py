@@ -349,29 +349,21 @@ def layer_problems(
         positions: dict[str, list[int]] = {}
         for i, layer in enumerate(network.layers):
             positions.setdefault(layer.name, []).append(i)
-        for trap in getattr(verification, "traps", ()) or ():
-            n = int(getattr(trap, "states", 0))
-            actions = ", ".join(map(str, getattr(trap, "actions", ()))) or "none"
-            text = (
-                f"active in a cycle of {n} state{'s' * (n != 1)} with no way to the goal (actions {actions})"
-            )
-            for name in getattr(trap, "layers", ()) or ():
-                for i in positions.get(str(name), []):
-                    add(i, text)
+
+        def mark_cycles(traps: Any, where: str) -> None:
+            for trap in traps or ():
+                n = int(getattr(trap, "states", 0))
+                actions = ", ".join(map(str, getattr(trap, "actions", ()))) or "none"
+                text = f"{where}active in a cycle of {n} state{'s' * (n != 1)} with no way to the goal (actions {actions})"
+                for name in getattr(trap, "layers", ()) or ():
+                    for i in positions.get(str(name), []):
+                        add(i, text)
+
+        mark_cycles(getattr(verification, "traps", ()), "")
         for name in getattr(verification, "never_active", ()) or ():
             for i in positions.get(str(name), []):
                 add(i, "never active in any state the data visited")
-        model = getattr(verification, "model", None)
-        for trap in getattr(model, "traps", ()) or ():
-            n = int(getattr(trap, "states", 0))
-            actions = ", ".join(map(str, getattr(trap, "actions", ()))) or "none"
-            text = (
-                f"under the learned model, active in a cycle of {n} state{'s' * (n != 1)} with no way to "
-                f"the goal (actions {actions})"
-            )
-            for name in getattr(trap, "layers", ()) or ():
-                for i in positions.get(str(name), []):
-                    add(i, text)
+        mark_cycles(getattr(getattr(verification, "model", None), "traps", ()), "under the learned model, ")
     return found
 
 

@@ -79,20 +79,9 @@ def report_markdown(k: Knowledge, verification: Verification | None = None) -> s
             )
     if verification is not None:
         lines += ["", "## Verification", "", f"- {verification.summary()}"]
-        for trap in verification.traps:
-            state = ", ".join(f"{name}={value}" for name, value in trap.example)
-            lines.append(
-                f"- a cycle of {trap.states} state{'s' * (trap.states != 1)} with no way to the goal: layers "
-                f"{', '.join(trap.layers)}, actions {', '.join(trap.actions) or 'none'} (one of its states: {state})"
-            )
+        lines += [f"- {trap.text()}" for trap in verification.traps]
         if verification.model is not None:
             lines.append(f"- {verification.model.summary()}")
-            for trap in verification.model.traps:
-                state = ", ".join(f"{name}={value}" for name, value in trap.example)
-                lines.append(
-                    f"- under the model, a cycle of {trap.states} state{'s' * (trap.states != 1)} with no way to "
-                    f"the goal: layers {', '.join(trap.layers)}, actions {', '.join(trap.actions) or 'none'} "
-                    f"(one of its states: {state})"
-                )
+            lines += [f"- under the model, {trap.text()}" for trap in verification.model.traps]
         lines += [f"- chain conflict: {clash}" for clash in verification.conflicts]
     return "\n".join(lines) + "\n"

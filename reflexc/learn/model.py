@@ -14,13 +14,13 @@ decide one in a policy.
 
 from __future__ import annotations
 
-import math
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Union
 
 from reflexc.ir import ANY, EQ, UNCHANGED, Pattern, Record, Value
+from reflexc.learn.trees import entropy
 from reflexc.spec.model import HIGH, Given, KnownTransition, Spec
 
 # A model state: one value per modelled (non-history) sensor, in spec order.
@@ -60,11 +60,6 @@ class _Split:
 _Node = Union[_Leaf, _Split]
 
 
-def _entropy(counts: Counter[Value]) -> float:
-    total = sum(counts.values())
-    return -sum(c / total * math.log2(c / total) for c in counts.values() if c)
-
-
 def _grow(
     rows: Sequence[tuple[ModelState, Value]], used: frozenset[int], min_rows: int, min_gain: float
 ) -> _Node:
@@ -75,7 +70,7 @@ def _grow(
     leaf = _Leaf(tuple(sorted(counts.items(), key=lambda kv: str(kv[0]))), support)
     if len(counts) < 2 or len(rows) < 2 * min_rows:
         return leaf
-    base = _entropy(counts)
+    base = entropy(counts)
     best: tuple[float, int] | None = None
     width = len(rows[0][0])
     for position in range(width):
@@ -86,7 +81,7 @@ def _grow(
             groups.setdefault(state[position], Counter())[after] += 1
         if len(groups) < 2:
             continue
-        remainder = sum(sum(c.values()) / len(rows) * _entropy(c) for c in groups.values())
+        remainder = sum(sum(c.values()) / len(rows) * entropy(c) for c in groups.values())
         gain = base - remainder
         if gain >= min_gain and (best is None or gain > best[0] + 1e-12):
             best = (gain, position)

@@ -12,7 +12,7 @@ import math
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Union
+from typing import Any, Union
 
 from reflexc.ir import Leaf, Node, Split, Tree, Value
 from reflexc.runtime.trees import _walk
@@ -28,7 +28,9 @@ class Row:
     success: bool
 
 
-def _entropy(counts: Counter[str]) -> float:
+def entropy(counts: Mapping[Any, float]) -> float:
+    """The entropy, in bits, of the labels counted in `counts` (the trees of reflexc.learn.model
+    and reflexc.plan.policy split by it too)."""
     total = sum(counts.values())
     return -sum(c / total * math.log2(c / total) for c in counts.values() if c)
 
@@ -114,7 +116,7 @@ def learn_tree(
         labels: Counter[str] = Counter()
         for r, n in subset:
             labels[label(r)] += n
-        base = _entropy(labels)
+        base = entropy(labels)
         best: tuple[float, int, str] | None = None
         for index, name in features:
             if index in used:
@@ -124,7 +126,7 @@ def learn_tree(
                 groups.setdefault(r.state[index], Counter())[label(r)] += n
             if sum(1 for c in groups.values() if sum(c.values()) >= min_samples) < 2:
                 continue
-            remainder = sum(sum(c.values()) / size * _entropy(c) for c in groups.values())
+            remainder = sum(sum(c.values()) / size * entropy(c) for c in groups.values())
             gain = base - remainder
             if gain >= min_gain and (best is None or gain > best[0] + 1e-12):
                 best = (gain, index, name)

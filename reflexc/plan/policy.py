@@ -17,14 +17,14 @@ explanations, and reproduces the policy on every state.
 from __future__ import annotations
 
 import itertools
-import math
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from reflexc.errors import ReflexcError
 from reflexc.ir import EQ, Layer, Leaf, Literal, Node, Pattern, Record, Split, Tree, Value
 from reflexc.learn.model import ModelState, OutcomeModel, learn_model
+from reflexc.learn.trees import entropy
 from reflexc.spec.model import Spec
 
 # The most quantized states the planner enumerates (the product of the modelled sensors' domains).
@@ -47,6 +47,7 @@ class Policy:
     visited_solved: int  # ... that are solved
     layers: tuple[Layer, ...]
     notes: tuple[tuple[str, str], ...]
+    model: OutcomeModel | None = field(default=None, repr=False, compare=False)  # what it planned on
 
     @property
     def summary(self) -> str:
@@ -165,7 +166,7 @@ def _fit(
     acting = sum(1 for _, label in rows if label is not None)
     if len(labels) == 1:
         return Leaf(node_id, majority, len(rows), acting)
-    base = _entropy(labels)
+    base = entropy(labels)
     best: tuple[float, int] | None = None
     for k in range(len(names)):
         if k in used:
@@ -175,7 +176,7 @@ def _fit(
             groups.setdefault(s[k], Counter())[label] += 1
         if len(groups) < 2:
             continue
-        gain = base - sum(sum(c.values()) / len(rows) * _entropy(c) for c in groups.values())
+        gain = base - sum(sum(c.values()) / len(rows) * entropy(c) for c in groups.values())
         if best is None or gain > best[0] + 1e-12:
             best = (gain, k)
     if best is None:  # the same state twice with two labels cannot happen: states are distinct
@@ -190,11 +191,6 @@ def _fit(
     )
     default = Leaf(f"{node_id}.0", majority, len(rows), acting)  # a value the tree never met: the majority
     return Split(node_id, names[k], branches, default, len(rows))
-
-
-def _entropy(counts: Counter[str | None]) -> float:
-    total = sum(counts.values())
-    return -sum(c / total * math.log2(c / total) for c in counts.values() if c)
 
 
 def _common(model: OutcomeModel, group: Sequence[ModelState]) -> Pattern:
@@ -257,4 +253,5 @@ def plan_policy(spec: Spec, records: Sequence[Record]) -> Policy:
         visited_solved=sum(1 for i in visited_states if i in solved_set),
         layers=tuple(layers),
         notes=tuple(notes),
+        model=model,
     )

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import networkx as nx
 
 from reflexc.ir import Network, Record, State, Value
-from reflexc.learn.model import learn_model
+from reflexc.learn.model import OutcomeModel, learn_model
 from reflexc.plan.executor import Executor
 from reflexc.spec.model import Spec
 
@@ -58,6 +58,29 @@ class Trap:
     actions: tuple[str, ...]
     example: tuple[tuple[str, object], ...]  # one of its states, sensor by sensor
 
+    def text(self) -> str:
+        """The cycle, its layers and actions and one of its states, as the console and report.md say it."""
+        state = ", ".join(f"{name}={value}" for name, value in self.example)
+        return (
+            f"a cycle of {self.states} state{'s' * (self.states != 1)} with no way to the goal: layers "
+            f"{', '.join(self.layers)}, actions {', '.join(self.actions) or 'none'} (one of its states: {state})"
+        )
+
+
+def _findings(traps: int, untried: int, dead_ends: int, never_active: Sequence[str], where: str) -> list[str]:
+    """The parts of a summary after its first sentence; `where` says which states a layer was
+    never active in."""
+    parts = []
+    if traps:
+        parts.append(f"{traps} cycle{'s' * (traps != 1)} with no way out")
+    if untried:
+        parts.append(f"{untried} states where it tries what the data never tried there")
+    if dead_ends:
+        parts.append(f"{dead_ends} states where it has no action")
+    if never_active:
+        parts.append(f"layers never active in {where}: {', '.join(never_active)}")
+    return parts
+
 
 @dataclass(frozen=True)
 class ModelCheck:
@@ -81,13 +104,7 @@ class ModelCheck:
             f"reaches the goal from {self.reach} ({self.share:.0%}); from {self.entered_reach} of the "
             f"{self.entered} it can get into from visited states"
         )
-        parts = []
-        if self.traps:
-            parts.append(f"{len(self.traps)} cycle{'s' * (len(self.traps) != 1)} with no way out")
-        if self.dead_ends:
-            parts.append(f"{self.dead_ends} states where it has no action")
-        if self.never_active:
-            parts.append(f"layers never active in any state: {', '.join(self.never_active)}")
+        parts = _findings(len(self.traps), 0, self.dead_ends, self.never_active, "any state")
         return text + ("; " + "; ".join(parts) if parts else "")
 
 
@@ -122,20 +139,18 @@ class Verification:
             f"from {self.reach} of the {self.states} states the data visited ({self.share:.0%}) the network "
             f"reaches the goal through outcomes seen in the data"
         )
-        parts = []
-        if self.traps:
-            parts.append(f"{len(self.traps)} cycle{'s' * (len(self.traps) != 1)} with no way out")
-        if self.untried:
-            parts.append(f"{self.untried} states where it tries what the data never tried there")
-        if self.dead_ends:
-            parts.append(f"{self.dead_ends} states where it has no action")
-        if self.never_active:
-            parts.append(f"layers never active in the states it visited: {', '.join(self.never_active)}")
+        parts = _findings(
+            len(self.traps), self.untried, self.dead_ends, self.never_active, "the states it visited"
+        )
         return text + ("; " + "; ".join(parts) if parts else "")
 
 
 def verify(
-    network: Network, records: Sequence[Record], spec: Spec | None = None, conflicts: Sequence[str] = ()
+    network: Network,
+    records: Sequence[Record],
+    spec: Spec | None = None,
+    conflicts: Sequence[str] = (),
+    model: OutcomeModel | None = None,
 ) -> Verification:
     """The network run over every state of `records` through the outcomes seen in them; with
     the spec, also over the whole state space through the learned outcome model."""
@@ -177,7 +192,7 @@ def verify(
     used = set(active.values())
     never = tuple(layer.name for layer in network.layers if layer.name not in used)
     non_goal = [s for s in ordered if s not in goal]
-    model = None if spec is None else check_model(network, records, spec)
+    checked = None if spec is None else check_model(network, records, spec, model)
     return Verification(
         len(non_goal),
         sum(s in reach for s in non_goal),
@@ -185,7 +200,7 @@ def verify(
         dead,
         tuple(traps),
         never,
-        model,
+        checked,
         tuple(conflicts),
     )
 
@@ -235,10 +250,12 @@ def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[S
     return dict(zip(states, chance))
 
 
-def check_model(network: Network, records: Sequence[Record], spec: Spec) -> ModelCheck | None:
+def check_model(
+    network: Network, records: Sequence[Record], spec: Spec, model: OutcomeModel | None = None
+) -> ModelCheck | None:
     """The network over every quantized state through the learned outcome model (None: the
     space has more than MAX_STATES states)."""
-    model = learn_model(spec, records)
+    model = model if model is not None else learn_model(spec, records)
     domains = [sensor.domain for sensor in network.sensors]
     size = 1
     for domain in domains:
