@@ -234,6 +234,9 @@ class Network:
     layers: tuple[Layer, ...]
     fallback: str | None = None  # action when no layer matches and the goal does not hold
     metadata: Mapping[str, object] = field(default_factory=dict)
+    # Controller.act's limit-cycle escape learned from the data (reflexc.learn.escape), when the
+    # spec names no cycle_escape; None: the named one, or none.
+    escape: Tree | None = None
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ two siblings the one whose operator undoes the other's literal is achieved first
 
 from __future__ import annotations
 
-from reflexc.ir import ANY, EQ, UNCHANGED, Literal, Operator, Pattern
+from reflexc.ir import ANY, EQ, UNCHANGED, Literal, Operator, Pattern, Record
 from reflexc.plan.backward import backward_chain, threatens
 from reflexc.spec.model import BOOL, LOW, Action, Sensor, Spec
 
@@ -79,3 +79,31 @@ def test_a_condition_is_not_inherited_through_an_operator_that_sets_its_sensor()
     assert any(
         f"{below_goal.operator.name} may undo {other}, which a layer above needs" in p for p in chain.problems
     )
+
+
+# Failure class 6: `mapped` is a flag no operator makes 0. drive makes done=0 only when
+# mapped=0 (a fact of this robot) or, in the second data set, about as often either way (a skew).
+def _records(made_without: int, tries_without: int) -> list[Record]:
+    records = []
+    for i in range(60):  # mapped=0: drive makes done=0 in 40 of 60 tries
+        records.append(Record((1, 0, 0), "drive", (0 if i < 40 else 1, 0, 0)))
+    for i in range(tries_without):  # mapped=1
+        records.append(Record((1, 0, 1), "drive", (0 if i < made_without else 1, 0, 1)))
+    return records
+
+
+DRIVE_MAPPED = _op("drive", _lit("done", 0), (_lit("mapped", 0),), (), "learned")
+
+
+def test_a_precondition_no_operator_restores_stays_when_the_data_show_it_is_needed() -> None:
+    chain = backward_chain(_spec(), [DRIVE_MAPPED], _records(0, 40))  # never made without it
+    assert not chain.complete
+    assert [str(lit) for lit, _ in chain.missing] == ["mapped=0"]
+    assert any(p.startswith("kept mapped=0 for drive") and "40 of 60" in p for p in chain.problems)
+
+
+def test_a_precondition_no_operator_restores_is_dropped_as_a_skew_when_the_data_do_not() -> None:
+    for made, tries in ((3, 5), (25, 40), (0, 0)):  # too few tries to tell; as often; none
+        chain = backward_chain(_spec(), [DRIVE_MAPPED], _records(made, tries))
+        assert chain.complete, (made, tries)
+        assert any(p.startswith("dropped mapped=0 from drive") for p in chain.problems)

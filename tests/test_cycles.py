@@ -7,6 +7,7 @@ import random
 import types
 
 from reflexc.emit import emit_python
+from reflexc.learn.escape import ESCAPE_PATTERN, escape_rows, progress_sensors
 from reflexc.pipeline import compile_records
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.runtime.cycles import _CycleGuard
@@ -54,12 +55,57 @@ def test_emitted_act_matches_the_guard_on_random_walks_with_cycles() -> None:
 
 
 def test_no_escape_action_means_act_is_step() -> None:
-    net = network(escape="")
+    net = dataclasses.replace(network(escape=""), escape=None)  # none named, none learned
     mod = module(net)
     controller = mod.Controller()
     loop = [readings(1, 0.5), readings(0, 0.5)] * 8
     assert [controller.act(r) for r in loop] == [mod.decide(r) for r in loop]
     assert controller.cycles == 0
+
+
+def test_a_spec_that_names_no_escape_gets_the_escape_tree_learned_from_the_data() -> None:
+    net = network(escape="")
+    assert net.escape is not None and net.escape.pattern == ESCAPE_PATTERN
+    mod = module(net)
+    assert mod.CYCLE_ESCAPE is mod._escape
+    loop = [readings(1, 0.5), readings(0, 0.5)]
+    guard, controller = CycleGuard(Executor(net)), mod.Controller()
+    issued = [guard(loop[i % 2]) for i in range(10)]
+    assert [controller.act(loop[i % 2]) for i in range(10)] == issued
+    # The cycle is noticed in the state of loop[1]; the tree is asked there, once, and its
+    # action issued cycle_escape_moves times, whatever the states on the way.
+    noticed = Executor(net).quantize(loop[1])
+    expected = mod._escape(noticed)
+    assert expected in net.actions
+    assert issued[6:8] == [expected, expected] and guard.cycles == controller.cycles == 1
+
+
+def test_the_emitted_escape_tree_walks_as_the_executor_does_in_every_state() -> None:
+    net = network(escape="")
+    mod = module(net)
+    guard = CycleGuard(Executor(net))
+    for bump in (0, 1):
+        for angle in (-0.5, 0.0, 0.5):
+            for distance in (0.1, 2.0):
+                state = Executor(net).quantize(
+                    {"prev": 0, "bump": bump, "angle": angle, "distance": distance}
+                )
+                assert callable(guard.escape)
+                assert guard.escape(state) == mod._escape(state)
+
+
+def test_an_escape_never_counts_a_movement_that_changed_a_goal_sensor() -> None:
+    spec = toy_spec()
+    records = toy_records(3000, seed=1)
+    distance = spec.sensor_names.index("distance")
+    assert progress_sensors(spec) == (distance,)
+    rows = escape_rows(spec, records)
+    for r, row in zip(records, rows):
+        if r.before[distance] != r.after[distance]:
+            assert not row.success
+        elif any(a != b for i, (a, b) in enumerate(zip(r.before, r.after)) if not spec.sensors[i].history):
+            assert row.success
+    assert any(row.success for row in rows) and not all(row.success for row in rows)
 
 
 def _periodic(history: list[tuple[object, str]], repeats: int) -> int:

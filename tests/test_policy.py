@@ -139,22 +139,43 @@ def test_on_the_gripper_verify_flags_the_chain_and_the_policy_solves_it() -> Non
 def test_movements_that_end_on_the_robots_time_limit_are_checked_too() -> None:
     # With the rail swapped, the carriage drives away from the target until the robot's time
     # limit ends the movement with no reading changed: the controller hears it and checks it.
+    from reflexc.ir import quantize_readings
     from reflexc.pipeline import compile_raw
     from reflexc.robots.collect import collect
+    from reflexc.robots.interface import TIME
     from reflexc.robots.registry import open_robot
     from reflexc.runs.evaluate import ModulePolicy, emitted_controller, run_episode
     from reflexc.spec import load_spec
 
     spec = load_spec("specs/gripper.rfx")
     knowledge = compile_raw(spec, list(collect(spec, 3000, 1)))
+    sensors = spec.sensors_ir()
+    moving = [i for i, s in enumerate(sensors) if not s.history]
     checks = {}
+    timed_out = 0  # movements the time limit ended with no reading changed that a movement ends on
     for told in (True, False):
         with emitted_controller(knowledge.network) as module:
             policy = ModulePolicy(module)
             if not told:
                 policy.ended = lambda how: None  # type: ignore[method-assign]  # a robot that never says
             sim = open_robot(spec, fault="swapped_rail")
+            execute = sim.execute
+
+            def counted(action, execute=execute, told=told):  # type: ignore[no-untyped-def]
+                nonlocal timed_out
+                result = execute(action)
+                before = quantize_readings(sensors, result.before)
+                after = quantize_readings(sensors, result.after)
+                if told and result.ended == TIME and all(before[i] == after[i] for i in moving):
+                    timed_out += 1
+                return result
+
+            sim.execute = counted  # type: ignore[method-assign]
             for seed in range(5):
                 run_episode(spec, sim, policy, 1000 + seed)
             checks[told] = policy.controller.checks
-    assert checks[True] > 10 * max(checks[False], 1)
+    # The same movements either way (checks do not change decisions); those the time limit
+    # ended with nothing changed are checked only when the robot says so, each but the last
+    # movement of a problem (the controller is not called again to see it end).
+    assert timed_out > 100
+    assert timed_out - 5 <= checks[True] - checks[False] <= timed_out

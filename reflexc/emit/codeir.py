@@ -135,6 +135,7 @@ class Program:
     episodes_needed: int = 5
     checks: tuple[CheckCode, ...] = ()  # `predictions` by action (in `actions` order), then sensor
     cycle_escape: str | None = None  # Controller.act: the action that breaks a limit cycle
+    escape: TreeCode | None = None  # ...or the escape tree learned from the data, when none is named
     cycle_escape_moves: int = 2
     cycle_repeats: int = 3
 
@@ -467,6 +468,9 @@ def lower(network: Network) -> Program:
         episodes_needed=int(needed),  # type: ignore[call-overload]
         checks=lowering.checks(sensors, predictions),
         cycle_escape=None if escape is None else str.__str__(escape),
+        escape=None
+        if network.escape is None or escape is not None
+        else lowering.tree(network.escape.pattern, network.escape.root, "the escape tree"),
         cycle_escape_moves=int(moves),  # type: ignore[call-overload]
         cycle_repeats=int(repeats),  # type: ignore[call-overload]
     )

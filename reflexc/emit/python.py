@@ -122,6 +122,7 @@ def _render(program: Program) -> str:
         _slow_quantize(program),
         _quantize(program),
         *(_tree(program, layer) for layer in program.layers if layer.tree is not None),
+        *([] if program.escape is None else [_escape(program, program.escape)]),
         _choose(program),
         _decide(program),
         _explain(program),
@@ -193,7 +194,11 @@ def _constants(program: Program) -> str:
         "# CYCLE_ESCAPE_MOVES times.",
         f"CYCLE_PERIOD = {_lit(CYCLE_PERIOD)}",
         f"CYCLE_REPEATS = {_lit(program.cycle_repeats)}",
-        f"CYCLE_ESCAPE = {_lit(program.cycle_escape)}",
+        *(
+            [f"CYCLE_ESCAPE = {_lit(program.cycle_escape)}"]
+            if program.escape is None
+            else ["# CYCLE_ESCAPE is _escape, the escape tree learned from the data, defined below."]
+        ),
         f"CYCLE_ESCAPE_MOVES = {_lit(program.cycle_escape_moves)}",
         "",
         "_KNOWN = frozenset(SENSORS)",
@@ -448,7 +453,24 @@ def _tree(program: Program, layer: LayerCode) -> str:
         lines = _table(program, layer, tree, name) + lines
         lines.append(f"    return _walk({name.upper()}_TABLE, ({_args(program, tree)},))")
         return "\n".join(lines)
-    return "\n".join(lines + _tree_lines(program, layer, 1, _position_leaf))
+    return "\n".join(lines + _tree_lines(program, tree, label, 1, _position_leaf))
+
+
+def _escape(program: Program, tree: TreeCode) -> str:
+    """Controller.act's escape tree as the function CYCLE_ESCAPE names (reflexc.learn.escape)."""
+    lines = [
+        "# Controller.act's limit-cycle escape, learned from the data (the spec names no cycle_escape):",
+        "# in each state, the action that most often moved the robot out of such a state without",
+        "# changing a goal sensor (samples: movements there; successes: those that did).",
+        "def _escape(state):",
+        '    """The action Controller.act issues in `state` to leave a limit cycle it noticed."""',
+        f"    {_state_args(program)}{',' if len(program.sensors) == 1 else ''} = state",
+        *_tree_lines(program, tree, "escape tree", 1, _action_leaf),
+        "",
+        "",
+        "CYCLE_ESCAPE = _escape",
+    ]
+    return "\n".join(lines)
 
 
 def _position_leaf(action: str | None, position: int) -> tuple[str, str]:
@@ -462,12 +484,14 @@ def _action_leaf(action: str | None, position: int) -> tuple[str, str]:
 
 
 def _tree_lines(
-    program: Program, layer: LayerCode, indent: int, leaf: Callable[[str | None, int], tuple[str, str]]
+    program: Program,
+    tree: TreeCode,
+    label: str,
+    indent: int,
+    leaf: Callable[[str | None, int], tuple[str, str]],
 ) -> list[str]:
-    """The tree of `layer` as nested if/elif at `indent`; `leaf` writes the statement of a leaf."""
-    tree = layer.tree
-    assert tree is not None
-    label = _layer_label(layer)
+    """`tree` as nested if/elif at `indent`, each test's comment naming `label` and the node;
+    `leaf` writes the statement of a leaf."""
     lines: list[str] = []
     # Expand nodes with an explicit stack: no tree is too deep for the compiler's own recursion.
     work: list[tuple[int, int, str]] = [(indent, 0, "")]  # (indent, node position, or -1 and a line of text)
@@ -561,7 +585,7 @@ def _choose_lines(program: Program, inline: bool = False) -> list[str]:
             continue
         assert layer.tree is not None
         if inline and layer.tree.depth <= MAX_NESTED_DEPTH:
-            lines += _tree_lines(program, layer, 2, _action_leaf)
+            lines += _tree_lines(program, layer.tree, _layer_label(layer), 2, _action_leaf)
             continue
         call = f"_layer_{layer.position}({_args(program, layer.tree)})[0]"
         if layer.tree.may_decline:

@@ -77,6 +77,18 @@ def report_markdown(k: Knowledge, verification: Verification | None = None) -> s
                 f"  - tree: {tree_size(layer.tree.root)} nodes, {layer.tree.training_rows} rows, "
                 f"training accuracy on successes {layer.tree.training_accuracy:.0%}; {notes.get(layer.name, '')}"
             )
+    named = net.metadata.get("cycle_escape")
+    lines += ["", "## Limit-cycle escape (Controller.act)", ""]
+    if named:
+        lines.append(f"- the spec's `cycle_escape`: `{named}`")
+    elif net.escape is not None:
+        lines.append(
+            f"- learned from the data (the spec names none): a tree of {tree_size(net.escape.root)} nodes "
+            f"over {net.escape.training_rows} movements; in each state, the action that most often left "
+            "such a state without changing a goal sensor (`_escape` in controller.py)"
+        )
+    else:
+        lines.append("- none: no movement in the data left a state without changing a goal sensor")
     if verification is not None:
         lines += ["", "## Verification", "", f"- {verification.summary()}"]
         lines += [f"- {trap.text()}" for trap in verification.traps]

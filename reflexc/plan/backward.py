@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import networkx as nx
 
 from reflexc.ir import ANY, EQ, UNCHANGED, Literal, Operator, Pattern, Record, Value
+from reflexc.learn.generalize import wilson_lower
 from reflexc.spec.model import Spec
 
 # Which operator serves a subgoal when several could: designer knowledge first, then known
@@ -133,6 +134,36 @@ def restores_itself(spec: Spec, records: Sequence[Record], op: Operator, lit: Li
     return False, ""
 
 
+def shown_needed(spec: Spec, records: Sequence[Record], op: Operator, lit: Literal) -> str:
+    """Why the data show the learned operator's change needs `lit` ("": they do not): among the
+    tries of its movement from where the change has not happened and its other preconditions
+    hold, the change is made less often without `lit` than with it, beyond doubt (the 95%
+    Wilson intervals of the two rates do not overlap)."""
+    if not records or not op.actions:
+        return ""
+    names = spec.sensor_names
+    j = names.index(lit.sensor)
+    k = names.index(op.effect.sensor)
+    others = Pattern(tuple(c for c in op.pre.literals if c.sensor not in (lit.sensor, op.effect.sensor)))
+    with_lit = [0, 0]  # changes made, tries
+    without = [0, 0]
+    for r in records:
+        if r.action not in op.actions or op.effect.holds(r.before[k]) or not others.holds(names, r.before):
+            continue
+        counts = with_lit if lit.holds(r.before[j]) else without
+        counts[0] += op.effect.holds(r.after[k])
+        counts[1] += 1
+    if not without[1] or not with_lit[1]:
+        return ""
+    upper_without = 1.0 - wilson_lower(without[1] - without[0], without[1])
+    if upper_without >= wilson_lower(with_lit[0], with_lit[1]):
+        return ""
+    return (
+        f"the data show it is needed (made in {with_lit[0]} of {with_lit[1]} tries with it, "
+        f"{without[0]} of {without[1]} without)"
+    )
+
+
 def backward_chain(spec: Spec, operators: Sequence[Operator], records: Sequence[Record] = ()) -> Chain:
     """Chain back from the goal, order the subgoals into one plan, and regress the goal
     through it, so each layer's condition holds exactly what the rest of the plan needs.
@@ -154,8 +185,9 @@ def _discover(
     spec: Spec, operators: Sequence[Operator], records: Sequence[Record], problems: list[str]
 ) -> tuple[dict[str, ChainStep], list[tuple[Literal, str | None]]]:
     """Breadth first from the goal: each subgoal's operator and the literals it needs (its
-    learned preconditions that nothing restores, or that its own movement restores, dropped
-    and reported in `problems`); and the subgoals no operator achieves."""
+    learned preconditions that nothing restores and the data do not show it needs, or that its
+    own movement restores, dropped and reported in `problems`); and the subgoals no operator
+    achieves."""
     queue: list[tuple[Literal, str | None, int]] = [
         (lit, None, 0) for lit in spec.goal.literals if lit.op not in (ANY, UNCHANGED)
     ]
@@ -181,14 +213,17 @@ def _discover(
                 and choose_operator(operators, c) is None
                 and not designer_given(spec, op, c)
             ):
-                # No operator restores it once lost. Were it truly needed, the goal could not be
-                # reached from where it is lost; what random data suggest here is a skew (a
-                # flag that rarely changes), so it is dropped and reported. A condition the
-                # designer gave is a fact, not a skew: it stays, and the chain reports it missing.
-                problems.append(
-                    f"dropped {c} from {op.name}: a learned precondition that no operator restores"
-                )
-                continue
+                # No operator restores it once lost. A skew of random data (a flag that rarely
+                # changes) is dropped and reported. One the data show the change needs stays,
+                # and the chain reports it missing: dropped, it left a network that pursues the
+                # subgoal where it cannot be made. A condition the designer gave is a fact: it stays.
+                shown = shown_needed(spec, records, op, c)
+                if not shown:
+                    problems.append(
+                        f"dropped {c} from {op.name}: a learned precondition that no operator restores"
+                    )
+                    continue
+                problems.append(f"kept {c} for {op.name}: no operator restores it, and {shown}")
             if op.source == "learned" and records and not designer_given(spec, op, c):
                 drop, why = restores_itself(spec, records, op, c)
                 if drop:

@@ -6,7 +6,7 @@ here and pasted into controller.py.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 from reflexc.ir import Layer, Literal, Network, State, Tree, quantize_readings
@@ -100,7 +100,7 @@ class CycleGuard(_CycleGuard):
     period at most CYCLE_PERIOD has repeated `repeats` times, `escape` is issued for the next
     `moves` cycles instead. The emitted Controller.act runs the same guard (docs/reference/semantics.md)."""
 
-    escape: str | None
+    escape: str | Callable[[State], str | None] | None  # the named action, or the escape tree's walk
     moves: int
     repeats: int
     cycles: int
@@ -108,10 +108,20 @@ class CycleGuard(_CycleGuard):
     def __init__(self, executor: Executor):
         self.executor = executor
         meta = executor.network.metadata
-        escape = meta.get("cycle_escape") or None
+        named = meta.get("cycle_escape") or None
         moves = int(meta.get("cycle_escape_moves", DEFAULTS.cycle_escape_moves))  # type: ignore[call-overload]
         repeats = int(meta.get("cycle_repeats", DEFAULTS.cycle_repeats))  # type: ignore[call-overload]
-        super().__init__(CYCLE_PERIOD, repeats, None if escape is None else str(escape), moves)
+        escape: str | Callable[[State], str | None] | None = None if named is None else str(named)
+        tree = executor.network.escape
+        if escape is None and tree is not None:
+            # The escape tree walked as the controller's _escape walks it, on the whole state.
+            table, _ = tree_tables(tree.root, {name: i for i, name in enumerate(executor._names)})
+
+            def escape(state: State) -> str | None:
+                action: str | None = _walk(table, state)[0]
+                return action
+
+        super().__init__(CYCLE_PERIOD, repeats, escape, moves)
 
     def __call__(self, readings: Mapping[str, float]) -> str | None:
         state = self.executor.quantize(readings)

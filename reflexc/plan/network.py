@@ -8,6 +8,7 @@ from dataclasses import asdict, dataclass
 
 from reflexc import __version__
 from reflexc.ir import Layer, Leaf, Network, Operator, Record, Tree, Value
+from reflexc.learn.escape import learn_escape
 from reflexc.learn.generalize import Generalization, event_explains
 from reflexc.learn.trees import Row, learn_tree
 from reflexc.plan.backward import Chain, ChainStep
@@ -139,7 +140,8 @@ def assemble_network(
     spec: Spec, records: Sequence[Record], chain: Chain, layers: Sequence[Layer], complete: bool | None = None
 ) -> Network:
     """The network of `layers` with what the emitted controller needs besides: the fallback,
-    the outcome table it checks movements against, and the metadata it carries."""
+    the outcome table it checks movements against, the limit-cycle escape learned from the
+    data when the spec names none, and the metadata it carries."""
     settings = spec.settings
     fallback = settings.fallback or None
     metadata: dict[str, object] = {
@@ -166,4 +168,5 @@ def assemble_network(
         layers=tuple(layers),
         fallback=fallback,
         metadata=metadata,
+        escape=None if settings.cycle_escape else learn_escape(spec, records),
     )

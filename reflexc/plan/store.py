@@ -88,18 +88,23 @@ def network_to_dict(net: Network) -> dict[str, Any]:
                 "subgoal": _lit(layer.subgoal),
                 "operator": layer.operator,
                 "action": layer.action,
-                "tree": None
-                if layer.tree is None
-                else {
-                    "pattern": layer.tree.pattern,
-                    "training_rows": layer.tree.training_rows,
-                    "training_accuracy": layer.tree.training_accuracy,
-                    "root": _node(layer.tree.root),
-                },
+                "tree": _tree(layer.tree),
             }
             for layer in net.layers
         ],
+        "escape": _tree(net.escape),
         "metadata": dict(net.metadata),
+    }
+
+
+def _tree(tree: Tree | None) -> dict[str, Any] | None:
+    if tree is None:
+        return None
+    return {
+        "pattern": tree.pattern,
+        "training_rows": tree.training_rows,
+        "training_accuracy": tree.training_accuracy,
+        "root": _node(tree.root),
     }
 
 
@@ -164,12 +169,7 @@ def network_from_dict(d: dict[str, Any]) -> Network:
         sensors.append(SensorIR(s["name"], tuple(s["domain"]), quant, s["goal"], s["history"]))
     layers = []
     for layer in d["layers"]:
-        t = layer["tree"]
-        tree = (
-            None
-            if t is None
-            else Tree(t["pattern"], _unnode(t["root"]), t["training_rows"], t["training_accuracy"])
-        )
+        tree = _untree(layer["tree"])
         layers.append(
             Layer(
                 layer["index"],
@@ -182,8 +182,20 @@ def network_from_dict(d: dict[str, Any]) -> Network:
             )
         )
     return Network(
-        tuple(sensors), tuple(d["actions"]), _unpat(d["goal"]), tuple(layers), d["fallback"], d["metadata"]
+        tuple(sensors),
+        tuple(d["actions"]),
+        _unpat(d["goal"]),
+        tuple(layers),
+        d["fallback"],
+        d["metadata"],
+        _untree(d.get("escape")),
     )
+
+
+def _untree(t: dict[str, Any] | None) -> Tree | None:
+    if t is None:
+        return None
+    return Tree(t["pattern"], _unnode(t["root"]), t["training_rows"], t["training_accuracy"])
 
 
 def parse_knowledge(

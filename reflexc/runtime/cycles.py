@@ -7,8 +7,11 @@ the in-memory executor.
 
 class _CycleGuard:
     """Decisions, out of limit cycles: once the same (state, action) sequence of period at most
-    `period` has repeated `repeats` times, `escape` (None: no escape) is issued instead of the
-    decided action for the next `moves` decisions. `cycles` counts the cycles broken.
+    `period` has repeated `repeats` times, the escape is issued instead of the decided action
+    for the next `moves` decisions. `escape` is the action (None: no escape), or a function of
+    the state giving it (the escape tree learned from the data), asked once, in the state where
+    the cycle is noticed (its None: the decided action).
+    `cycles` counts the cycles broken.
 
     A long period costs no more than a short one: a cycle of period p ends with the pair just
     decided also decided p decisions earlier, so only the distances back to the pair's own
@@ -28,6 +31,7 @@ class _CycleGuard:
         self._seen = {}  # pair -> when it was decided within the last `period` decisions
         self._count = 0  # decisions since the last reset or cycle
         self._left = 0  # escape moves still to issue
+        self._escape = None  # the escape they issue
 
     def issue(self, state, action):
         """The action to issue when `action` was decided in `state` (None: the goal holds)."""
@@ -37,7 +41,7 @@ class _CycleGuard:
         issued = action
         if self._left:
             self._left -= 1
-            issued = self.escape
+            issued = self._escape or action
         pair = (state, action)
         history = self._history
         history.append(pair)
@@ -63,6 +67,7 @@ class _CycleGuard:
                 self._seen = {}
                 self._count = 0
                 self._left = self.moves
+                self._escape = self.escape if isinstance(self.escape, str) else self.escape(state)
                 return issued
         before.append(now)
         while now - before[0] >= self.period:  # too far back to start a cycle the guard looks for

@@ -265,7 +265,9 @@ class Settings:
         "", "action when no layer matches and the goal does not hold ('' = none)", Limits(action=True)
     )
     cycle_escape: str = _setting(
-        "", "action Controller.act issues to break a limit cycle ('' = none)", Limits(action=True)
+        "",
+        "action Controller.act issues to break a limit cycle ('' = the escape tree learned from the data)",
+        Limits(action=True),
     )
     cycle_escape_moves: int = _setting(
         2, "how many times in a row Controller.act issues it", Limits(low=1, high=1000)
