@@ -253,8 +253,9 @@ def write_diagrams(
     verification: Verification | None = None,
 ) -> list[Path]:
     """Write network.dot/.svg (Fig. 13's wiring, with the chain's problems and, given
-    `verification`, its findings marked), priority.dot/.svg (the compact view), plan.dot/.svg
-    and trees/<layer>.dot/.svg under `out_dir`.
+    `verification`, its findings marked), priority.dot/.svg (the compact view), plan.dot/.svg,
+    trees/<layer>.dot/.svg and, when the escape was learned, trees/cycle_escape.dot/.svg under
+    `out_dir`.
 
     Without `dot` only the .dot files are written, and `warn` is called once to say so.
     Diagram files left from an earlier render that this one does not write (a tree whose
@@ -292,6 +293,9 @@ def _draw(
         jobs.append(
             (tree_dot(layer.tree, f"layer {layer.index}: {layer.name}"), out / "trees" / f"{stem}.svg")
         )
+    if network.escape is not None:  # no layer's stem: those all start "achieve"
+        title = "the limit-cycle escape learned from the data (Controller.act)"
+        jobs.append((tree_dot(network.escape, title), out / "trees" / "cycle_escape.svg"))
     written: list[Path] = []
     rendered = True
     for text, svg in jobs:

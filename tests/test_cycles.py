@@ -141,3 +141,17 @@ def test_the_guard_finds_the_shortest_cycle_a_brute_force_search_finds() -> None
             assert (guard.cycles > before) == expected, (history, guard.cycles)
             if expected:
                 history = []
+
+
+def test_the_learned_escape_is_drawn_beside_the_layer_trees_and_a_named_one_is_not(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from reflexc.pipeline import write_diagrams
+
+    knowledge = compile_records(toy_spec(), toy_records(3000, seed=1))
+    assert knowledge.network.escape is not None  # the toy spec names no cycle_escape
+    learned = write_diagrams(knowledge, tmp_path / "learned", warn=lambda text: None, dot="no-such-dot")
+    assert tmp_path / "learned" / "trees" / "cycle_escape.dot" in learned
+    text = (tmp_path / "learned" / "trees" / "cycle_escape.dot").read_text()
+    assert "limit-cycle escape" in text
+    named = dataclasses.replace(knowledge, network=dataclasses.replace(knowledge.network, escape=None))
+    drawn = write_diagrams(named, tmp_path / "named", warn=lambda text: None, dot="no-such-dot")
+    assert not any(p.name.startswith("cycle_escape") for p in drawn)
