@@ -7,7 +7,7 @@ from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from reflexc.ir import ANY, EQ, NE, UNCHANGED, Literal, Operator, Pattern, Record, Value, sensor_index
+from reflexc.ir import ANY, EQ, NE, UNCHANGED, Literal, Operator, Pattern, Record, State, Value, sensor_index
 from reflexc.spec.model import HIGH, LOW, Spec
 
 # Thresholds are spec parameters (reflexc.spec.model.PARAMETERS, docs/reference/spec-language.md).
@@ -121,21 +121,42 @@ def known_operators(spec: Spec) -> list[Operator]:
     return ops
 
 
-def generalize(spec: Spec, records: Sequence[Record]) -> Generalization:
-    """Group low-level movements by each change they made and generalize every group."""
-    level = {a.name: a.level for a in spec.actions}
-    learnable: list[Record] = []
-    explained: list[bool] = []
+# The movements as generalizing counts them: each distinct low-level movement once, with
+# whether a known event explains it and how many times it was logged. Every figure below is
+# a count of movements, so the distinct ones with their counts give the same figures as the
+# movements one by one; they are kept in the order each first occurs, so that a tie is met
+# in the order the log gives it (`_consequences`' most common value).
+Moves = Sequence[tuple[State, str, State, bool, int]]  # (before, action, after, explained, count)
+# The tries of one change: (before, action, after, count, whether they made it).
+Tries = Sequence[tuple[State, str, State, int, bool]]
+
+
+def _tally(spec: Spec, records: Sequence[Record]) -> tuple[list[tuple[State, str, State, bool, int]], int]:
+    """The distinct low-level movements of `records` with their counts (Moves), and how many
+    records were of high-level actions."""
+    low = {a.name for a in spec.actions if a.level == LOW}
+    counts: dict[tuple[State, str, State], int] = {}
     high = 0
-    n_explained = 0
     for r in records:
-        if level.get(r.action) != LOW:
+        if r.action not in low:
             high += 1
             continue
-        ex = event_explains(spec, r) is not None
-        n_explained += ex
-        learnable.append(r)
-        explained.append(ex)
+        key = (r.before, r.action, r.after)
+        counts[key] = counts.get(key, 0) + 1
+    explains: dict[tuple[State, State], bool] = {}
+    moves = []
+    for (before, action, after), n in counts.items():
+        ex = explains.get((before, after))
+        if ex is None:
+            ex = explains[(before, after)] = event_explains(spec, Record(before, action, after)) is not None
+        moves.append((before, action, after, ex, n))
+    return moves, high
+
+
+def generalize(spec: Spec, records: Sequence[Record]) -> Generalization:
+    """Group low-level movements by each change they made and generalize every group."""
+    learnable, high = _tally(spec, records)
+    n_explained = sum(n for _, _, _, ex, n in learnable if ex)
 
     excluded: dict[str, set[str]] = {}
     for given in spec.givens:
@@ -153,9 +174,16 @@ def generalize(spec: Spec, records: Sequence[Record]) -> Generalization:
     for k, sensor in enumerate(spec.sensors):
         if sensor.history:
             continue
+        # The movements that changed sensor k, by the value they changed it to.
+        changed: dict[Value, list[tuple[State, str, State, bool, int]]] = {}
+        for move in learnable:
+            if move[0][k] != move[2][k]:
+                changed.setdefault(move[2][k], []).append(move)
         for v in sensor.domain:
+            if v not in changed:
+                continue
             report = _generalize_group(
-                spec, k, v, learnable, explained, excluded.get(sensor.name, set()), designer
+                spec, k, v, learnable, changed[v], excluded.get(sensor.name, set()), designer
             )
             if report is None:
                 continue
@@ -183,15 +211,55 @@ def generalize(spec: Spec, records: Sequence[Record]) -> Generalization:
     return Generalization(tuple(operators), tuple(reports), n_explained, high)
 
 
+def _by_state(positives: Moves, tries: Tries) -> list[tuple[State, int, int, int]]:
+    """Per state before (the first-seen first): how many positives, tries and successful tries
+    started from it. Every literal is tested on the state before, so these counts are all a
+    literal's figures need, and there are far fewer states than movements."""
+    counts: dict[State, list[int]] = {}
+    for before, _, _, _, n in positives:
+        c = counts.get(before)
+        if c is None:
+            c = counts[before] = [0, 0, 0]
+        c[0] += n
+    for before, _, _, n, ok in tries:
+        c = counts.get(before)
+        if c is None:
+            c = counts[before] = [0, 0, 0]
+        c[1] += n
+        if ok:
+            c[2] += n
+    return [(state, pos, tried, made) for state, (pos, tried, made) in counts.items()]
+
+
+def _value_counts(
+    j: int, states: Sequence[tuple[State, int, int, int]]
+) -> tuple[dict[Value, int], dict[Value, int], dict[Value, int]]:
+    """Per value of sensor j before: how many positives, tries and successful tries had it."""
+    pos: dict[Value, int] = {}
+    tried: dict[Value, int] = {}
+    made: dict[Value, int] = {}
+    for state, p, t, m in states:
+        u = state[j]
+        pos[u] = pos.get(u, 0) + p
+        tried[u] = tried.get(u, 0) + t
+        made[u] = made.get(u, 0) + m
+    return pos, tried, made
+
+
+def _holding(lit: Literal, counts: dict[Value, int]) -> int:
+    """How many of the counted movements hold `lit` (an = or != literal) on their value."""
+    return sum(n for u, n in counts.items() if lit.holds(u))
+
+
 def _preconditions(
     spec: Spec,
     k: int,
-    positives: Sequence[Record],
-    tries: Sequence[tuple[Record, bool]],
+    states: Sequence[tuple[State, int, int, int]],
     excluded: set[str],
     contrast: bool,
 ) -> tuple[list[Literal], list[Candidate]]:
-    """The literals that a change needs, judged from its positives (and, for contrast, its tries).
+    """The literals that a change needs, judged from its positives (and, for contrast, its
+    tries), counted per state before (`_by_state`).
 
     Dropping rule (the paper): keep a literal held by `precondition_share` of the positives.
     Contrast: keep it only if, besides, the change is `rate_ratio` times likelier with it than
@@ -201,6 +269,9 @@ def _preconditions(
     share_min = spec.settings.precondition_share
     ratio_min = spec.settings.rate_ratio
     noise = spec.settings.noise_positives
+    n_positives = sum(p for _, p, _, _ in states)
+    n_tries = sum(t for _, _, t, _ in states)
+    n_made = sum(m for _, _, _, m in states)
     candidates: list[Candidate] = []
     pre: list[Literal] = []
     for j, sj in enumerate(spec.sensors):
@@ -209,26 +280,28 @@ def _preconditions(
         literals = [Literal(sj.name, EQ, (u,)) for u in sj.domain]
         if len(sj.domain) > 2 and spec.settings.not_literals:
             literals += [Literal(sj.name, NE, (u,)) for u in sj.domain]
+        pos, tried, made = _value_counts(j, states)
         for lit in literals:
-            holding = sum(lit.holds(r.before[j]) for r in positives)
-            share = holding / len(positives)
+            holding = _holding(lit, pos)
+            share = holding / n_positives
             # With few positives one exception already breaks any share below 1: a few
             # (`noise_positives`) may always lack it.
-            if share < share_min and len(positives) - holding > noise:
+            if share < share_min and n_positives - holding > noise:
                 continue
-            with_ = [ok for r, ok in tries if lit.holds(r.before[j])]
-            without = [ok for r, ok in tries if not lit.holds(r.before[j])]
-            rate_with = sum(with_) / len(with_) if with_ else 0.0
-            rate_without = sum(without) / len(without) if without else 0.0
+            n_with = _holding(lit, tried)
+            made_with = _holding(lit, made)
+            n_without = n_tries - n_with
+            rate_with = made_with / n_with if n_with else 0.0
+            rate_without = (n_made - made_with) / n_without if n_without else 0.0
             if not contrast:
                 kept, reason = True, "held by the positives (dropping rule)"
-            elif rate_with * len(without) < spec.settings.expected_successes:
-                kept, reason = False, f"untested: {len(without)} tries lacked it, too few to tell"
+            elif rate_with * n_without < spec.settings.expected_successes:
+                kept, reason = False, f"untested: {n_without} tries lacked it, too few to tell"
             elif rate_without == 0.0 or rate_with / rate_without >= ratio_min:
                 kept, reason = True, "the change is much likelier with it"
             else:
                 kept, reason = False, f"rate ratio {rate_with / max(rate_without, 1e-12):.2f} < {ratio_min}"
-            candidates.append(Candidate(lit, share, rate_with, rate_without, len(without), kept, reason))
+            candidates.append(Candidate(lit, share, rate_with, rate_without, n_without, kept, reason))
             if kept:
                 pre.append(lit)
                 break
@@ -240,7 +313,7 @@ def _preconditions(
 def _safety_literals(
     spec: Spec,
     k: int,
-    tries: Sequence[tuple[Record, bool]],
+    tries: Tries,
     pre: Sequence[Literal],
     excluded: set[str],
 ) -> tuple[list[Literal], list[Candidate]]:
@@ -264,10 +337,13 @@ def _safety_literals(
             if all(w.sensor != lit.sensor for w in watch):
                 watch.append(lit)
     index = [names.index(lit.sensor) for lit in watch]
-    held = [r for r, _ in tries if all(lit.holds(r.before[j]) for lit, j in zip(watch, index))]
-
-    def lost(r: Record) -> bool:
-        return any(not lit.holds(r.after[j]) for lit, j in zip(watch, index))
+    # The tries from states holding every watched literal: (before, count, whether it lost one).
+    held = [
+        (before, n, any(not lit.holds(after[j]) for lit, j in zip(watch, index)))
+        for before, _, after, n, _ in tries
+        if all(lit.holds(before[j]) for lit, j in zip(watch, index))
+    ]
+    n_held = sum(n for _, n, _ in held)
 
     out: list[Literal] = []
     cands: list[Candidate] = []
@@ -275,23 +351,31 @@ def _safety_literals(
     for j, sj in enumerate(spec.sensors):
         if j == k or sj.history or sj.name in excluded or sj.name in named or len(sj.domain) != 2:
             continue
+        tried: dict[Value, int] = {}
+        lost: dict[Value, int] = {}
+        for before, n, loses in held:
+            u = before[j]
+            tried[u] = tried.get(u, 0) + n
+            if loses:
+                lost[u] = lost.get(u, 0) + n
+        n_lost = sum(lost.values())
         for u in sj.domain:
-            with_ = [lost(r) for r in held if r.before[j] == u]
-            without = [lost(r) for r in held if r.before[j] != u]
-            if len(with_) < min_tries or len(without) < min_tries:
+            n_with, lost_with = tried.get(u, 0), lost.get(u, 0)
+            n_without, lost_without = n_held - n_with, n_lost - lost_with
+            if n_with < min_tries or n_without < min_tries:
                 continue
-            loss_with = sum(with_) / len(with_)
-            loss_without = sum(without) / len(without)
+            loss_with = lost_with / n_with
+            loss_without = lost_without / n_without
             if loss_without >= min_loss and loss_without >= ratio * max(loss_with, 1e-9):
                 lit = Literal(sj.name, EQ, (u,))
                 out.append(lit)
                 cands.append(
                     Candidate(
                         lit,
-                        len(with_) / len(held),
+                        n_with / n_held,
                         1.0 - loss_with,
                         1.0 - loss_without,
-                        len(without),
+                        n_without,
                         True,
                         f"safety: without it the movement loses its conditions in {loss_without:.0%} "
                         f"of tries, with it in {loss_with:.0%}",
@@ -305,33 +389,38 @@ def _generalize_group(
     spec: Spec,
     k: int,
     v: Value,
-    records: Sequence[Record],
-    explained: Sequence[bool],
+    moves: Moves,
+    changed: Moves,
     excluded: set[str],
     designer: dict[str, tuple[str | None, list[Literal]]],
 ) -> GroupReport | None:
-    """What the records say about the change to sensor k = v: the operator that makes it (or
-    why there is none), with the evidence for each condition."""
+    """What the movements say about the change to sensor k = v (`changed`: those that changed
+    sensor k to v): the operator that makes it (or why there is none), with the evidence for
+    each condition."""
     sensors = spec.sensors
     name = group_name(sensors[k].name, v)
-    positives = [r for r, ex in zip(records, explained) if not ex and r.before[k] != v and r.after[k] == v]
+    positives = [move for move in changed if not move[3]]
     if not positives:
         return None
-    counts = Counter(r.action for r in positives)
+    n_positives = sum(n for *_, n in positives)
+    counts: Counter[str] = Counter()
+    for _, action, _, _, n in positives:
+        counts[action] += n
     actions = tuple(
         sorted(
-            (a for a, c in counts.items() if c >= max(2, spec.settings.min_action_share * len(positives))),
+            (a for a, c in counts.items() if c >= max(2, spec.settings.min_action_share * n_positives)),
             key=lambda a: (-counts[a], a),
         )
     ) or tuple(sorted(counts, key=lambda a: (-counts[a], a)))
+    chosen = set(actions)
     tries = [
-        (r, not ex and r.after[k] == v)
-        for r, ex in zip(records, explained)
-        if r.before[k] != v and r.action in actions
+        (before, action, after, n, not ex and after[k] == v)
+        for before, action, after, ex, n in moves
+        if before[k] != v and action in chosen
     ]
     notes: list[str] = []
     if spec.settings.generalizer != "contrast":
-        pre, candidates = _preconditions(spec, k, positives, tries, excluded, False)
+        pre, candidates = _preconditions(spec, k, _by_state(positives, tries), excluded, False)
     else:
         pre, candidates, actions = _conditions_per_action(
             spec, k, name, positives, tries, actions, counts, excluded, designer, notes
@@ -344,8 +433,8 @@ def _generalize_group(
 
     # Contradictions: the same quantized state and action that made the change once and not another time.
     outcome: dict[tuple[object, str], set[bool]] = {}
-    for r, ok in tries:
-        outcome.setdefault((r.before, r.action), set()).add(ok)
+    for before, action, _, _, ok in tries:
+        outcome.setdefault((before, action), set()).add(ok)
     contradictions = sum(1 for seen in outcome.values() if len(seen) > 1)
 
     operator, warning = _group_operator(
@@ -353,8 +442,8 @@ def _generalize_group(
     )
     return GroupReport(
         name,
-        len(positives),
-        len(tries),
+        n_positives,
+        sum(n for _, _, _, n, _ in tries),
         tuple((a, counts[a]) for a in sorted(counts, key=lambda a: (-counts[a], a))),
         tuple(candidates),
         operator,
@@ -366,8 +455,8 @@ def _conditions_per_action(
     spec: Spec,
     k: int,
     name: str,
-    positives: Sequence[Record],
-    tries: Sequence[tuple[Record, bool]],
+    positives: Moves,
+    tries: Tries,
     actions: tuple[str, ...],
     counts: Counter[str],
     excluded: set[str],
@@ -386,23 +475,28 @@ def _conditions_per_action(
     # it, seen twice in 400 random movements, took the turning layer over).
     best: tuple[float, int, str, list[Literal], list[Candidate]] | None = None
     supported = any(counts[a] >= spec.settings.min_support for a in actions)
+    names = spec.sensor_names
     for action in actions:
-        pos_a = [r for r in positives if r.action == action]
-        tries_a = [(r, ok) for r, ok in tries if r.action == action]
-        pre_a, cand_a = _preconditions(spec, k, pos_a, tries_a, excluded, True)
+        pos_a = [move for move in positives if move[1] == action]
+        n_pos_a = sum(n for *_, n in pos_a)
+        tries_a = [t for t in tries if t[1] == action]
+        states = _by_state(pos_a, tries_a)
+        pre_a, cand_a = _preconditions(spec, k, states, excluded, True)
         if spec.settings.safety_conditions:
             safe, cand_s = _safety_literals(spec, k, tries_a, pre_a, excluded)
             pre_a, cand_a = pre_a + safe, cand_a + cand_s
-        held = [ok for r, ok in tries_a if Pattern(tuple(pre_a)).holds(spec.sensor_names, r.before)]
-        rate = sum(held) / len(held) if held else 0.0
-        notes.append(f"{action}: {len(pos_a)} positives, rate {rate:.2f} under {Pattern(tuple(pre_a))}")
+        condition = Pattern(tuple(pre_a))
+        held = [(t, m) for state, _, t, m in states if condition.holds(names, state)]
+        n_held = sum(t for t, _ in held)
+        rate = sum(m for _, m in held) / n_held if n_held else 0.0
+        notes.append(f"{action}: {n_pos_a} positives, rate {rate:.2f} under {condition}")
         key = rate
-        if supported and len(pos_a) < spec.settings.min_support:
+        if supported and n_pos_a < spec.settings.min_support:
             key = rate - 2.0  # below every supported action
         if designer.get(name, (None, []))[0] == action:
             key = 2.0  # the designer named this movement: above every other
-        if best is None or (key, len(pos_a)) > (best[0], best[1]):
-            best = (key, len(pos_a), action, pre_a, cand_a)
+        if best is None or (key, n_pos_a) > (best[0], best[1]):
+            best = (key, n_pos_a, action, pre_a, cand_a)
     assert best is not None
     pre, candidates = best[3], best[4]
     named = designer.get(name, (None, []))[0]
@@ -418,19 +512,23 @@ def _conditions_per_action(
     return pre, candidates, actions
 
 
-def _consequences(spec: Spec, k: int, v: Value, positives: Sequence[Record]) -> list[Literal]:
+def _consequences(spec: Spec, k: int, v: Value, positives: Moves) -> list[Literal]:
     """The post of the change to sensor k = v: each other sensor unchanged, always one value,
     or anything, as the positives agree."""
     sensors = spec.sensors
+    n_positives = sum(n for *_, n in positives)
     post: list[Literal] = [Literal(sensors[k].name, EQ, (v,))]
     for j, sj in enumerate(sensors):
         if j == k or sj.history:
             continue
-        same = sum(r.after[j] == r.before[j] for r in positives) / len(positives)
-        top, top_count = Counter(r.after[j] for r in positives).most_common(1)[0]
+        same = sum(n for before, _, after, _, n in positives if after[j] == before[j]) / n_positives
+        values: Counter[Value] = Counter()
+        for _, _, after, _, n in positives:
+            values[after[j]] += n
+        top, top_count = values.most_common(1)[0]
         if same >= spec.settings.consequence_share:
             post.append(Literal(sj.name, UNCHANGED))
-        elif top_count / len(positives) >= spec.settings.consequence_share:
+        elif top_count / n_positives >= spec.settings.consequence_share:
             post.append(Literal(sj.name, EQ, (top,)))
         else:
             post.append(Literal(sj.name, ANY))
@@ -449,8 +547,8 @@ def wilson_lower(successes: int, n: int, z: float = 1.96) -> float:
 
 def _reliable(
     spec: Spec,
-    positives: Sequence[Record],
-    tries: Sequence[tuple[Record, bool]],
+    positives: Moves,
+    tries: Tries,
     pre: Sequence[Literal],
     actions: tuple[str, ...],
 ) -> bool:
@@ -459,17 +557,21 @@ def _reliable(
     95% interval reaches `evidence_rate` (5 of 5 tries: yes; 3 in 300 tries: no; 2 of 2: no)."""
     condition = Pattern(tuple(pre))
     names = spec.sensor_names
-    held = [ok for r, ok in tries if r.action == actions[0] and condition.holds(names, r.before)]
-    made = sum(1 for r in positives if r.action == actions[0] and condition.holds(names, r.before))
-    return wilson_lower(min(made, len(held)), len(held)) >= spec.settings.evidence_rate
+    held = sum(
+        n for before, action, _, n, _ in tries if action == actions[0] and condition.holds(names, before)
+    )
+    made = sum(
+        n for before, action, *_, n in positives if action == actions[0] and condition.holds(names, before)
+    )
+    return wilson_lower(min(made, held), held) >= spec.settings.evidence_rate
 
 
 def _group_operator(
     spec: Spec,
     k: int,
     v: Value,
-    positives: Sequence[Record],
-    tries: Sequence[tuple[Record, bool]],
+    positives: Moves,
+    tries: Tries,
     pre: list[Literal],
     post: list[Literal],
     actions: tuple[str, ...],
@@ -483,6 +585,8 @@ def _group_operator(
     name = group_name(sensors[k].name, v)
     order = {s.name: i for i, s in enumerate(sensors)}
     min_support = spec.settings.min_support
+    n_positives = sum(n for *_, n in positives)
+    n_tries = sum(n for _, _, _, n, _ in tries)
     warning = ""
     operator: Operator | None = None
     given_action, given_pre = designer.get(name, (None, []))
@@ -490,12 +594,10 @@ def _group_operator(
         # The designer vouches for the movement, so a few positives suffice to add what
         # else it needs (the evidence test stays as strict as ever).
         min_support = min(min_support, spec.settings.designer_min_support)
-    if len(positives) < min_support and given_action is not None:
+    if n_positives < min_support and given_action is not None:
         # Too little data to learn conditions, but the designer said which movement makes
         # this change and when: use exactly that until the data catch up.
-        warning = (
-            f"only {len(positives)} positives (min_support {min_support}); designer-given conditions only"
-        )
+        warning = f"only {n_positives} positives (min_support {min_support}); designer-given conditions only"
         operator = Operator(
             name=name,
             effect=Literal(sensors[k].name, EQ, (v,)),
@@ -503,13 +605,13 @@ def _group_operator(
             post=Pattern(tuple(post)),
             actions=(given_action,),
             source="learned",
-            support=len(positives),
-            tries=len(tries),
+            support=n_positives,
+            tries=n_tries,
             contradictions=contradictions,
             notes=("designer-given: " + warning,),
         )
-    elif len(positives) < min_support and not _reliable(spec, positives, tries, pre, actions):
-        warning = f"only {len(positives)} positives (min_support {min_support}); not used"
+    elif n_positives < min_support and not _reliable(spec, positives, tries, pre, actions):
+        warning = f"only {n_positives} positives (min_support {min_support}); not used"
     else:
         operator = Operator(
             name=name,
@@ -518,8 +620,8 @@ def _group_operator(
             post=Pattern(tuple(post)),
             actions=actions,
             source="learned",
-            support=len(positives),
-            tries=len(tries),
+            support=n_positives,
+            tries=n_tries,
             contradictions=contradictions,
             notes=tuple(notes),
         )
