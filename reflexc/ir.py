@@ -236,7 +236,7 @@ class Network:
     metadata: Mapping[str, object] = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)  # slots: a log holds many of them
 class Record:
     """One logged movement, quantized: the state before, the action, the state after."""
 

@@ -6,6 +6,7 @@ import gzip
 import json
 import math
 import os
+import re
 import zlib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -53,6 +54,9 @@ _COUNT_LIMIT = 2**63
 _JSON_SPACE = " \t\r\n"  # what JSON counts as whitespace; a line of only these is blank
 # JSON numbers this long are no reading; int() of a longer digit string is refused anyway.
 _MAX_DIGITS = 400
+# A line without a run of this many digits holds no integer _bounded_int would change: it is
+# decoded without the parse_int hook (the same objects, without a call per integer).
+_LONG_DIGITS = re.compile(f"[0-9]{{{_MAX_DIGITS}}}")
 
 
 def _no_constant(name: str) -> NoReturn:
@@ -148,14 +152,22 @@ def read_log(
 
     With skip_bad_lines, a bad line is counted in `stats.skipped` (with its reason) instead.
     """
-    for transition, _ in _read(path, spec, skip_bad_lines, stats):
+    for transition, _ in _read(path, spec, skip_bad_lines, stats, True, {}):
+        assert transition is not None
         yield transition
 
 
 def _read(
-    path: str | os.PathLike[str], spec: Spec, skip_bad_lines: bool, stats: ReadStats | None
-) -> Iterator[tuple[RawTransition, Record]]:
-    """read_log's transitions, each with its record: read, checked and quantized in one pass."""
+    path: str | os.PathLike[str],
+    spec: Spec,
+    skip_bad_lines: bool,
+    stats: ReadStats | None,
+    keep_raw: bool,
+    states: dict[State, State],
+) -> Iterator[tuple[RawTransition | None, Record]]:
+    """read_log's transitions (with `keep_raw`; else None), each with its record: read, checked and
+    quantized in one pass. Equal states are one tuple, kept in `states` (a log of many
+    movements visits few states: the records take less memory, and are compared faster)."""
     p = Path(path)
     stats = stats if stats is not None else ReadStats()
     sensors = spec.sensors_ir()
@@ -186,7 +198,7 @@ def _read(
                 text = _decode(raw, where)
                 if not text.strip(_JSON_SPACE):
                     continue
-                parsed = _parse_line(text, where, lineno, sensors, actions, spec, quantizer)
+                parsed = _parse_line(text, where, lineno, sensors, actions, spec, quantizer, keep_raw, states)
             except LogError as exc:
                 if not skip_bad_lines:
                     raise
@@ -206,9 +218,14 @@ def _parse_line(
     actions: set[str],
     spec: Spec,
     quantizer: Quantizer,
-) -> tuple[RawTransition, Record] | None:
+    keep_raw: bool,
+    states: dict[State, State],
+) -> tuple[RawTransition | None, Record] | None:
     try:
-        obj = json.loads(text, parse_constant=_no_constant, parse_int=_bounded_int)
+        if _LONG_DIGITS.search(text) is None:
+            obj = json.loads(text, parse_constant=_no_constant)
+        else:
+            obj = json.loads(text, parse_constant=_no_constant, parse_int=_bounded_int)
     except json.JSONDecodeError as exc:
         raise LogError(f"not valid JSON ({exc.msg})", Position(where.file, lineno, exc.colno)) from None
     except ValueError as exc:  # Infinity or NaN
@@ -240,7 +257,11 @@ def _parse_line(
     solved = obj.get("solved", False)
     if not isinstance(solved, bool):
         raise LogError(f"'solved' must be true or false, not {_shown(solved)}", where)
-    transition = RawTransition(episode, step, before, action, after, ticks, solved, lineno)
+    transition = (
+        RawTransition(episode, step, before, action, after, ticks, solved, lineno) if keep_raw else None
+    )
+    start = states.setdefault(start, start)
+    end = states.setdefault(end, end)
     return transition, Record(start, action, end, episode, step, lineno)
 
 
@@ -320,7 +341,10 @@ def load_records(
 ) -> tuple[list[Record], ReadStats]:
     """Read and quantize every transition of the given logs, in order."""
     stats = ReadStats()
-    records = [record for path in paths for _, record in _read(path, spec, skip_bad_lines, stats)]
+    states: dict[State, State] = {}
+    records = [
+        record for path in paths for _, record in _read(path, spec, skip_bad_lines, stats, False, states)
+    ]
     return records, stats
 
 

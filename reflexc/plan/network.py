@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 from reflexc import __version__
-from reflexc.ir import Layer, Leaf, Network, Operator, Record, Tree, Value
+from reflexc.ir import Layer, Leaf, Network, Operator, Record, State, Tree, Value
 from reflexc.learn.generalize import Generalization, event_explains
 from reflexc.learn.trees import Row, learn_tree
 from reflexc.plan.backward import Chain, ChainStep
@@ -42,14 +42,25 @@ def _layer_rows(spec: Spec, records: Sequence[Record], step: ChainStep) -> list[
     names = spec.sensor_names
     k = names.index(step.literal.sensor)
     low = {a.name for a in spec.actions if a.level == LOW}
+    # A movement's row follows from its states and action alone: each distinct one is judged once.
+    judged: dict[tuple[State, str, State], Row | None] = {}
     rows = []
     for r in records:
-        if r.action not in low or step.literal.holds(r.before[k]):
-            continue
-        if not step.condition.holds(names, r.before):
-            continue
-        success = step.literal.holds(r.after[k]) and event_explains(spec, r) is None
-        rows.append(Row(r.before, r.action, success))
+        key = (r.before, r.action, r.after)
+        if key in judged:
+            row = judged[key]
+        else:
+            row = None
+            if (
+                r.action in low
+                and not step.literal.holds(r.before[k])
+                and step.condition.holds(names, r.before)
+            ):
+                success = step.literal.holds(r.after[k]) and event_explains(spec, r) is None
+                row = Row(r.before, r.action, success)
+            judged[key] = row
+        if row is not None:
+            rows.append(row)
     return rows
 
 
@@ -88,14 +99,15 @@ def outcome_table(spec: Spec, records: Sequence[Record]) -> dict[str, list[Value
     contradicted movement (docs/decisions.md: such a table flagged a swapped-turn fault best).
     """
     low = {a.name for a in spec.actions if a.level == LOW}
+    # Counted per distinct movement first: a log repeats few of them many times.
+    moves: Counter[tuple[str, State, State]] = Counter(
+        (r.action, r.before, r.after) for r in records if r.action in low
+    )
+    modelled = [j for j, s in enumerate(spec.sensors) if not s.history]
     counts: dict[tuple[str, int, Value], Counter[Value]] = {}
-    for r in records:
-        if r.action not in low:
-            continue
-        for j, s in enumerate(spec.sensors):
-            if s.history:
-                continue
-            counts.setdefault((r.action, j, r.before[j]), Counter())[r.after[j]] += 1
+    for (action, start, end), n in moves.items():
+        for j in modelled:
+            counts.setdefault((action, j, start[j]), Counter())[end[j]] += n
     table: dict[str, list[Value]] = {}
     for (action, j, before), seen in sorted(
         counts.items(), key=lambda kv: (kv[0][0], kv[0][1], str(kv[0][2]))
