@@ -72,8 +72,6 @@ def _best_weighted(
 MIN_GAIN = DEFAULTS.tree_min_gain
 
 
-# Long on purpose: ID3 is one recursive `grow` over the rows with its leaf rule beside it; split
-# apart, the stopping tests and the leaves they make would no longer read together.
 def learn_tree(
     pattern: str,
     features: Sequence[tuple[int, str]],
@@ -99,7 +97,32 @@ def learn_tree(
     weights: dict[Row, int] = {}
     for r in rows:
         weights[r] = weights.get(r, 0) + 1
-    distinct = list(weights.items())
+    return learn_counted_tree(
+        pattern,
+        features,
+        list(weights.items()),
+        max_depth,
+        min_samples,
+        default_action,
+        min_gain,
+        prior_tries,
+    )
+
+
+# Long on purpose: ID3 is one recursive `grow` over the rows with its leaf rule beside it; split
+# apart, the stopping tests and the leaves they make would no longer read together.
+def learn_counted_tree(
+    pattern: str,
+    features: Sequence[tuple[int, str]],
+    distinct: Sequence[tuple[Row, int]],
+    max_depth: int,
+    min_samples: int,
+    default_action: str | None = None,
+    min_gain: float = MIN_GAIN,
+    prior_tries: float = PRIOR_TRIES,
+) -> Tree:
+    """learn_tree of the rows given as (distinct row, how many times it occurs), each row once,
+    in the order each first occurs."""
     overall, _ = _best_weighted(distinct, default_action, prior_tries)
 
     def label(r: Row) -> str:
@@ -149,7 +172,7 @@ def learn_tree(
     table, _ = tree_tables(root, {name: i for i, name in features})
     correct = sum(n for r, n in distinct if r.success and _walk(table, r.state)[0] == r.action)
     positives = sum(n for r, n in distinct if r.success)
-    return Tree(pattern, root, len(rows), correct / positives if positives else 0.0)
+    return Tree(pattern, root, sum(n for _, n in distinct), correct / positives if positives else 0.0)
 
 
 # The tables of reflexc.runtime.trees: a walk row is (state position, {value: child position},

@@ -9,7 +9,7 @@ from dataclasses import asdict, dataclass
 from reflexc import __version__
 from reflexc.ir import Layer, Leaf, Network, Operator, Record, State, Tree, Value
 from reflexc.learn.generalize import Generalization, event_explains
-from reflexc.learn.trees import Row, learn_tree
+from reflexc.learn.trees import Row, learn_counted_tree
 from reflexc.plan.backward import Chain, ChainStep
 from reflexc.plan.policy import Policy
 from reflexc.spec.model import LOW, Spec
@@ -37,31 +37,22 @@ class Knowledge:
         return self.chain.complete
 
 
-def _layer_rows(spec: Spec, records: Sequence[Record], step: ChainStep) -> list[Row]:
-    """The tries of low-level actions from the states where the chain pursues this subgoal."""
+def _layer_rows(spec: Spec, records: Sequence[Record], step: ChainStep) -> list[tuple[Row, int]]:
+    """The tries of low-level actions from the states where the chain pursues this subgoal: each
+    distinct one with how many times it was made, in the order each first occurs."""
     names = spec.sensor_names
     k = names.index(step.literal.sensor)
     low = {a.name for a in spec.actions if a.level == LOW}
-    # A movement's row follows from its states and action alone: each distinct one is judged once.
-    judged: dict[tuple[State, str, State], Row | None] = {}
-    rows = []
-    for r in records:
-        key = (r.before, r.action, r.after)
-        if key in judged:
-            row = judged[key]
-        else:
-            row = None
-            if (
-                r.action in low
-                and not step.literal.holds(r.before[k])
-                and step.condition.holds(names, r.before)
-            ):
-                success = step.literal.holds(r.after[k]) and event_explains(spec, r) is None
-                row = Row(r.before, r.action, success)
-            judged[key] = row
-        if row is not None:
-            rows.append(row)
-    return rows
+    # A try's row follows from its states and action alone: each distinct movement is judged once.
+    moves = Counter((r.before, r.action, r.after) for r in records if r.action in low)
+    rows: dict[Row, int] = {}
+    for (before, action, after), n in moves.items():
+        if step.literal.holds(before[k]) or not step.condition.holds(names, before):
+            continue
+        success = step.literal.holds(after[k]) and event_explains(spec, Record(before, action, after)) is None
+        row = Row(before, action, success)
+        rows[row] = rows.get(row, 0) + n
+    return list(rows.items())
 
 
 def _tree_for(spec: Spec, records: Sequence[Record], step: ChainStep) -> tuple[Tree, str]:
@@ -73,13 +64,15 @@ def _tree_for(spec: Spec, records: Sequence[Record], step: ChainStep) -> tuple[T
     min_samples = spec.settings.tree_min_samples
     features = [(i, s.name) for i, s in enumerate(spec.sensors)]
     rows = _layer_rows(spec, records, step)
+    tries = sum(n for _, n in rows)
     default = step.operator.actions[0] if step.operator.actions else None
-    successes = sum(r.success for r in rows)
+    successes = sum(n for r, n in rows if r.success)
     if successes < min_samples:
-        root = Leaf("1", default, len(rows), sum(r.success for r in rows if r.action == default))
+        made = sum(n for r, n in rows if r.success and r.action == default)
+        root = Leaf("1", default, tries, made)
         note = f"only {successes} successes in the layer's context; the layer issues {default}"
-        return Tree(str(step.literal), root, len(rows), 0.0), note
-    tree = learn_tree(
+        return Tree(str(step.literal), root, tries, 0.0), note
+    tree = learn_counted_tree(
         str(step.literal),
         features,
         rows,
@@ -89,7 +82,7 @@ def _tree_for(spec: Spec, records: Sequence[Record], step: ChainStep) -> tuple[T
         spec.settings.tree_min_gain,
         spec.settings.tree_prior_tries,
     )
-    return tree, f"learned from {len(rows)} tries in the layer's context"
+    return tree, f"learned from {tries} tries in the layer's context"
 
 
 def outcome_table(spec: Spec, records: Sequence[Record]) -> dict[str, list[Value]]:
