@@ -63,6 +63,11 @@ def _no_constant(name: str) -> NoReturn:
     raise ValueError(f"{name} is not a JSON number; a reading must be finite")
 
 
+# json.loads builds a decoder per call; a line (past the tests json.loads makes on its text: a
+# byte order mark is refused) is decoded by this one.
+_DECODER = json.JSONDecoder(parse_constant=_no_constant)
+
+
 class _LongInteger:
     """A JSON integer too long for any reading or count (int() refuses past 4300 digits); an
     unknown key may hold one, a reading or count may not."""
@@ -222,8 +227,8 @@ def _parse_line(
     states: dict[State, State],
 ) -> tuple[RawTransition | None, Record] | None:
     try:
-        if _LONG_DIGITS.search(text) is None:
-            obj = json.loads(text, parse_constant=_no_constant)
+        if text[0] != "\ufeff" and _LONG_DIGITS.search(text) is None:
+            obj = _DECODER.decode(text)  # json.loads(text, parse_constant=_no_constant), built once
         else:
             obj = json.loads(text, parse_constant=_no_constant, parse_int=_bounded_int)
     except json.JSONDecodeError as exc:
