@@ -61,40 +61,44 @@ _Node = Union[_Leaf, _Split]
 
 
 def _grow(
-    rows: Sequence[tuple[ModelState, Value]], used: frozenset[int], min_rows: int, min_gain: float
+    rows: Sequence[tuple[tuple[ModelState, Value], int]], used: frozenset[int], min_rows: int, min_gain: float
 ) -> _Node:
-    """ID3 over (state, value after): multiway splits by information gain; a value seen in
-    fewer than `min_rows` rows has no branch of its own (it takes the node's own counts)."""
-    counts: Counter[Value] = Counter(after for _, after in rows)
-    support = tuple(frozenset(column) for column in zip(*(state for state, _ in rows)))
+    """ID3 over (state, value after), each distinct row once with how many times it occurs (in
+    the order each first occurs): multiway splits by information gain; a value seen in fewer
+    than `min_rows` rows has no branch of its own (it takes the node's own counts)."""
+    counts: Counter[Value] = Counter()
+    for (_, after), n in rows:
+        counts[after] += n
+    size = sum(n for _, n in rows)
+    support = tuple(frozenset(column) for column in zip(*(state for (state, _), _ in rows)))
     leaf = _Leaf(tuple(sorted(counts.items(), key=lambda kv: str(kv[0]))), support)
-    if len(counts) < 2 or len(rows) < 2 * min_rows:
+    if len(counts) < 2 or size < 2 * min_rows:
         return leaf
     base = entropy(counts)
     best: tuple[float, int] | None = None
-    width = len(rows[0][0])
+    width = len(rows[0][0][0])
     for position in range(width):
         if position in used:
             continue
         groups: dict[Value, Counter[Value]] = {}
-        for state, after in rows:
-            groups.setdefault(state[position], Counter())[after] += 1
+        for (state, after), n in rows:
+            groups.setdefault(state[position], Counter())[after] += n
         if len(groups) < 2:
             continue
-        remainder = sum(sum(c.values()) / len(rows) * entropy(c) for c in groups.values())
+        remainder = sum(sum(c.values()) / size * entropy(c) for c in groups.values())
         gain = base - remainder
         if gain >= min_gain and (best is None or gain > best[0] + 1e-12):
             best = (gain, position)
     if best is None:
         return leaf
     position = best[1]
-    parts: dict[Value, list[tuple[ModelState, Value]]] = {}
+    parts: dict[Value, list[tuple[tuple[ModelState, Value], int]]] = {}
     for row in rows:
-        parts.setdefault(row[0][position], []).append(row)
+        parts.setdefault(row[0][0][position], []).append(row)
     branches = {
         value: _grow(part, used | {position}, min_rows, min_gain)
         for value, part in sorted(parts.items(), key=lambda kv: str(kv[0]))
-        if len(part) >= min_rows
+        if sum(n for _, n in part) >= min_rows
     }
     if not branches:
         return leaf
@@ -318,7 +322,10 @@ def learn_model(spec: Spec, records: Sequence[Record], history: bool = False) ->
             # The label is the change, not the value after: "unchanged" generalizes across the
             # values before (a sensor the action never moves is one leaf, whatever its value).
             data = [(s, UNCHANGED if r.after[p] == r.before[p] else r.after[p]) for s, r in zip(states, rows)]
-            trees[(action, i)] = _grow(data, frozenset(), min_rows, settings.tree_min_gain)
+            # Equal rows split and count alike: the tree grows over the distinct ones, counted.
+            trees[(action, i)] = _grow(
+                list(Counter(data).items()), frozenset(), min_rows, settings.tree_min_gain
+            )
     tries = {a: len(rs) for a, rs in sorted(by_action.items())}
     seen: dict[tuple[ModelState, str], dict[ModelState, int]] = {}
     for r in records:
