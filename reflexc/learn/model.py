@@ -19,7 +19,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Union
 
-from reflexc.ir import ANY, EQ, UNCHANGED, Pattern, Record, Value
+from reflexc.ir import ANY, EQ, UNCHANGED, Pattern, Record, State, Value
 from reflexc.learn.trees import entropy
 from reflexc.spec.model import HIGH, Given, KnownTransition, Spec
 
@@ -307,9 +307,12 @@ def learn_model(spec: Spec, records: Sequence[Record], history: bool = False) ->
     the history sensors are modelled too (verify runs the whole network, whose trees may test them)."""
     positions = tuple(i for i, s in enumerate(spec.sensors) if history or not s.history)
     domains = tuple(spec.sensors[i].domain for i in positions)
-    by_action: dict[str, list[Record]] = {}
-    for r in records:
-        by_action.setdefault(r.action, []).append(r)
+    # Each distinct movement once, with how many times it was made, in the order each first
+    # occurs: every count below is the records' and every tie is met in their order.
+    moves = Counter((r.before, r.action, r.after) for r in records)
+    by_action: dict[str, list[tuple[State, State, int]]] = {}
+    for (before, action, after), n in moves.items():
+        by_action.setdefault(action, []).append((before, after, n))
     settings = spec.settings
     min_rows = max(1, settings.model_min_rows)
     trees: dict[tuple[str, int], _Node] = {}
@@ -317,20 +320,21 @@ def learn_model(spec: Spec, records: Sequence[Record], history: bool = False) ->
         rows = by_action.get(action, [])
         if not rows:
             continue
-        states = [tuple(r.before[p] for p in positions) for r in rows]
+        states = [tuple(before[p] for p in positions) for before, _, _ in rows]
         for i, p in enumerate(positions):
             # The label is the change, not the value after: "unchanged" generalizes across the
             # values before (a sensor the action never moves is one leaf, whatever its value).
-            data = [(s, UNCHANGED if r.after[p] == r.before[p] else r.after[p]) for s, r in zip(states, rows)]
             # Equal rows split and count alike: the tree grows over the distinct ones, counted.
-            trees[(action, i)] = _grow(
-                list(Counter(data).items()), frozenset(), min_rows, settings.tree_min_gain
-            )
-    tries = {a: len(rs) for a, rs in sorted(by_action.items())}
+            data: dict[tuple[ModelState, Value], int] = {}
+            for s, (before, after, n) in zip(states, rows):
+                row = (s, UNCHANGED if after[p] == before[p] else after[p])
+                data[row] = data.get(row, 0) + n
+            trees[(action, i)] = _grow(list(data.items()), frozenset(), min_rows, settings.tree_min_gain)
+    tries = {a: sum(n for _, _, n in rs) for a, rs in sorted(by_action.items())}
     seen: dict[tuple[ModelState, str], dict[ModelState, int]] = {}
-    for r in records:
-        key = (tuple(r.before[p] for p in positions), r.action)
-        after = tuple(r.after[p] for p in positions)
+    for (before, action, after), n in moves.items():
+        key = (tuple(before[p] for p in positions), action)
+        end = tuple(after[p] for p in positions)
         outcomes = seen.setdefault(key, {})
-        outcomes[after] = outcomes.get(after, 0) + 1
+        outcomes[end] = outcomes.get(end, 0) + n
     return OutcomeModel(spec, positions, domains, trees, tries, seen)
