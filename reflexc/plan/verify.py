@@ -266,9 +266,12 @@ def check_model(
     # take after that action most often (the model leaves history sensors out).
     history = [i for i, sensor in enumerate(network.sensors) if sensor.history]
     after_history: dict[str, tuple[Value, ...]] = {}
+    by_action: dict[str, Counter[tuple[Value, ...]]] = {}
+    for (action, end), n in Counter((r.action, r.after) for r in records).items():
+        by_action.setdefault(action, Counter())[tuple(end[i] for i in history)] += n
     for action in network.actions:
-        seen = [tuple(r.after[i] for i in history) for r in records if r.action == action]
-        common = min(Counter(seen).items(), key=lambda kv: (-kv[1], str(kv[0])))[0] if seen else None
+        seen = by_action.get(action)
+        common = min(seen.items(), key=lambda kv: (-kv[1], str(kv[0])))[0] if seen else None
         after_history[action] = common if common is not None else tuple(domains[i][0] for i in history)
 
     def full(action: str, after: tuple[Value, ...]) -> State:
