@@ -33,7 +33,6 @@ import os
 import platform
 import random
 import resource
-import subprocess
 import sys
 import tempfile
 import time
@@ -43,11 +42,12 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import compile_speed as cs  # noqa: E402  (the compile measure of bench/compile_speed.py)
 import decide_latency as dl  # noqa: E402  (the floor and the timing loop of bench/decide_latency.py)
 
 from reflexc.emit import emit_python  # noqa: E402
 from reflexc.ir import EQ, IN, NE, Leaf, Literal, Network, Node, SensorIR, Split  # noqa: E402
-from reflexc.logs.jsonl import Quantizer, RawTransition  # noqa: E402
+from reflexc.logs.jsonl import Quantizer, RawTransition, header  # noqa: E402
 from reflexc.pipeline import compile_records  # noqa: E402
 from reflexc.robots.collect import collect  # noqa: E402
 from reflexc.robots.executors import cpu_count, make_executor  # noqa: E402
@@ -254,61 +254,28 @@ def collection_rows(spec: Spec, quick: bool) -> list[Row]:
 
 
 def compile_rows(spec: Spec, raw: Sequence[RawTransition], sizes: Sequence[int]) -> list[Row]:
-    """Compile time and peak memory on the log repeated to each size, each in a fresh process."""
+    """Compile time and peak memory on the log repeated to each size, each in a fresh process
+    (bench/compile_speed.py's measure)."""
     out: list[Row] = []
     previous: tuple[int, float] | None = None
+    lines = cs.repeated_lines(raw, header(spec), max(sizes))
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "log.jsonl"
-        from reflexc.logs.jsonl import header, transition_line
-
-        lines = [json.dumps(header(spec))]
-        episodes = max(t.episode for t in raw) + 1
-        for k in range(max(sizes) // len(raw) + 1):
-            for t in raw:
-                lines.append(
-                    transition_line(
-                        RawTransition(
-                            t.episode + k * episodes, t.step, t.before, t.action, t.after, t.ticks, t.solved
-                        )
-                    )
-                )
         for size in sizes:
             log.write_text("\n".join(lines[: size + 1]) + "\n", encoding="utf-8")
-            code = (
-                "import resource, sys, time\n"
-                "from reflexc.pipeline import compile_logs\n"
-                "from reflexc.spec import load_spec\n"
-                "spec = load_spec(sys.argv[1])\n"
-                "t = time.perf_counter()\n"
-                "c = compile_logs(spec, [sys.argv[2]])\n"
-                "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,"
-                " ' '.join(f'{s.name}={s.seconds:.3f}' for s in c.stages))\n"
-            )
-            env = dict(os.environ, PYTHONPATH=str(ROOT))
-            done = subprocess.run(
-                [sys.executable, "-c", code, str(ROOT / "specs/rover.rfx"), str(log)],
-                capture_output=True,
-                text=True,
-                check=True,
-                env=env,
-            )
-            seconds, mb, stages = done.stdout.split(" ", 2)
-            growth = (
-                ""
-                if previous is None
-                else f"{math.log(float(seconds) / previous[1]) / math.log(size / previous[0]):.2f}"
-            )
-            previous = (size, float(seconds))
+            seconds, mb, stages = cs.measure(ROOT, ROOT / "specs/rover.rfx", log)
+            growth = cs.growth(previous, size, seconds)
+            previous = (size, seconds)
             out.append(
                 _row(
-                    f"compile {size} transitions (s; peak MB {float(mb):.0f}; growth {growth or '-'})",
-                    float(seconds),
+                    f"compile {size} transitions (s; peak MB {mb:.0f}; growth {growth})",
+                    seconds,
                     "s",
                     "target 4 s at 100k",
                     4.0,
                     None,
                 )
-                | {"peak_mb": round(float(mb)), "stages": stages.strip(), "growth": growth}
+                | {"peak_mb": round(mb), "stages": stages, "growth": "" if growth == "-" else growth}
             )
     return out
 
