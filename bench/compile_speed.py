@@ -4,13 +4,14 @@
     .venv/bin/python bench/compile_speed.py --against ../main        # and another checkout, side by side
     .venv/bin/python bench/compile_speed.py --log runs/rover.jsonl --sizes 100000
 
-Writes the rover's 3000 random transitions (seed 1) repeated to each size (episodes renumbered),
-or the first N transitions of `--log`, and times `compile_logs` on it (what `reflexc compile`
-runs, outputs aside) in a fresh process each: seconds, peak resident memory (ru_maxrss) and
-the stages' seconds. With `--against`, the other checkout compiles the same log in turns with
-this one, `--repeat` times each, and the ratios are this checkout's over the other's. The
-growth exponent between sizes is log(t2/t1) / log(n2/n1): 1.0 is linear. bench/all.py's
-compile rows are the first size list without `--against`.
+Writes the rover's 3000 random transitions (seed 1) repeated to each size (episodes
+renumbered), or the first N transitions of `--log`, and times `compile_logs` on it (what
+`reflexc compile` runs, outputs aside) in a fresh process each: seconds, that process's peak
+resident memory (VmHWM) and the stages' seconds. With `--against`, the other checkout compiles
+the same log in turns with this one, `--repeat` times each (the fastest run is kept), and the
+ratios are this checkout's over the other's. The growth exponent between sizes is
+log(t2/t1) / log(n2/n1): 1.0 is linear. bench/all.py's compile rows are the default sizes
+without `--against`.
 """
 
 from __future__ import annotations
@@ -30,7 +31,9 @@ from reflexc.robots.collect import collect
 from reflexc.spec import load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
-# Run in a fresh process from a checkout: one compile, its wall time, peak MB and stages.
+# Run in a fresh process from a checkout: one compile, its wall time, peak MB and stages. The
+# peak is the process's own (VmHWM: a new address space starts at zero); ru_maxrss is not: it
+# survives exec, so a child of a large parent reports the parent's size. Without /proc, ru_maxrss.
 CODE = (
     "import resource, sys, time\n"
     "from reflexc.pipeline import compile_logs\n"
@@ -38,8 +41,13 @@ CODE = (
     "spec = load_spec(sys.argv[1])\n"
     "t = time.perf_counter()\n"
     "c = compile_logs(spec, [sys.argv[2]])\n"
-    "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,"
-    " ' '.join(f'{s.name}={s.seconds:.3f}' for s in c.stages))\n"
+    "seconds = time.perf_counter() - t\n"
+    "try:\n"
+    "    with open('/proc/self/status') as f:\n"
+    "        mb = next(int(l.split()[1]) for l in f if l.startswith('VmHWM:')) / 1024\n"
+    "except OSError:\n"
+    "    mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024\n"
+    "print(seconds, mb, ' '.join(f'{s.name}={s.seconds:.3f}' for s in c.stages))\n"
 )
 
 
@@ -51,6 +59,7 @@ def measure(checkout: Path, spec: Path, log: Path) -> tuple[float, float, str]:
         text=True,
         check=True,
         env=dict(os.environ, PYTHONPATH=str(checkout)),
+        cwd=checkout,  # `python -c` puts the working folder first on sys.path
     )
     seconds, mb, stages = done.stdout.split(" ", 2)
     return float(seconds), float(mb), stages.strip()
