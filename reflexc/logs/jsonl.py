@@ -198,6 +198,11 @@ def _read(
                 break
             lineno += 1
             stats.lines += 1
+            parsed = _parse_plain(raw, lineno, actions, quantizer, keep_raw, states)
+            if parsed is not None:
+                stats.transitions += 1
+                yield parsed
+                continue
             where = Position(str(p), lineno, 1)
             try:
                 text = _decode(raw, where)
@@ -213,6 +218,56 @@ def _read(
                 continue
             stats.transitions += 1
             yield parsed
+
+
+def _parse_plain(
+    raw: bytes,
+    lineno: int,
+    actions: set[str],
+    quantizer: Quantizer,
+    keep_raw: bool,
+    states: dict[State, State],
+) -> tuple[RawTransition | None, Record] | None:
+    """_parse_line of a transition line that passes every check, without a word of its errors;
+    None for any other line (a header, a blank or a bad line), which _parse_line then reads.
+
+    Most lines of a log are such lines: each test here is one _parse_line makes, and a line
+    passing them all gives the same transition and record as _parse_line does.
+    """
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return None
+    if text[:1] != "{" or _LONG_DIGITS.search(text) is not None:
+        return None
+    try:
+        obj = _DECODER.decode(text)
+    except (ValueError, RecursionError):
+        return None
+    if type(obj) is not dict or "reflexc_log" in obj:
+        return None
+    episode, step, action, ticks = obj.get("episode"), obj.get("step"), obj.get("action"), obj.get("ticks")
+    solved = obj.get("solved", False)
+    if type(episode) is not int or not 0 <= episode < _COUNT_LIMIT:
+        return None
+    if type(step) is not int or not 0 <= step < _COUNT_LIMIT:
+        return None
+    if type(action) is not str or action not in actions or type(solved) is not bool:
+        return None
+    if ticks is not None and (type(ticks) is not int or not 0 <= ticks < _COUNT_LIMIT):
+        return None
+    start = quantizer.fast(obj.get("before"), finite=True)
+    end = quantizer.fast(obj.get("after"), finite=True)
+    if start is None or end is None:
+        return None
+    transition = (
+        RawTransition(episode, step, obj["before"], action, obj["after"], ticks, solved, lineno)
+        if keep_raw
+        else None
+    )
+    start = states.setdefault(start, start)
+    end = states.setdefault(end, end)
+    return transition, Record(start, action, end, episode, step, lineno)
 
 
 def _parse_line(
