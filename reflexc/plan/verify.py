@@ -26,6 +26,7 @@ opposite or self-defeating subgoals, which the report used to be alone to mentio
 from __future__ import annotations
 
 import itertools
+import operator
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -240,9 +241,14 @@ def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[S
     index = {s: i for i, s in enumerate(states)}
     to_goal = [sum(p for after, p in moves[s] if p >= MIN_EDGE and after in goal) for s in states]
     edges = [[(index[after], p) for after, p in moves[s] if p >= MIN_EDGE and after in index] for s in states]
+    # Each state's successors and their chances apart: the sums below take the same products in
+    # the same order as sum(p * chance[j] for j, p in out), without a generator per state.
+    targets = [[j for j, _ in out] for out in edges]
+    weights = [[p for _, p in out] for out in edges]
     chance = [0.0] * len(states)
     for _ in range(HORIZON):
-        new = [g + sum(p * chance[j] for j, p in out) for g, out in zip(to_goal, edges)]
+        get = chance.__getitem__
+        new = [g + sum(map(operator.mul, ps, map(get, js))) for g, js, ps in zip(to_goal, targets, weights)]
         delta = max((a - b for a, b in zip(new, chance)), default=0.0)
         chance = new
         if delta < 1e-6:
@@ -274,11 +280,16 @@ def check_model(
         common = min(seen.items(), key=lambda kv: (-kv[1], str(kv[0])))[0] if seen else None
         after_history[action] = common if common is not None else tuple(domains[i][0] for i in history)
 
+    made: dict[tuple[str, tuple[Value, ...]], State] = {}  # the outcomes repeat from state to state
+
     def full(action: str, after: tuple[Value, ...]) -> State:
-        out = list(after)
-        for i, value in zip(history, after_history[action]):
-            out.insert(i, value)
-        return tuple(out)
+        state = made.get((action, after))
+        if state is None:
+            out = list(after)
+            for i, value in zip(history, after_history[action]):
+                out.insert(i, value)
+            state = made[(action, after)] = tuple(out)
+        return state
 
     executor = Executor(network)
     graph: nx.DiGraph = nx.DiGraph()
