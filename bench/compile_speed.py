@@ -4,7 +4,7 @@
     .venv/bin/python bench/compile_speed.py --against ../main        # and another checkout, side by side
     .venv/bin/python bench/compile_speed.py --log runs/rover.jsonl --sizes 100000
 
-Writes the rover's 3000 random transitions (seed 1) repeated to each size (episodes
+Writes the rover's 3000 random transitions (`--seed`, 1) repeated to each size (episodes
 renumbered), or the first N transitions of `--log`, and times `compile_logs` on it (what
 `reflexc compile` runs, outputs aside) in a fresh process each: seconds, that process's peak
 resident memory (VmHWM) and the stages' seconds. With `--against`, the other checkout compiles
@@ -95,6 +95,7 @@ def main() -> int:
     ap.add_argument(
         "--log", type=Path, help="cut this log to each size instead of repeating 3000 transitions"
     )
+    ap.add_argument("--seed", type=int, default=1, help="the seed of the 3000 transitions repeated")
     ap.add_argument("--against", type=Path, help="another checkout, measured in turns with this one")
     ap.add_argument("--repeat", type=int, default=1, help="runs per size and checkout (the best is kept)")
     ap.add_argument("--tmp", type=Path, default=Path(os.environ.get("TMPDIR", "/tmp")))
@@ -103,7 +104,7 @@ def main() -> int:
         lines = args.log.read_text(encoding="utf-8").splitlines()
     else:
         spec = load_spec(args.spec)
-        lines = repeated_lines(list(collect(spec, 3000, 1)), header(spec), max(args.sizes))
+        lines = repeated_lines(list(collect(spec, 3000, args.seed)), header(spec), max(args.sizes))
     checkouts = [("this", ROOT)] + ([] if args.against is None else [("other", args.against)])
     log = args.tmp / f"compile_speed_{os.getpid()}.jsonl"
     previous: dict[str, tuple[int, float] | None] = {name: None for name, _ in checkouts}
