@@ -8,6 +8,7 @@ line. `bench/fuzz_logs.py` runs the same mutations many more times and counts th
 
 from __future__ import annotations
 
+import functools
 import gzip
 import json
 import math
@@ -21,7 +22,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from reflexc.errors import LogError
-from reflexc.logs.jsonl import ReadStats, header, load_records, read_log
+from reflexc.logs.jsonl import ReadStats, header, load_records, quantize_transition, read_log
 from reflexc.spec.model import Spec
 from tests.toy import toy_spec
 
@@ -139,9 +140,11 @@ def _put(obj: Any, path: tuple[Any, ...], value: Any) -> Any:
     return copy
 
 
-def mutate(rng: random.Random, objs: list[dict[str, Any]]) -> list[bytes]:
-    """The log's lines as bytes, one to three of them mutated."""
-    lines = [json.dumps(o).encode() for o in objs]
+def mutate(rng: random.Random, objs: list[dict[str, Any]], compact: bool = False) -> list[bytes]:
+    """The log's lines as bytes, one to three of them mutated; `compact`: written without spaces,
+    as transition_line writes them."""
+    dumps = functools.partial(json.dumps, separators=(",", ":")) if compact else json.dumps
+    lines = [dumps(o).encode() for o in objs]
     for _ in range(rng.randint(1, 3)):
         i = rng.randrange(len(lines))
         kind = rng.choice(["value", "value", "drop", "extra", "bytes", "bytes"])
@@ -162,13 +165,13 @@ def mutate(rng: random.Random, objs: list[dict[str, Any]]) -> list[bytes]:
             continue
         if kind == "drop" and obj:
             obj.pop(rng.choice(sorted(obj)))
-            lines[i] = json.dumps(obj).encode()
+            lines[i] = dumps(obj).encode()
             continue
         if kind == "extra":
             path: tuple[Any, ...] = (rng.choice(["note", "reflexc_log", "x"]),)
         else:
             path = rng.choice(_paths(obj))
-        text = json.dumps(_put(obj, path, SENTINEL))
+        text = dumps(_put(obj, path, SENTINEL))
         lines[i] = text.replace(json.dumps(SENTINEL), rng.choice(HOSTILE)).encode()
     return lines
 
@@ -297,6 +300,27 @@ def test_mutated_logs(rng: random.Random) -> None:
         lines = mutate(rng, base_log(rng))
         write_log(path, lines)
         check_log(path, lines)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.randoms(use_true_random=False))
+def test_mutated_written_logs(rng: random.Random) -> None:
+    """Logs as a robot writes them (compact lines, each movement starting where the last ended),
+    mutated: load_records reads such lines by a shortcut (reflexc.logs.jsonl._parse_written),
+    read_log does not; both agree with the format, and on every record."""
+    import tempfile
+
+    log = base_log(rng)
+    for last, movement in zip(log[1:], log[2:]):
+        movement["before"] = dict(last["after"])
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "fuzz.jsonl"
+        lines = mutate(rng, log, compact=True)
+        write_log(path, lines)
+        if check_log(path, lines) == "read":
+            records, _ = load_records([path], SPEC)
+            sensors = SPEC.sensors_ir()
+            assert records == [quantize_transition(sensors, t) for t in read_log(path, SPEC)]
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -182,6 +182,7 @@ def _read(
         handle = _open_bytes(p)
     except OSError as exc:
         raise LogError(f"cannot open log {p}: {exc.strerror}") from None
+    last: list[Any] = [None, None]  # _parse_written's last readings after: their text and state
     with handle:
         lineno = 0
         while True:
@@ -198,7 +199,9 @@ def _read(
                 break
             lineno += 1
             stats.lines += 1
-            parsed = _parse_plain(raw, lineno, actions, quantizer, keep_raw, states)
+            parsed = None if keep_raw else _parse_written(raw, lineno, actions, quantizer, states, last)
+            if parsed is None:
+                parsed = _parse_plain(raw, lineno, actions, quantizer, keep_raw, states)
             if parsed is not None:
                 stats.transitions += 1
                 yield parsed
@@ -218,6 +221,66 @@ def _read(
                 continue
             stats.transitions += 1
             yield parsed
+
+
+# A transition line as transition_line writes it: its keys in that order, no spaces, counts of
+# at most 19 digits, each readings object without a brace inside, and the action a string
+# without escapes (or control characters, which JSON refuses in a string).
+_WRITTEN = re.compile(
+    r'\{"episode":(0|[1-9][0-9]{0,18}),"step":(0|[1-9][0-9]{0,18}),"before":(\{[^{}]*\}),'
+    r'"action":"([^"\\\x00-\x1f]*)","after":(\{[^{}]*\})(?:,"ticks":(0|[1-9][0-9]{0,18}))?'
+    r'(?:,"solved":(true))?\}[ \t\r\n]*'
+)
+
+
+def _parse_written(
+    raw: bytes,
+    lineno: int,
+    actions: set[str],
+    quantizer: Quantizer,
+    states: dict[State, State],
+    last: list[Any],
+) -> tuple[RawTransition | None, Record] | None:
+    """_parse_plain of a line as transition_line writes it, whose readings before are the text
+    of the last such line's readings after (`last`: that text and its state), as a robot's
+    consecutive movements give them: those are not decoded again. None for any other line.
+
+    The pattern fixes the line's structure; what it leaves open, each readings object, is
+    decoded as the whole line's decoding would decode it: a brace-free text that decodes
+    whole is the object the line holds there. So the record is _parse_plain's.
+    """
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return None
+    match = _WRITTEN.fullmatch(text)
+    if match is None:
+        return None
+    episode_text, step_text, before_text, action, after_text, ticks, _ = match.groups()
+    episode, step = int(episode_text), int(step_text)
+    if episode >= _COUNT_LIMIT or step >= _COUNT_LIMIT or action not in actions:
+        return None
+    if ticks is not None and int(ticks) >= _COUNT_LIMIT:
+        return None
+    start = last[1] if before_text == last[0] else _readings_state(before_text, quantizer)
+    end = _readings_state(after_text, quantizer)
+    if start is None or end is None:
+        return None
+    last[0], last[1] = after_text, end
+    start = states.setdefault(start, start)
+    end = states.setdefault(end, end)
+    return None, Record(start, action, end, episode, step, lineno)
+
+
+def _readings_state(text: str, quantizer: Quantizer) -> State | None:
+    """The state of one readings object's text that _parse_plain would accept, else None."""
+    if _LONG_DIGITS.search(text) is not None:
+        return None
+    try:
+        readings = _DECODER.decode(text)
+    except (ValueError, RecursionError):
+        return None
+    return quantizer.fast(readings, finite=True)
 
 
 def _parse_plain(
