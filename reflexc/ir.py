@@ -239,7 +239,7 @@ class Network:
     escape: Tree | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)  # slots: a log holds many of them
 class Record:
     """One logged movement, quantized: the state before, the action, the state after."""
 

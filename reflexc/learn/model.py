@@ -19,7 +19,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Union
 
-from reflexc.ir import ANY, EQ, UNCHANGED, Pattern, Record, Value
+from reflexc.ir import ANY, EQ, UNCHANGED, Pattern, Record, State, Value
 from reflexc.learn.trees import entropy
 from reflexc.spec.model import HIGH, Given, KnownTransition, Spec
 
@@ -61,40 +61,44 @@ _Node = Union[_Leaf, _Split]
 
 
 def _grow(
-    rows: Sequence[tuple[ModelState, Value]], used: frozenset[int], min_rows: int, min_gain: float
+    rows: Sequence[tuple[tuple[ModelState, Value], int]], used: frozenset[int], min_rows: int, min_gain: float
 ) -> _Node:
-    """ID3 over (state, value after): multiway splits by information gain; a value seen in
-    fewer than `min_rows` rows has no branch of its own (it takes the node's own counts)."""
-    counts: Counter[Value] = Counter(after for _, after in rows)
-    support = tuple(frozenset(column) for column in zip(*(state for state, _ in rows)))
+    """ID3 over (state, value after), each distinct row once with how many times it occurs (in
+    the order each first occurs): multiway splits by information gain; a value seen in fewer
+    than `min_rows` rows has no branch of its own (it takes the node's own counts)."""
+    counts: Counter[Value] = Counter()
+    for (_, after), n in rows:
+        counts[after] += n
+    size = sum(n for _, n in rows)
+    support = tuple(frozenset(column) for column in zip(*(state for (state, _), _ in rows)))
     leaf = _Leaf(tuple(sorted(counts.items(), key=lambda kv: str(kv[0]))), support)
-    if len(counts) < 2 or len(rows) < 2 * min_rows:
+    if len(counts) < 2 or size < 2 * min_rows:
         return leaf
     base = entropy(counts)
     best: tuple[float, int] | None = None
-    width = len(rows[0][0])
+    width = len(rows[0][0][0])
     for position in range(width):
         if position in used:
             continue
         groups: dict[Value, Counter[Value]] = {}
-        for state, after in rows:
-            groups.setdefault(state[position], Counter())[after] += 1
+        for (state, after), n in rows:
+            groups.setdefault(state[position], Counter())[after] += n
         if len(groups) < 2:
             continue
-        remainder = sum(sum(c.values()) / len(rows) * entropy(c) for c in groups.values())
+        remainder = sum(sum(c.values()) / size * entropy(c) for c in groups.values())
         gain = base - remainder
         if gain >= min_gain and (best is None or gain > best[0] + 1e-12):
             best = (gain, position)
     if best is None:
         return leaf
     position = best[1]
-    parts: dict[Value, list[tuple[ModelState, Value]]] = {}
+    parts: dict[Value, list[tuple[tuple[ModelState, Value], int]]] = {}
     for row in rows:
-        parts.setdefault(row[0][position], []).append(row)
+        parts.setdefault(row[0][0][position], []).append(row)
     branches = {
         value: _grow(part, used | {position}, min_rows, min_gain)
         for value, part in sorted(parts.items(), key=lambda kv: str(kv[0]))
-        if len(part) >= min_rows
+        if sum(n for _, n in part) >= min_rows
     }
     if not branches:
         return leaf
@@ -303,9 +307,12 @@ def learn_model(spec: Spec, records: Sequence[Record], history: bool = False) ->
     the history sensors are modelled too (verify runs the whole network, whose trees may test them)."""
     positions = tuple(i for i, s in enumerate(spec.sensors) if history or not s.history)
     domains = tuple(spec.sensors[i].domain for i in positions)
-    by_action: dict[str, list[Record]] = {}
-    for r in records:
-        by_action.setdefault(r.action, []).append(r)
+    # Each distinct movement once, with how many times it was made, in the order each first
+    # occurs: every count below is the records' and every tie is met in their order.
+    moves = Counter((r.before, r.action, r.after) for r in records)
+    by_action: dict[str, list[tuple[State, State, int]]] = {}
+    for (before, action, after), n in moves.items():
+        by_action.setdefault(action, []).append((before, after, n))
     settings = spec.settings
     min_rows = max(1, settings.model_min_rows)
     trees: dict[tuple[str, int], _Node] = {}
@@ -313,17 +320,21 @@ def learn_model(spec: Spec, records: Sequence[Record], history: bool = False) ->
         rows = by_action.get(action, [])
         if not rows:
             continue
-        states = [tuple(r.before[p] for p in positions) for r in rows]
+        states = [tuple(before[p] for p in positions) for before, _, _ in rows]
         for i, p in enumerate(positions):
             # The label is the change, not the value after: "unchanged" generalizes across the
             # values before (a sensor the action never moves is one leaf, whatever its value).
-            data = [(s, UNCHANGED if r.after[p] == r.before[p] else r.after[p]) for s, r in zip(states, rows)]
-            trees[(action, i)] = _grow(data, frozenset(), min_rows, settings.tree_min_gain)
-    tries = {a: len(rs) for a, rs in sorted(by_action.items())}
+            # Equal rows split and count alike: the tree grows over the distinct ones, counted.
+            data: dict[tuple[ModelState, Value], int] = {}
+            for s, (before, after, n) in zip(states, rows):
+                row = (s, UNCHANGED if after[p] == before[p] else after[p])
+                data[row] = data.get(row, 0) + n
+            trees[(action, i)] = _grow(list(data.items()), frozenset(), min_rows, settings.tree_min_gain)
+    tries = {a: sum(n for _, _, n in rs) for a, rs in sorted(by_action.items())}
     seen: dict[tuple[ModelState, str], dict[ModelState, int]] = {}
-    for r in records:
-        key = (tuple(r.before[p] for p in positions), r.action)
-        after = tuple(r.after[p] for p in positions)
+    for (before, action, after), n in moves.items():
+        key = (tuple(before[p] for p in positions), action)
+        end = tuple(after[p] for p in positions)
         outcomes = seen.setdefault(key, {})
-        outcomes[after] = outcomes.get(after, 0) + 1
+        outcomes[end] = outcomes.get(end, 0) + n
     return OutcomeModel(spec, positions, domains, trees, tries, seen)

@@ -6,6 +6,7 @@ import gzip
 import json
 import math
 import os
+import re
 import zlib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -53,10 +54,18 @@ _COUNT_LIMIT = 2**63
 _JSON_SPACE = " \t\r\n"  # what JSON counts as whitespace; a line of only these is blank
 # JSON numbers this long are no reading; int() of a longer digit string is refused anyway.
 _MAX_DIGITS = 400
+# A line without a run of this many digits holds no integer _bounded_int would change: it is
+# decoded without the parse_int hook (the same objects, without a call per integer).
+_LONG_DIGITS = re.compile(f"[0-9]{{{_MAX_DIGITS}}}")
 
 
 def _no_constant(name: str) -> NoReturn:
     raise ValueError(f"{name} is not a JSON number; a reading must be finite")
+
+
+# json.loads builds a decoder per call; a line (past the tests json.loads makes on its text: a
+# byte order mark is refused) is decoded by this one.
+_DECODER = json.JSONDecoder(parse_constant=_no_constant)
 
 
 class _LongInteger:
@@ -148,14 +157,22 @@ def read_log(
 
     With skip_bad_lines, a bad line is counted in `stats.skipped` (with its reason) instead.
     """
-    for transition, _ in _read(path, spec, skip_bad_lines, stats):
+    for transition, _ in _read(path, spec, skip_bad_lines, stats, True, {}):
+        assert transition is not None
         yield transition
 
 
 def _read(
-    path: str | os.PathLike[str], spec: Spec, skip_bad_lines: bool, stats: ReadStats | None
-) -> Iterator[tuple[RawTransition, Record]]:
-    """read_log's transitions, each with its record: read, checked and quantized in one pass."""
+    path: str | os.PathLike[str],
+    spec: Spec,
+    skip_bad_lines: bool,
+    stats: ReadStats | None,
+    keep_raw: bool,
+    states: dict[State, State],
+) -> Iterator[tuple[RawTransition | None, Record]]:
+    """read_log's transitions (with `keep_raw`; else None), each with its record: read, checked and
+    quantized in one pass. Equal states are one tuple, kept in `states` (a log of many
+    movements visits few states: the records take less memory, and are compared faster)."""
     p = Path(path)
     stats = stats if stats is not None else ReadStats()
     sensors = spec.sensors_ir()
@@ -165,6 +182,7 @@ def _read(
         handle = _open_bytes(p)
     except OSError as exc:
         raise LogError(f"cannot open log {p}: {exc.strerror}") from None
+    last: list[Any] = [None, None]  # _parse_written's last readings after: their text and state
     with handle:
         lineno = 0
         while True:
@@ -181,12 +199,19 @@ def _read(
                 break
             lineno += 1
             stats.lines += 1
+            parsed = None if keep_raw else _parse_written(raw, lineno, actions, quantizer, states, last)
+            if parsed is None:
+                parsed = _parse_plain(raw, lineno, actions, quantizer, keep_raw, states)
+            if parsed is not None:
+                stats.transitions += 1
+                yield parsed
+                continue
             where = Position(str(p), lineno, 1)
             try:
                 text = _decode(raw, where)
                 if not text.strip(_JSON_SPACE):
                     continue
-                parsed = _parse_line(text, where, lineno, sensors, actions, spec, quantizer)
+                parsed = _parse_line(text, where, lineno, sensors, actions, spec, quantizer, keep_raw, states)
             except LogError as exc:
                 if not skip_bad_lines:
                     raise
@@ -198,6 +223,116 @@ def _read(
             yield parsed
 
 
+# A transition line as transition_line writes it: its keys in that order, no spaces, counts of
+# at most 19 digits, each readings object without a brace inside, and the action a string
+# without escapes (or control characters, which JSON refuses in a string).
+_WRITTEN = re.compile(
+    r'\{"episode":(0|[1-9][0-9]{0,18}),"step":(0|[1-9][0-9]{0,18}),"before":(\{[^{}]*\}),'
+    r'"action":"([^"\\\x00-\x1f]*)","after":(\{[^{}]*\})(?:,"ticks":(0|[1-9][0-9]{0,18}))?'
+    r'(?:,"solved":(true))?\}[ \t\r\n]*'
+)
+
+
+def _parse_written(
+    raw: bytes,
+    lineno: int,
+    actions: set[str],
+    quantizer: Quantizer,
+    states: dict[State, State],
+    last: list[Any],
+) -> tuple[RawTransition | None, Record] | None:
+    """_parse_plain of a line as transition_line writes it, whose readings before are the text
+    of the last such line's readings after (`last`: that text and its state), as a robot's
+    consecutive movements give them: those are not decoded again. None for any other line.
+
+    The pattern fixes the line's structure; what it leaves open, each readings object, is
+    decoded as the whole line's decoding would decode it: a brace-free text that decodes
+    whole is the object the line holds there. So the record is _parse_plain's.
+    """
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return None
+    match = _WRITTEN.fullmatch(text)
+    if match is None:
+        return None
+    episode_text, step_text, before_text, action, after_text, ticks, _ = match.groups()
+    episode, step = int(episode_text), int(step_text)
+    if episode >= _COUNT_LIMIT or step >= _COUNT_LIMIT or action not in actions:
+        return None
+    if ticks is not None and int(ticks) >= _COUNT_LIMIT:
+        return None
+    start = last[1] if before_text == last[0] else _readings_state(before_text, quantizer)
+    end = _readings_state(after_text, quantizer)
+    if start is None or end is None:
+        return None
+    last[0], last[1] = after_text, end
+    start = states.setdefault(start, start)
+    end = states.setdefault(end, end)
+    return None, Record(start, action, end, episode, step, lineno)
+
+
+def _readings_state(text: str, quantizer: Quantizer) -> State | None:
+    """The state of one readings object's text that _parse_plain would accept, else None."""
+    if _LONG_DIGITS.search(text) is not None:
+        return None
+    try:
+        readings = _DECODER.decode(text)
+    except (ValueError, RecursionError):
+        return None
+    return quantizer.fast(readings, finite=True)
+
+
+def _parse_plain(
+    raw: bytes,
+    lineno: int,
+    actions: set[str],
+    quantizer: Quantizer,
+    keep_raw: bool,
+    states: dict[State, State],
+) -> tuple[RawTransition | None, Record] | None:
+    """_parse_line of a transition line that passes every check, without a word of its errors;
+    None for any other line (a header, a blank or a bad line), which _parse_line then reads.
+
+    Most lines of a log are such lines: each test here is one _parse_line makes, and a line
+    passing them all gives the same transition and record as _parse_line does.
+    """
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return None
+    if text[:1] != "{" or _LONG_DIGITS.search(text) is not None:
+        return None
+    try:
+        obj = _DECODER.decode(text)
+    except (ValueError, RecursionError):
+        return None
+    if type(obj) is not dict or "reflexc_log" in obj:
+        return None
+    episode, step, action, ticks = obj.get("episode"), obj.get("step"), obj.get("action"), obj.get("ticks")
+    solved = obj.get("solved", False)
+    if type(episode) is not int or not 0 <= episode < _COUNT_LIMIT:
+        return None
+    if type(step) is not int or not 0 <= step < _COUNT_LIMIT:
+        return None
+    if type(action) is not str or action not in actions or type(solved) is not bool:
+        return None
+    if ticks is not None and (type(ticks) is not int or not 0 <= ticks < _COUNT_LIMIT):
+        return None
+    start = quantizer.fast(obj.get("before"), finite=True)
+    end = quantizer.fast(obj.get("after"), finite=True)
+    if start is None or end is None:
+        return None
+    transition = (
+        RawTransition(episode, step, obj["before"], action, obj["after"], ticks, solved, lineno)
+        if keep_raw
+        else None
+    )
+    start = states.setdefault(start, start)
+    end = states.setdefault(end, end)
+    return transition, Record(start, action, end, episode, step, lineno)
+
+
 def _parse_line(
     text: str,
     where: Position,
@@ -206,9 +341,14 @@ def _parse_line(
     actions: set[str],
     spec: Spec,
     quantizer: Quantizer,
-) -> tuple[RawTransition, Record] | None:
+    keep_raw: bool,
+    states: dict[State, State],
+) -> tuple[RawTransition | None, Record] | None:
     try:
-        obj = json.loads(text, parse_constant=_no_constant, parse_int=_bounded_int)
+        if text[0] != "\ufeff" and _LONG_DIGITS.search(text) is None:
+            obj = _DECODER.decode(text)  # json.loads(text, parse_constant=_no_constant), built once
+        else:
+            obj = json.loads(text, parse_constant=_no_constant, parse_int=_bounded_int)
     except json.JSONDecodeError as exc:
         raise LogError(f"not valid JSON ({exc.msg})", Position(where.file, lineno, exc.colno)) from None
     except ValueError as exc:  # Infinity or NaN
@@ -240,7 +380,11 @@ def _parse_line(
     solved = obj.get("solved", False)
     if not isinstance(solved, bool):
         raise LogError(f"'solved' must be true or false, not {_shown(solved)}", where)
-    transition = RawTransition(episode, step, before, action, after, ticks, solved, lineno)
+    transition = (
+        RawTransition(episode, step, before, action, after, ticks, solved, lineno) if keep_raw else None
+    )
+    start = states.setdefault(start, start)
+    end = states.setdefault(end, end)
     return transition, Record(start, action, end, episode, step, lineno)
 
 
@@ -320,7 +464,10 @@ def load_records(
 ) -> tuple[list[Record], ReadStats]:
     """Read and quantize every transition of the given logs, in order."""
     stats = ReadStats()
-    records = [record for path in paths for _, record in _read(path, spec, skip_bad_lines, stats)]
+    states: dict[State, State] = {}
+    records = [
+        record for path in paths for _, record in _read(path, spec, skip_bad_lines, stats, False, states)
+    ]
     return records, stats
 
 
