@@ -8,6 +8,7 @@ import types
 
 from reflexc.emit import emit_python
 from reflexc.learn.escape import ESCAPE_PATTERN, escape_rows, progress_sensors
+from reflexc.learn.trees import Row
 from reflexc.pipeline import compile_records
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.runtime.cycles import _CycleGuard
@@ -99,12 +100,14 @@ def test_an_escape_never_counts_a_movement_that_changed_a_goal_sensor() -> None:
     records = toy_records(3000, seed=1)
     distance = spec.sensor_names.index("distance")
     assert progress_sensors(spec) == (distance,)
-    rows = escape_rows(spec, records)
-    for r, row in zip(records, rows):
-        if r.before[distance] != r.after[distance]:
-            assert not row.success
-        elif any(a != b for i, (a, b) in enumerate(zip(r.before, r.after)) if not spec.sensors[i].history):
-            assert row.success
+    rows = dict(escape_rows(spec, records))
+    assert sum(rows.values()) == len(records)
+    for r in records:
+        changed = any(
+            a != b for i, (a, b) in enumerate(zip(r.before, r.after)) if not spec.sensors[i].history
+        )
+        escaped = changed and r.before[distance] == r.after[distance]
+        assert Row(r.before, r.action, escaped) in rows
     assert any(row.success for row in rows) and not all(row.success for row in rows)
 
 

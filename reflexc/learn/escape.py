@@ -9,16 +9,17 @@ names): a cycle is a set of states the network keeps circling, so the way out is
 that gets somewhere else, and one that lets go of what the robot has achieved so far only
 starts the same approach again.
 
-The tree is an ordinary layer tree (reflexc.learn.trees.learn_tree) over these tries: ID3 on
+The tree is an ordinary layer tree (reflexc.learn.trees.learn_counted_tree) over these tries: ID3 on
 which action escapes, each leaf the action with the best smoothed escape rate there.
 """
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 
 from reflexc.ir import Record, Tree
-from reflexc.learn.trees import Row, learn_tree
+from reflexc.learn.trees import Row, learn_counted_tree
 from reflexc.spec.model import Spec
 
 ESCAPE_PATTERN = "escape from a limit cycle"
@@ -34,27 +35,30 @@ def progress_sensors(spec: Spec) -> tuple[int, ...]:
     return tuple(i for i, s in enumerate(spec.sensors) if s.name in named)
 
 
-def escape_rows(spec: Spec, records: Sequence[Record]) -> list[Row]:
-    """Every logged movement as a try at escaping: it succeeds when it changed a sensor that is
-    not a history sensor and no sensor of `progress_sensors`."""
+def escape_rows(spec: Spec, records: Sequence[Record]) -> list[tuple[Row, int]]:
+    """Every logged movement as a try at escaping, each distinct one with how many times it was
+    made, in the order each first occurs: it succeeds when it changed a sensor that is not a
+    history sensor and no sensor of `progress_sensors`."""
     kept = progress_sensors(spec)
     moving = [i for i, s in enumerate(spec.sensors) if not s.history and i not in kept]
-    rows = []
-    for r in records:
-        moved = any(r.before[i] != r.after[i] for i in moving)
-        undone = any(r.before[i] != r.after[i] for i in kept)
-        rows.append(Row(r.before, r.action, moved and not undone))
-    return rows
+    moves = Counter((r.before, r.action, r.after) for r in records)
+    rows: dict[Row, int] = {}
+    for (before, action, after), n in moves.items():
+        moved = any(before[i] != after[i] for i in moving)
+        undone = any(before[i] != after[i] for i in kept)
+        row = Row(before, action, moved and not undone)
+        rows[row] = rows.get(row, 0) + n
+    return list(rows.items())
 
 
 def learn_escape(spec: Spec, records: Sequence[Record]) -> Tree | None:
     """The escape tree over `records` (None: no movement escaped, or no records)."""
     rows = escape_rows(spec, records)
-    if not any(r.success for r in rows):
+    if not any(row.success for row, _ in rows):
         return None
     features = [(i, s.name) for i, s in enumerate(spec.sensors) if not s.history]
     settings = spec.settings
-    return learn_tree(
+    return learn_counted_tree(
         ESCAPE_PATTERN,
         features,
         rows,
