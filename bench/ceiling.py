@@ -11,6 +11,12 @@ writes, on the same fresh problems (`reflexc evaluate --seed S`). Printed per se
 each solved, which problems each failed and why, and which failures they share. A problem
 the scripted rover fails too is one where the designer-given path planner (PP) leads into a
 gap the rover cannot drive through; no learned controller that uses PP is likely to solve it.
+
+    .venv/bin/python bench/ceiling.py --scripted-only --seeds 1 2 3 4 5 --problems 200 --jobs 2 \
+        --json docs/data/ceiling_scripted.json
+
+measures the scripted rover alone (no learning; one process per seed), with its mean commands
+and movements per solved problem.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from reflexc.robots.rover import RoverSim
@@ -32,6 +39,59 @@ from reflexc.spec.model import Spec
 
 def failures(episodes: list[Episode]) -> dict[int, str]:
     return {i: e.reason for i, e in enumerate(episodes) if not e.solved}
+
+
+def scripted_row(spec_path: str, seed: int, problems: int, max_commands: int) -> dict[str, object]:
+    """The scripted rover on one seed's evaluation problems: what it failed and why, and its cost."""
+    spec = load_spec(spec_path)
+    settings = dict(spec.simulator.settings) if spec.simulator is not None else {}
+    sim = RoverSim(spec, settings)
+    policy = oracle_policy(spec, sim)
+    episodes = [run_episode(spec, sim, policy, s, max_commands) for s in eval_seeds(seed, problems)]
+    solved = [e for e in episodes if e.solved]
+    n = max(len(solved), 1)
+    return {
+        "seed": seed,
+        "problems": problems,
+        "scripted_failed": {str(k): v for k, v in failures(episodes).items()},
+        "mean_commands": round(sum(e.commands for e in solved) / n, 2),
+        "mean_movements": round(sum(e.movements for e in solved) / n, 2),
+    }
+
+
+def scripted_only(args: argparse.Namespace) -> int:
+    """The scripted rover alone on every seed, one process per seed (`--jobs` at once)."""
+    print(f"{'seed':>4} {'scripted':>9} {'commands':>9} {'movements':>10}  failures (problem: reason)")
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        futures = [
+            pool.submit(scripted_row, args.spec, seed, args.problems, args.max_commands)
+            for seed in args.seeds
+        ]
+        rows = []
+        for future in futures:
+            row = future.result()
+            failed = row["scripted_failed"]
+            assert isinstance(failed, dict)
+            n = args.problems
+            print(
+                f"{row['seed']:>4} {n - len(failed):>5}/{n} {row['mean_commands']:>9} "
+                f"{row['mean_movements']:>10}  {failed}",
+                flush=True,
+            )
+            rows.append(row)
+    if args.json:
+        command = "bench/ceiling.py --scripted-only " + " ".join(
+            [
+                f"--seeds {' '.join(map(str, args.seeds))}",
+                f"--problems {args.problems}",
+                f"--jobs {args.jobs}",
+            ]
+            + ([f"--max-commands {args.max_commands}"] if args.max_commands != MAX_COMMANDS else [])
+            + [f"--json {args.json}"]
+        )
+        data = {"command": f".venv/bin/python {command}", "rows": rows}
+        Path(args.json).write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    return 0
 
 
 def draw(spec: Spec, settings: dict[str, object], which: list[str], output: str, max_commands: int) -> int:
@@ -107,7 +167,13 @@ def main() -> int:
         metavar="CEILING_JSON",
         help="instead, run controllers learned with --transitions on --seeds on the problems both failed there",
     )
+    ap.add_argument(
+        "--scripted-only", action="store_true", help="instead, measure the scripted rover alone (no learning)"
+    )
+    ap.add_argument("--jobs", type=int, default=1, help="--scripted-only: processes, one seed each")
     args = ap.parse_args()
+    if args.scripted_only:
+        return scripted_only(args)
     spec = load_spec(args.spec)
     settings = dict(spec.simulator.settings) if spec.simulator is not None else {}
     if args.draw:
