@@ -4,6 +4,8 @@ The rover's map is a list of `Obstacle` shapes (known obstacles plus the touch m
 Everything here is pure geometry on that list: it knows nothing of pymunk or of sensors, so the
 simulator's `target_reachable` reading and PP's choice of subgoal use the very same clearance
 test (`segment_clear`), which is what makes "PP makes target_reachable 0" hold by construction.
+The simulator plans with the clearance the rover needs and falls back to its turning circle
+only where the map leaves no wider way (docs/guides/simulator.md); both are `Planner`s here.
 """
 
 from __future__ import annotations
@@ -152,7 +154,10 @@ def segment_clear(
     The segment must keep more than `clearance` from each obstacle, except that from a start
     already nearer than that it may move away: it then must come no nearer than it starts.
     Without that exception a rover that has just touched an obstacle (and marked it) could
-    never have a reachable target at all. `slack` loosens both conditions by that much; the
+    never have a reachable target at all. Likewise toward an end nearer than that (a ball or
+    goal beside a touch mark, which may reach past the obstacle it stands for): the segment
+    must come no nearer than it ends. Subgoals always keep more than `clearance`, so only a
+    final target uses this. `slack` loosens these conditions by that much; the
     simulator uses it as hysteresis while the rover drives toward a target it already judged
     reachable, since a real heading misses the exact segment by up to the angle dead band.
     """
@@ -171,6 +176,9 @@ def segment_clear(
             continue
         d_start = obs.point_distance(a)
         if d_start <= clearance and d_seg >= d_start - slack - _AWAY_TOL:
+            continue
+        d_end = obs.point_distance(b)
+        if d_end <= clearance and d_seg >= d_end - slack - _AWAY_TOL:
             continue
         return False
     return True
@@ -304,7 +312,7 @@ def build_graph(
 def _visible_from(
     obstacles: Sequence[Obstacle], nodes: np.ndarray, p: Point, clearance: float, relaxed: bool
 ) -> np.ndarray:
-    """Mask of the nodes a straight move from p reaches (the vectorized `segment_clear`)."""
+    """Mask of the nodes a straight move from p reaches, or that reach p (the vectorized `segment_clear`)."""
     if not len(nodes):
         return np.zeros(0, dtype=bool)
     if not obstacles:
@@ -332,7 +340,7 @@ class Planner:
     """Plans on one map version; caches its tangent graph until the map changes."""
 
     obstacles: tuple[Obstacle, ...]
-    clearance: float  # half the rover's diagonal: what a straight move must keep from obstacles
+    clearance: float  # what a straight move must keep from obstacles (docs/guides/simulator.md)
     margin: float  # extra room for graph vertices and potential-field subgoals
     bounds: tuple[float, float, float, float]  # where the rover's centre may go (the field, shrunk)
     arrival: float  # a subgoal nearer than this counts as reached, so PP never picks one
@@ -368,8 +376,9 @@ class Planner:
             least = self.arrival if first_at_least is None else first_at_least
             far = np.hypot(nodes[:, 0] - start[0], nodes[:, 1] - start[1]) >= least
             from_start &= far
-        # Strict at the target: the last leg runs toward it, so "moving away" does not apply.
-        to_target = _visible_from(self.obstacles, nodes, target, self.clearance, relaxed=False)
+        # Relaxed at the target too: a leg toward a target nearer than the clearance to an
+        # obstacle may come as near as the target is (segment_clear's rule for ends).
+        to_target = _visible_from(self.obstacles, nodes, target, self.clearance, relaxed=True)
         g = tg.graph
         s, t = -1, -2
         g.add_node(s)
@@ -450,13 +459,33 @@ class Planner:
                 return q
         return None
 
+    def past(self, p: Point, q: Point) -> Point:
+        """The subgoal that makes a rover driving from p arrive at vertex q: q moved on by the arrival radius.
+
+        The rover counts a subgoal as reached within the arrival radius of it, so aimed at q it
+        stops that far short, where the next leg of the path (planned from q) is often not in
+        sight: it then set subgoals among the vertices around q without end. The point past q
+        is used when it is inside the bounds, free and straight-line reachable; else q.
+        """
+        d = math.dist(p, q)
+        k = self.arrival / d if d > 0 else 0.0
+        beyond = (q[0] + k * (q[0] - p[0]), q[1] + k * (q[1] - p[1]))
+        if (
+            self._inside(beyond)
+            and point_clearance(self.obstacles, beyond) > self.clearance
+            and self.clear(p, beyond)
+        ):
+            return beyond
+        return q
+
     def plan(self, p: Point, target: Point, step: float = 0.3) -> Plan:
         """PP: the final target when it is straight-line reachable, else a reachable subgoal toward it.
 
-        Otherwise the tangent graph gives the path, and the subgoal is the point farthest along it
-        that the rover reaches in a straight line. Near an obstacle (within clearance + margin,
-        where graph edges start badly or, inside the clearance, only by moving away) a
-        potential-field step comes first; it is also the fallback when the graph gives nothing.
+        Otherwise the tangent graph gives the path, and the subgoal is the vertex farthest along it
+        that the rover reaches in a straight line, moved on by the arrival radius (`past`). Near
+        an obstacle (within clearance + margin, where graph edges start badly or, inside the
+        clearance, only by moving away) a potential-field step comes first; it is also the
+        fallback when the graph gives nothing.
         """
         if self.clear(p, target):
             return Plan(target, (p, target), "direct")
@@ -471,7 +500,7 @@ class Planner:
         if path is not None:
             sub = self.farthest_reachable(p, path)
             if sub is not None:
-                return Plan(sub, tuple(path), "tangent")
+                return Plan(sub if sub == path[-1] else self.past(p, sub), tuple(path), "tangent")
         if not near:
             # Graph edges could not leave from here (e.g. every visible vertex is too close to
             # count as a subgoal): a potential-field step gets the rover somewhere they can.

@@ -100,7 +100,9 @@ def oracle_policy(spec: Spec, sim: RoverSim) -> Policy:
             seen.clear()
         action = reflex(readings)
         x, y, h = sim.pose
-        key = (round(x, 2), round(y, 2), round(h, 1), action, sim.subgoal)
+        # The heading modulo a full turn: a loop that turns the same way each time comes back
+        # to the same pose with the body's angle a full turn on.
+        key = (round(x, 2), round(y, 2), round(math.remainder(h, 2 * math.pi), 1), action, sim.subgoal)
         seen[key] = seen.get(key, 0) + 1
         if seen[key] > _REPEATS and action in low:
             rng = memory["rng"]

@@ -13,6 +13,7 @@ from reflexc.robots.interface import CHANGED, GOAL, TIME, Movement, Setting
 from reflexc.robots.rover.planner import Obstacle, Plan, Planner, Point
 from reflexc.robots.rover.world import (
     HALF_DIAGONAL,
+    HALF_WIDTH,
     Contact,
     GenerationParams,
     Physics,
@@ -38,7 +39,7 @@ SETTINGS: Mapping[str, tuple[object, str]] = {
     "mark_radius": (0.1, "radius of a touch mark WO writes onto the map, m"),
     "plan_margin": (
         0.05,
-        "room beyond the rover's half-diagonal that planned subgoals keep from map obstacles, m",
+        "room beyond PP's clearance that planned subgoals keep from map obstacles and walls, m",
     ),
     "potential_step": (0.3, "length of a potential-field step near obstacles, m"),
     "reach_hysteresis": (
@@ -142,6 +143,11 @@ def _zero_radius(q: Quantization | None) -> float:
     raise SimulatorError("sensor 'target_distance' needs a quantization whose lowest class is '0'")
 
 
+def _heading_miss(q: Quantization | None) -> float:
+    """How far the heading line may miss a target whose angle reads "0": the spec's dead band."""
+    return q.deadband if q is not None and q.kind == "sign" else 0.0
+
+
 def resolve_settings(spec: Spec, settings: Mapping[str, object] | None) -> dict[str, object]:
     """Defaults, then the spec's `simulator rover` block, then `settings`; unknown names are errors."""
     out: dict[str, object] = {name: default for name, (default, _) in SETTINGS.items()}
@@ -231,6 +237,12 @@ class RoverSim:
         self._quantize = Quantizer(self._sensors).readings  # the stop test runs it every tick
         self._dist_q = spec.sensor("target_distance").quantization
         self.arrival = _zero_radius(self._dist_q)
+        # What a straight move planned by PP keeps from map obstacles: the rover drives with its
+        # heading line up to the angle dead band off the target, so its sides sweep half its
+        # width beyond that; and it turns in place where it stops, which takes the half-diagonal.
+        self.clearance = max(
+            HALF_DIAGONAL, HALF_WIDTH + _heading_miss(spec.sensor("target_angle").quantization)
+        )
         st = self.settings
         self._dt = float(st["dt"])  # type: ignore[arg-type]
         self.fault: str | None = None
@@ -310,6 +322,10 @@ class RoverSim:
         self._pending: list[tuple[Point, Point]] = []  # (touch point, normal) not yet written
         self._mark_shapes: list[Obstacle] = []
         self._planner: Planner | None = None
+        self._tight_planner: Planner | None = None
+        # The target PP could reach only with the tight planner, and the map it did so on: until
+        # either changes, target_reachable judges it with the tight clearance too.
+        self._tight: tuple[Point, int] | None = None
         # Hysteresis of target_reachable: the target last judged reachable by the full test, and
         # the map it was judged on. Any change of target or map needs the full test again.
         self._reach_memo: tuple[Point, int] | None = None
@@ -339,15 +355,30 @@ class RoverSim:
 
     @property
     def planner(self) -> Planner:
+        """PP's planner on the map: the clearance the rover needs, from obstacles and walls alike."""
         if self._planner is None:
+            room = self.clearance + self._margin  # what graph vertices keep from obstacles
             self._planner = Planner(
+                self.map_obstacles,
+                self.clearance,
+                self._margin,
+                rover_bounds(self.problem.field, room - HALF_DIAGONAL),
+                self.arrival,
+            )
+        return self._planner
+
+    @property
+    def tight_planner(self) -> Planner:
+        """PP's fallback where `planner` finds no way: the rover's turning circle, vertices up to it from walls."""
+        if self._tight_planner is None:
+            self._tight_planner = Planner(
                 self.map_obstacles,
                 HALF_DIAGONAL,
                 self._margin,
                 rover_bounds(self.problem.field),
                 self.arrival,
             )
-        return self._planner
+        return self._tight_planner
 
     @property
     def final_target(self) -> Point:
@@ -417,7 +448,8 @@ class RoverSim:
         """The map test of target_reachable, with hysteresis for a target already judged reachable."""
         memo = (target, self._map_version)
         slack = self._hysteresis if self._reach_memo == memo else 0.0
-        clear = self.planner.clear(p, target, slack)
+        planner = self.tight_planner if self._tight == memo else self.planner
+        clear = planner.clear(p, target, slack)
         self._reach_memo = memo if clear else None
         return clear
 
@@ -556,16 +588,26 @@ class RoverSim:
             self.marks.append(MapMark("touch", centre, r, touch=(qx, qy)))
         self._pending.clear()
         self._planner = None
+        self._tight_planner = None
         self._map_version += 1
 
     def _plan_path(self) -> None:
-        """PP: the final target when straight-line reachable on the map, else a reachable subgoal."""
+        """PP: the final target when straight-line reachable on the map, else a reachable subgoal.
+
+        With the clearance the rover needs first; where that leaves no way, with the tight one.
+        """
         x, y, _ = self.pose
         plan = self.planner.plan((x, y), self.final_target, self._pf_step)
+        tight = False
+        if plan.subgoal is None:
+            fallback = self.tight_planner.plan((x, y), self.final_target, self._pf_step)
+            if fallback.subgoal is not None:
+                plan, tight = fallback, True
         self.last_plan = plan
         if plan.subgoal is None:
             return
         self._subgoal = None if plan.method == "direct" else plan.subgoal
+        self._tight = (self.current_target, self._map_version) if tight else None
         self.marks.append(MapMark("subgoal", plan.subgoal, path=plan.path, method=plan.method))
 
     def _pick_ball(self) -> None:
