@@ -24,14 +24,15 @@ from tests.sim_helpers import ROVER_RFX
 SPEC = load_spec(ROVER_RFX)
 
 # The first 16 hex digits of the sha256 of 600 random rover transitions, seed 7, as transition lines
-# joined by newlines: measured before the simulator was made faster. A change in the physics,
-# the sensors or the problems changes them.
+# joined by newlines: measured before the simulator was made faster, and again when PP came to plan
+# with the clearance the rover needs (random collection takes PP too). A change in the physics,
+# the sensors, PP or the problems changes them.
 GOLDEN = {
-    None: "99a97134b3ecaa40",
-    "swap_turns": "4a755ed717efab70",
-    "dead_touch": "27a28694a3d1f1de",
-    "slow_motors": "da9772b328501093",
-    "big_obstacles": "60903f28c902c511",
+    None: "e3757b54c55a885b",
+    "swap_turns": "569ba954bdb11b99",
+    "dead_touch": "0514d34d65c79208",
+    "slow_motors": "817f92c0b0313662",
+    "big_obstacles": "a9a3f8c4d51f1877",
 }
 
 

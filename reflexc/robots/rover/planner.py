@@ -286,9 +286,14 @@ class TangentGraph:
 
 
 def build_graph(
-    obstacles: Sequence[Obstacle], clearance: float, margin: float, bounds: tuple[float, float, float, float]
+    obstacles: Sequence[Obstacle],
+    clearance: float,
+    margin: float,
+    bounds: tuple[float, float, float, float],
+    edge_room: float = 0.0,
 ) -> TangentGraph:
-    """Graph nodes: obstacle vertices inflated by clearance + margin, free and inside bounds; edges: clear sight."""
+    """Graph nodes: obstacle vertices inflated by clearance + margin, free and inside bounds; edges: clear
+    sight that keeps clearance + edge_room from every obstacle."""
     cand = [v for obs in obstacles for v in inflated_vertices(obs, clearance + margin)]
     x0, y0, x1, y1 = bounds
     cand = [v for v in cand if x0 <= v[0] <= x1 and y0 <= v[1] <= y1]
@@ -303,7 +308,7 @@ def build_graph(
         a, b = nodes[ii], nodes[jj]
         ok = np.ones(len(ii), dtype=bool)
         if obstacles:
-            ok = segments_distances(obstacles, a, b).min(axis=1) > clearance + _EDGE_SLACK
+            ok = segments_distances(obstacles, a, b).min(axis=1) > clearance + edge_room + _EDGE_SLACK
         lengths = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
         g.add_weighted_edges_from((int(i), int(j), float(w)) for i, j, w in zip(ii[ok], jj[ok], lengths[ok]))
     return TangentGraph(nodes, g)
@@ -344,12 +349,17 @@ class Planner:
     margin: float  # extra room for graph vertices and potential-field subgoals
     bounds: tuple[float, float, float, float]  # where the rover's centre may go (the field, shrunk)
     arrival: float  # a subgoal nearer than this counts as reached, so PP never picks one
+    # What graph edges keep beyond the clearance: room for a rover that stands off the vertex it
+    # set out from (up to the arrival radius short of it, or aside by its heading miss).
+    edge_room: float = 0.0
     _graph: TangentGraph | None = field(default=None, repr=False)
 
     @property
     def graph(self) -> TangentGraph:
         if self._graph is None:
-            self._graph = build_graph(self.obstacles, self.clearance, self.margin, self.bounds)
+            self._graph = build_graph(
+                self.obstacles, self.clearance, self.margin, self.bounds, self.edge_room
+            )
         return self._graph
 
     def clear(self, a: Point, b: Point, slack: float = 0.0) -> bool:

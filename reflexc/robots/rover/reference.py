@@ -27,7 +27,8 @@ _FRONT_CONTACTS = (1, 2, 3, 8)
 # How far ahead and behind the scripted rover probes the true clearance when it cannot turn, m.
 _PROBE = 0.1
 # A (pose, action, subgoal) the scripted rover has met this often means it is going round in
-# circles; it then takes a random movement (seeded by the problem) to leave the loop.
+# circles; it then takes a random movement (seeded by the problem) to leave the loop. That holds
+# for PP too, which at the same pose plans the same (or, with no way on the map, nothing).
 _REPEATS = 2
 
 
@@ -54,9 +55,9 @@ def oracle_policy(spec: Spec, sim: RoverSim) -> Policy:
     the goal or PP's subgoal), so a turn ends facing that target (or facing away from it),
     never an arbitrary path vertex. The true obstacles therefore serve where the rover cannot
     turn in place: it moves the way (forward or back) that the true map shows more room, and
-    a pose it keeps coming back to ends in a random movement. Unknown obstacles still have to
-    be touched before PP can plan around them, as in the paper; that is what its commands
-    and movements count.
+    a pose it keeps coming back to (to move or to plan again) ends in a random movement.
+    Unknown obstacles still have to be touched before PP can plan around them, as in the
+    paper; that is what its commands and movements count.
 
     Use one policy per `sim`; it notices a new problem by itself (`run_episode` resets `sim`).
     """
@@ -104,7 +105,7 @@ def oracle_policy(spec: Spec, sim: RoverSim) -> Policy:
         # to the same pose with the body's angle a full turn on.
         key = (round(x, 2), round(y, 2), round(math.remainder(h, 2 * math.pi), 1), action, sim.subgoal)
         seen[key] = seen.get(key, 0) + 1
-        if seen[key] > _REPEATS and action in low:
+        if seen[key] > _REPEATS and (action in low or action == "PP"):
             rng = memory["rng"]
             assert isinstance(rng, random.Random)
             return rng.choice(low)

@@ -364,6 +364,7 @@ class RoverSim:
                 self._margin,
                 rover_bounds(self.problem.field, room - HALF_DIAGONAL),
                 self.arrival,
+                edge_room=self._margin / 2,  # as potential-field subgoals keep
             )
         return self._planner
 
