@@ -37,8 +37,9 @@ COMMANDS = {
     "sweep_dropping.json": f"{PY} bench/sweep.py --mode random --generalizer dropping --sizes 3000 10000 \\\n"
     "    --seeds 1 2 3 --problems 40 --json docs/data/sweep_dropping.json",
     "ceiling.json": f"{PY} bench/ceiling.py --transitions 600 --seeds 1 2 3 4 5 --problems 200 \\\n"
-    "    --json docs/data/ceiling.json\n"
-    f"{PY} bench/ceiling.py --draw 3:2 3:90 4:82 5:176 -o docs/img/scripted_failures.png",
+    "    --json docs/data/ceiling.json",
+    "ceiling_learned.json": f"{PY} bench/ceiling.py --transitions 600 --seeds 1 2 3 4 5 --problems 200 \\\n"
+    "    --json docs/data/ceiling_learned.json",
     "adaptation_directed.json": f"{PY} bench/adaptation.py --strategy directed --random-first 400 "
     "--round-size 100 --every 250 \\\n    --transitions 5000 --fault-at 2000 --seed 1 --problems 40 --jobs 2 \\\n"
     "    --json docs/data/adaptation_directed.json --plot docs/img/adaptation_directed.svg",
@@ -56,6 +57,16 @@ COMMANDS = {
     "adaptation.json": f"{PY} bench/adaptation.py --transitions 5000 --fault-at 2000 --seed 1 --problems 40 \\\n"
     "    --jobs 2 --json docs/data/adaptation.json --plot docs/img/adaptation.svg",
 }
+
+# What the traces of the scripted rover's remaining failures showed (bench/ceiling.py --draw), and
+# the command that draws them.
+CEILING_TRACED = (
+    "Traced (drawn below): with the marks the rover wrote, the map leaves it only the 0.41 m "
+    "corridor between a known obstacle and the right wall, narrower than twice the clearance, so PP plans "
+    "there with the half-diagonal (its tight fallback); the rover touches the wall and goes back and forth "
+    "at the corridor's mouth until its commands run out."
+)
+CEILING_DRAW = f"{PY} bench/ceiling.py --draw 1:115 -o docs/img/scripted_failures.png"
 
 # What each simulated fault is (reflexc.robots.rover.FAULTS, as `reflexc learn --help` words it).
 FAULTS = {
@@ -347,19 +358,19 @@ def targets(p: Page) -> None:
     )
 
     # Beat.
-    learned = [1 - len(r["learned_failed"]) / r["problems"] for r in ceiling]
-    scripted = [1 - len(r["scripted_failed"]) / r["problems"] for r in ceiling]
+    learned = [1 - len(r["learned_failed"]) / r["problems"] for r in p.data("ceiling_learned.json")]
+    scripted = [
+        1 - len(r["scripted_failed"]) / r["problems"] for r in p.data("ceiling_scripted.json")["rows"]
+    ]
     total = sum(r["problems"] for r in ceiling)
-    hopeless = sorted({s for s, _ in retry["solved_by_none"]})
     rows.append(
         [
             f"Beat: 100% of {ceiling[0]['problems']} problems with at most {ceiling[0]['transitions']} "
             f"transitions, {len(ceiling)} seeds",
-            f"directed: {pcts(learned)}. The scripted rover that sees every obstacle: {pcts(scripted)}; "
-            f"{len(retry['solved_by_none'])} of the {total} problems defeat it and every learned controller tried",
-            "reached"
-            if min(learned) == 1.0
-            else f"not reached; {seeds_text(hopeless)} hold problems no controller here solves",
+            f"directed: {pcts(learned)}. The scripted rover that sees "
+            f"every obstacle: {pcts(scripted)}; before, {len(retry['solved_by_none'])} of the {total} problems "
+            "defeated it and every learned controller tried",
+            "reached" if min(learned) == 1.0 else "not reached",
             "[how close to 100%](#how-close-to-100-a-controller-can-get)",
         ]
     )
@@ -552,7 +563,11 @@ def robots(p: Page) -> None:
                 complete = sum(bool(r["complete"][f"{kind} {n}"]) for r in rows)
                 table.append([label.format(n=n), cell(cells), f"{complete}/{len(rows)}", verified(cells)])
         q = rows[0]["qlearning"]["transitions"]
-        for key, label in (("scripted", "scripted (true state)"), ("random", "uniformly random"), ("qlearning", f"Q-learning, {q} transitions")):
+        for key, label in (
+            ("scripted", "scripted (true state)"),
+            ("random", "uniformly random"),
+            ("qlearning", f"Q-learning, {q} transitions"),
+        ):
             table.append([label, cell([r[key] for r in rows]), "", ""])
         p.heading(3, f"{robot} ({seeds_text(seeds)})")
         p.table(["controller", "success / movements per solved", "chains", "verified"], "lrrr", table)
@@ -757,19 +772,81 @@ def learning_curve(p: Page) -> None:
 
 
 def ceiling(p: Page) -> None:
+    now = p.data("ceiling_scripted.json")["rows"]
     rows, retry = p.data("ceiling.json"), p.data("ceiling_retry.json")
     p.heading(2, "How close to 100% a controller can get")
+    n = now[0]["problems"]
+    p.para(
+        "The scripted rover of [the evaluation guide](guides/evaluation.md#the-references-and-what-each-is-for) "
+        "sees every obstacle and drives the same rover with the same seven actions, plan-path (PP) included; "
+        "beside it, the controller the directed strategy learns from 600 transitions in all (the paper's open "
+        "problem: random movements rarely reach the later stages of the task). "
+        f"On {n} problems per seed, with PP planning with the clearance the rover needs "
+        "([the simulator](guides/simulator.md#target_reachable-the-clearance-test-and-its-hysteresis)):"
+    )
+    p.command("ceiling_scripted.json", "ceiling_learned.json")
+    seeds = [r["seed"] for r in now]
+    solved = [1 - len(r["scripted_failed"]) / r["problems"] for r in now]
+    learned_now = p.data("ceiling_learned.json")
+    learned_rate = [1 - len(r["learned_failed"]) / r["problems"] for r in learned_now]
+    p.table(
+        [f"{n} problems", *(f"seed {s}" for s in seeds), "mean"],
+        "l" + "r" * (len(seeds) + 1),
+        [
+            ["scripted rover (sees every obstacle)", *map(pct, solved), pct(mean(solved))],
+            [
+                "not solved",
+                *(len(r["scripted_failed"]) for r in now),
+                sum(len(r["scripted_failed"]) for r in now),
+            ],
+            [
+                "commands per solved problem",
+                *(dec(r["mean_commands"]) for r in now),
+                dec(mean(r["mean_commands"] for r in now)),
+            ],
+            [
+                "movements per solved problem",
+                *(dec(r["mean_movements"]) for r in now),
+                dec(mean(r["mean_movements"] for r in now)),
+            ],
+            [
+                f"learned, directed, {learned_now[0]['transitions']} transitions",
+                *map(pct, learned_rate),
+                pct(mean(learned_rate)),
+            ],
+            [
+                "failed by both",
+                *(len(r["both_failed"]) for r in learned_now),
+                sum(len(r["both_failed"]) for r in learned_now),
+            ],
+        ],
+    )
+    failed = [(r["seed"], int(i), why) for r in now for i, why in r["scripted_failed"].items()]
+    kinds = []
+    for why, label in (("cycle", "a limit cycle"), ("budget", "running out of commands"), ("stuck", "stuck")):
+        these = [f"{s}#{i}" for s, i, w in failed if w == why]
+        if these:
+            kinds.append(f"{label} ({', '.join(these)})")
+    before = [1 - len(r["scripted_failed"]) / r["problems"] for r in rows]
+    learned_before = [1 - len(r["learned_failed"]) / r["problems"] for r in rows]
+    p.para(
+        f"Before, with PP planning with the rover's half-diagonal, the scripted rover solved {pcts(before)} "
+        f"(mean {pct(mean(before))}) and the learned controller {pcts(learned_before)} (mean "
+        f"{pct(mean(learned_before))}; below). The scripted rover's failures left: {len(failed)} of "
+        f"{sum(r['problems'] for r in now)} problems, " + "; ".join(kinds) + ". " + CEILING_TRACED
+    )
+    p.para("![problems the all-seeing scripted rover does not solve](img/scripted_failures.png)")
+    p.para(f"*`{CEILING_DRAW}`*")
+    p.heading(3, "Before: PP with the half-diagonal, against a learned controller")
     first = rows[0]
     p.para(
         f"With only {first['transitions']} transitions in all (the paper's open problem: random movements "
-        "rarely reach the later stages of the task), the directed strategy against the scripted rover of "
-        "[the evaluation guide](guides/evaluation.md#the-references-and-what-each-is-for), which sees every "
-        "obstacle and drives the same rover with the same high-level actions, on the same "
-        f"{first['problems']} problems per seed:"
+        "rarely reach the later stages of the task), the directed strategy against the scripted rover, on the "
+        f"same {first['problems']} problems per seed, both with PP as it was before the clearance above "
+        "(the half-diagonal, graph vertices that far from the walls)."
     )
     p.command("ceiling.json", "ceiling_retry.json")
-    seeds = [r["seed"] for r in rows]
-    scripted = [1 - len(r["scripted_failed"]) / r["problems"] for r in rows]
+    scripted = before
     learned = [1 - len(r["learned_failed"]) / r["problems"] for r in rows]
     p.table(
         [f"{first['problems']} problems", *(f"seed {s}" for s in seeds), "mean"],
@@ -796,30 +873,27 @@ def ceiling(p: Page) -> None:
     better = [r["seed"] for r, a, b in zip(rows, learned, scripted) if a > b]
     pair = lambda sp: f"{sp[0]}#{sp[1]}"  # noqa: E731
     p.para(
-        f"The scripted rover's {len(reasons)} failures in {total} problems are limit cycles "
-        f"({reasons.count('cycle')}) and running out of commands ({reasons.count('budget')}). In the four drawn "
-        "below (`--draw`: seed 3 #2 and #90, seed 4 #82, seed 5 #176), plan-path leads the rover into a narrow "
-        "gap (between two obstacles, or an obstacle and the wall) that the map planner judges wide enough, and "
-        "the rover does not get through before its commands run out."
+        f"The scripted rover's {len(reasons)} failures in {total} problems were limit cycles "
+        f"({reasons.count('cycle')}) and running out of commands ({reasons.count('budget')}). In those traced "
+        "(seed 3 #2 and #90, seed 4 #82, seed 5 #176), plan-path led the rover into a narrow gap (between two "
+        "obstacles, or an obstacle and the wall) that the map planner judged wide enough, and the rover did not "
+        "get through before its commands ran out; the PP of now solves all four."
     )
-    p.para("![four problems the all-seeing scripted rover does not solve](img/scripted_failures.png)")
     text = (
         "Each problem is solvable in the generator's sense (a planner that sees everything finds a path), but "
-        f"not for this rover with this plan-path. {both} of the {len(reasons)} defeat the learned controller as "
-        f"well. Controllers learned from {retry['transitions']} transitions ({seeds_text(retry['seeds'])}, "
+        f"was not for this rover with that plan-path. {both} of the {len(reasons)} defeated the learned controller "
+        f"as well. Controllers learned from {retry['transitions']} transitions ({seeds_text(retry['seeds'])}, "
         f"`--retry`) solve {len(retry['solved_by_some'])} of those {both} "
         f"({', '.join(map(pair, retry['solved_by_some']))}) and none of the other {len(retry['solved_by_none'])} "
-        f"({', '.join(map(pair, retry['solved_by_none']))}). So 100% of {first['problems']} problems on every seed "
-        "would need a controller that solves problems neither the all-seeing scripted rover nor any learned "
-        "controller here solves"
+        f"({', '.join(map(pair, retry['solved_by_none']))})"
     )
     if better:
-        text += "; the learned one does beat the scripted rover on " + ", ".join(
+        text += "; the learned one did beat the scripted rover on " + ", ".join(
             f"seed {s} ({pct(learned[seeds.index(s)])} against {pct(scripted[seeds.index(s)])})"
             for s in better
         )
     text += (
-        f". Its other {own} failures are its own, every one "
+        f". Its other {own} failures were its own, every one "
         + ("ran out of commands" if learned_reasons == ["budget"] else "/".join(learned_reasons))
         + "; those traced were the contact layer answering a touch with the movement that undoes the last "
         "turn, so that the turn and the touch repeat (a contact code seen fewer than `tree_min_samples` times "
