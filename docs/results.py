@@ -329,6 +329,7 @@ def targets(p: Page) -> None:
     curve = p.data("curve.json")["checkpoints"]
     oracle = curve[0]["oracle"]["mean_movements"]
     demo = p.data("demo.json")["rows"][0]
+    demo_oracle = _demo_scripted(p.data("demo.json")["rows"])
     rows = []
 
     # Reproduce.
@@ -385,7 +386,9 @@ def targets(p: Page) -> None:
         [
             "Efficiency: movements per solved problem within 1.5x the scripted rover's",
             f"curve: {span(moves, dec)} against {dec(oracle)} ({span([m / oracle for m in moves], ratio2)}x); "
-            f"`make demo`: {dec(demo['mean_movements'])} ({dec(demo['mean_movements'] / oracle, 2)}x); directed at "
+            f"`make demo`: {dec(demo['mean_movements'])} against its scripted rover's "
+            f"{dec(demo_oracle['mean_movements'])} ({dec(demo['mean_movements'] / demo_oracle['mean_movements'], 2)}x); "
+            "directed at "
             f"{worst[0][0]} on seed {worst[0][1]}: {dec(worst[1])} ({dec(worst[1] / oracle)}x)",
             f"reached from {ok_from} transitions on",
             "[learning curve](#the-learning-curve-the-papers-fig-14), "
@@ -1317,15 +1320,21 @@ def fault_detection(p: Page) -> None:
     )
 
 
+def _demo_scripted(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The scripted rover's row of `make demo`'s evaluation: the same 40 problems."""
+    return next(r for r in rows if r["controller"].startswith("scripted"))
+
+
 def demo(p: Page) -> None:
     rows = p.data("demo.json")["rows"]
-    oracle = p.data("curve.json")["checkpoints"][0]["oracle"]["mean_movements"]
+    oracle = _demo_scripted(rows)["mean_movements"]
     p.heading(2, "Reproduce one run")
     p.para("`make demo` runs:")
     p.command("demo.json")
     p.para(
         "It learns (400 random movements, then directed rounds of 100), compiles and evaluates on 40 "
-        "problems; the last row is the same command with the paper's loop (`--strategy loop "
+        "problems beside a uniformly random controller and the scripted rover that reads the true state; "
+        "the last row is the same command with the paper's loop (`--strategy loop "
         "--random-first 1000 --round-size 500`):"
     )
     p.table(
