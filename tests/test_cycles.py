@@ -158,3 +158,17 @@ def test_the_learned_escape_is_drawn_beside_the_layer_trees_and_a_named_one_is_n
     named = dataclasses.replace(knowledge, network=dataclasses.replace(knowledge.network, escape=None))
     drawn = write_diagrams(named, tmp_path / "named", warn=lambda text: None, dot="no-such-dot")
     assert not any(p.name.startswith("cycle_escape") for p in drawn)
+
+
+def test_report_md_says_which_escape_the_controller_uses() -> None:
+    from reflexc.emit.report import report_markdown
+
+    knowledge = compile_records(toy_spec(), toy_records(3000, seed=1))
+    learned = report_markdown(knowledge)
+    assert "## Limit-cycle escape (Controller.act)" in learned
+    assert "learned from the data (the spec names none)" in learned
+    network = dataclasses.replace(
+        knowledge.network, escape=None, metadata=dict(knowledge.network.metadata, cycle_escape="TL")
+    )
+    named = report_markdown(dataclasses.replace(knowledge, network=network))
+    assert "the spec's `cycle_escape`: `TL`" in named and "learned from the data" not in named
