@@ -28,7 +28,7 @@ from __future__ import annotations
 import itertools
 import operator
 from collections import Counter
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import networkx as nx
@@ -163,23 +163,12 @@ def verify(
         states.add(r.before)
         states.add(r.after)
     ordered = sorted(states, key=lambda s: tuple(map(str, s)))
+    goal, active, chosen, dead = _decided(executor, ordered)
     graph: nx.DiGraph = nx.DiGraph()
-    goal: set[State] = set()
-    active: dict[State, str] = {}
-    chosen: dict[State, str] = {}
-    untried = dead = 0
-    for state in ordered:
-        decision = executor.decide_state(state)
-        if decision.goal_reached:
-            goal.add(state)
-            continue
-        graph.add_node(state)
-        active[state] = decision.layer or "(none)"
-        if decision.action is None:
-            dead += 1
-            continue
-        chosen[state] = decision.action
-        after = seen.get((state, decision.action))
+    graph.add_nodes_from(active)
+    untried = 0
+    for state, action in chosen.items():
+        after = seen.get((state, action))
         if after is None:
             untried += 1
             continue
@@ -204,6 +193,29 @@ def verify(
         checked,
         tuple(conflicts),
     )
+
+
+def _decided(
+    executor: Executor, states: Iterable[State]
+) -> tuple[set[State], dict[State, str], dict[State, str], int]:
+    """The network's decision in each of `states`, in their order: the states where the goal
+    holds; every other state's active layer ("(none)" where no layer is); the action chosen
+    where one is; and how many states no action is chosen in."""
+    goal: set[State] = set()
+    active: dict[State, str] = {}
+    chosen: dict[State, str] = {}
+    dead = 0
+    for state in states:
+        decision = executor.decide_state(state)
+        if decision.goal_reached:
+            goal.add(state)
+            continue
+        active[state] = decision.layer or "(none)"
+        if decision.action is None:
+            dead += 1
+            continue
+        chosen[state] = decision.action
+    return goal, active, chosen, dead
 
 
 def _traps(
@@ -291,25 +303,11 @@ def check_model(
             state = made[(action, after)] = tuple(out)
         return state
 
-    executor = Executor(network)
+    goal, active, chosen, dead = _decided(Executor(network), itertools.product(*domains))
     graph: nx.DiGraph = nx.DiGraph()
-    goal: set[State] = set()
-    active: dict[State, str] = {}
-    chosen: dict[State, str] = {}
+    graph.add_nodes_from(active)
     moves: dict[State, tuple[tuple[State, float], ...]] = {}
-    dead = 0
-    for state in itertools.product(*domains):
-        decision = executor.decide_state(state)
-        if decision.goal_reached:
-            goal.add(state)
-            continue
-        graph.add_node(state)
-        active[state] = decision.layer or "(none)"
-        if decision.action is None:
-            dead += 1
-            continue
-        chosen[state] = decision.action
-        action = decision.action
+    for state, action in chosen.items():
         moves[state] = tuple(
             (full(action, after), p) for after, p in model.outcomes(action, model.project(state))
         )
