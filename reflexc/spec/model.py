@@ -170,7 +170,7 @@ class Settings:
         0, "positives that may lack a precondition however few the positives are", COUNT
     )
     safety_conditions: bool = _setting(
-        False, "add conditions under which a movement stops undoing its own conditions (measured worse; off)"
+        True, "add conditions under which a movement stops undoing its own conditions (the paper's Fig. 13)"
     )
     rate_ratio: float = _setting(
         2.0, "...and make the change at least this many times likelier than its absence", RATIO
