@@ -71,3 +71,26 @@ def test_a_literal_that_changes_no_loss_is_not_a_safety_condition() -> None:
     for seed in (2, 3, 4):
         assert "light=0" not in _pre(_spec(safety_conditions=True), _records(2000, seed))
         assert "light=1" not in _pre(_spec(safety_conditions=True), _records(2000, seed))
+
+
+def _counted(free_turns: int, cramped_turns: int, cramped_bumps: int) -> list[Record]:
+    """Left turns onto the target: `free_turns` with room (none bump), `cramped_turns` without
+    (`cramped_bumps` of them bump, every one still turns); a bumped robot cannot turn; with
+    backing off and turning away around them."""
+    out = [Record((0, "+", 0, 0), "TL", (0, "0", 0, 0))] * free_turns
+    out += [Record((0, "+", 1, 0), "TL", (1, "0", 1, 0))] * cramped_bumps
+    out += [Record((0, "+", 1, 0), "TL", (0, "0", 1, 0))] * (cramped_turns - cramped_bumps)
+    out += [Record((1, "+", 0, 0), "TL", (1, "+", 0, 0))] * 20
+    out += [Record((1, "0", 1, 0), "MB", (0, "0", 0, 0))] * 20
+    out += [Record((0, "0", 0, 0), "TR", (0, "+", 0, 0))] * 20
+    return out
+
+
+def test_the_evidence_needed_shrinks_as_the_difference_grows() -> None:
+    # 0 bumps in 13 turns with room against 10 in 25 without: the 95% intervals are apart
+    # (a fixed count of 20 tries each way would have waited).
+    assert _pre(_spec(), _counted(13, 25, 10)) == ["bump=0", "cramped=0"]
+
+
+def test_one_bump_in_two_cramped_turns_is_not_enough() -> None:
+    assert _pre(_spec(), _counted(13, 2, 1)) == ["bump=0"]

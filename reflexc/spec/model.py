@@ -170,7 +170,7 @@ class Settings:
         0, "positives that may lack a precondition however few the positives are", COUNT
     )
     safety_conditions: bool = _setting(
-        True, "add conditions under which a movement stops undoing its own conditions (the paper's Fig. 13)"
+        True, "add conditions under which a movement stops undoing its own conditions"
     )
     rate_ratio: float = _setting(
         2.0, "...and make the change at least this many times likelier than its absence", RATIO
@@ -208,7 +208,9 @@ class Settings:
         3.0, "a safety condition must cut the loss of a movement's own conditions this many times", RATIO
     )
     safety_min_loss: float = _setting(0.1, "...from a loss rate of at least this", SHARE)
-    safety_min_tries: int = _setting(20, "...seen on at least this many tries each way", COUNT)
+    safety_min_tries: int = _setting(
+        1, "...seen on at least this many tries each way, and higher beyond doubt (95% intervals apart)", COUNT
+    )
     tree_max_depth: int = _setting(6, "deepest decision tree", Limits(low=0, high=64))
     tree_min_samples: int = _setting(15, "fewest rows a tree node needs before it is split", POSITIVE_COUNT)
     tree_min_gain: float = _setting(0.01, "least information gain (bits) a split must bring", Limits(low=0))
