@@ -94,3 +94,13 @@ def test_the_evidence_needed_shrinks_as_the_difference_grows() -> None:
 
 def test_one_bump_in_two_cramped_turns_is_not_enough() -> None:
     assert _pre(_spec(), _counted(13, 2, 1)) == ["bump=0"]
+
+
+def test_report_md_names_a_safety_condition_as_one() -> None:
+    from reflexc.emit.report import report_markdown
+    from reflexc.pipeline import compile_records
+
+    text = report_markdown(compile_records(_spec(), _records(2000, seed=1)))
+    row = next(line for line in text.splitlines() if line.startswith("| `angle=0`"))
+    assert "cramped=0 (safety: keeps its conditions 1.00/0." in row
+    assert "bump=0 (" in row and "bump=0 (safety" not in row

@@ -53,7 +53,9 @@ def report_markdown(k: Knowledge, verification: Verification | None = None) -> s
     ]
     for g in gen.groups:
         kept = ", ".join(
-            f"{c.literal} ({c.share:.0%}, {c.rate_with:.2f}/{c.rate_without:.2f})"
+            f"{c.literal} (safety: keeps its conditions {c.rate_with:.2f}/{c.rate_without:.2f})"
+            if c.safety
+            else f"{c.literal} ({c.share:.0%}, {c.rate_with:.2f}/{c.rate_without:.2f})"
             for c in g.candidates
             if c.kept
         )
@@ -64,7 +66,8 @@ def report_markdown(k: Knowledge, verification: Verification | None = None) -> s
         )
     lines += [
         "",
-        "Each kept precondition shows (share of positives holding it, success rate with/without it).",
+        "Each kept precondition shows (share of positives holding it, success rate with/without it); "
+        "a safety condition, the share of tries that kept the movement's own conditions with/without it.",
         "",
     ]
     lines += ["## Layers and trees", ""]

@@ -24,6 +24,7 @@ class Candidate:
     tries_without: int
     kept: bool
     reason: str
+    safety: bool = False  # a safety condition: the rates are of keeping the movement's conditions
 
 
 @dataclass(frozen=True)
@@ -385,6 +386,7 @@ def _safety_literals(
                         True,
                         f"safety: without it the movement loses its conditions in {loss_without:.0%} "
                         f"of tries, with it in {loss_with:.0%}",
+                        safety=True,
                     )
                 )
                 break
