@@ -107,3 +107,33 @@ def test_a_precondition_no_operator_restores_is_dropped_as_a_skew_when_the_data_
         chain = backward_chain(_spec(), [DRIVE_MAPPED], _records(made, tries))
         assert chain.complete, (made, tries)
         assert any(p.startswith("dropped mapped=0 from drive") for p in chain.problems)
+
+
+def test_a_condition_its_own_movement_restores_is_judged_without_the_skews_dropped() -> None:
+    # drive makes done=0 where free=0 (room) and late=0 (a flag that is rarely 0, learned by
+    # chance). Driving on restores both about as often as the movements that make them, so
+    # both go. Judged where late=0 holds, free=0 had 3 tries in context and would have stayed.
+    sensors = tuple(Sensor(n, BOOL, (0, 1), goal=n == "done") for n in ("done", "free", "late"))
+    spec = Spec(
+        name="restore",
+        description="drive on once there is room",
+        sensors=sensors,
+        actions=(Action("drive", LOW), Action("back", LOW), Action("wait", LOW)),
+        events=(),
+        goal=Pattern((Literal("done", EQ, (0,)),)),
+    )
+    drive = _op("drive", _lit("done", 0), (_lit("free", 0), _lit("late", 0)), (), "learned")
+    back = _op("back", _lit("free", 0), (), (), "learned")
+    wait = _op("wait", _lit("late", 0), (), (), "learned")
+    records = []
+    records += [Record((1, 1, 1), "drive", (1, 0 if i < 32 else 1, 1)) for i in range(40)]
+    records += [Record((1, 1, 1), "back", (1, 0 if i < 18 else 1, 1)) for i in range(20)]
+    records += [Record((1, 0, 1), "drive", (1, 0, 0 if i < 6 else 1)) for i in range(20)]
+    records += [Record((1, 0, 1), "wait", (1, 0, 0 if i < 8 else 1)) for i in range(20)]
+    records += [Record((1, 1, 0), "drive", (1, 1, 0))] * 3
+    records += [Record((1, 0, 0), "drive", (0, 0, 0))] * 10
+    chain = backward_chain(spec, [drive, back, wait], records)
+    top = next(step for step in chain.steps if str(step.literal) == "done=0")
+    assert [str(c) for c in top.condition.literals] == []
+    dropped = [p for p in chain.problems if p.startswith("dropped") and "its own movement restores it" in p]
+    assert [p.split(" from ")[0] for p in dropped] == ["dropped late=0", "dropped free=0"]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import networkx as nx
 
@@ -134,6 +134,32 @@ def restores_itself(spec: Spec, records: Sequence[Record], op: Operator, lit: Li
     return False, ""
 
 
+def _drop_self_restored(
+    spec: Spec, records: Sequence[Record], op: Operator, kept: list[Literal], problems: list[str]
+) -> list[Literal]:
+    """`kept` without the learned preconditions the operator's own movement restores. Each is
+    judged where the others still kept hold: a condition dropped (a skew such as "not yet at
+    the goal", which narrows the tries in context to a handful) must not keep another one in,
+    so the test repeats until nothing more is dropped."""
+    while True:
+        still = [
+            x
+            for x in op.pre.literals
+            if x in kept or x.sensor == op.effect.sensor or x.op in (ANY, UNCHANGED)
+        ]
+        context = replace(op, pre=Pattern(tuple(still)))
+        for c in kept:
+            if designer_given(spec, op, c):
+                continue
+            drop, why = restores_itself(spec, records, context, c)
+            if drop:
+                problems.append(f"dropped {c} from {op.name}: its own movement restores it ({why})")
+                kept = [x for x in kept if x != c]
+                break
+        else:
+            return kept
+
+
 def shown_needed(spec: Spec, records: Sequence[Record], op: Operator, lit: Literal) -> str:
     """Why the data show the learned operator's change needs `lit` ("": they do not): among the
     tries of its movement from where the change has not happened and its other preconditions
@@ -224,12 +250,9 @@ def _discover(
                     )
                     continue
                 problems.append(f"kept {c} for {op.name}: no operator restores it, and {shown}")
-            if op.source == "learned" and records and not designer_given(spec, op, c):
-                drop, why = restores_itself(spec, records, op, c)
-                if drop:
-                    problems.append(f"dropped {c} from {op.name}: its own movement restores it ({why})")
-                    continue
             kept.append(c)
+        if op.source == "learned" and records:
+            kept = _drop_self_restored(spec, records, op, kept, problems)
         needs = Pattern(tuple(kept))
         steps[key] = ChainStep(lit, op, needs, depth, parent, len(steps))
         queue.extend((c, key, depth + 1) for c in needs.literals)
