@@ -29,7 +29,7 @@ import itertools
 import operator
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import networkx as nx
 
@@ -58,6 +58,9 @@ class Trap:
     layers: tuple[str, ...]  # the layers active in them ("(none)": no layer, the fallback)
     actions: tuple[str, ...]
     example: tuple[tuple[str, object], ...]  # one of its states, sensor by sensor
+    # Every one of its states (for a measurement of what the robot really does in them; not
+    # compared, not shown).
+    members: tuple[State, ...] = field(default=(), compare=False, repr=False)
 
     def text(self) -> str:
         """The cycle, its layers and actions and one of its states, as the console and report.md say it."""
@@ -94,6 +97,9 @@ class ModelCheck:
     dead_ends: int  # non-goal states where the network has no action
     traps: tuple[Trap, ...]  # among the states entered
     never_active: tuple[str, ...]  # layers active in no state at all
+    # The non-goal states from which the goal is not reached (a measurement's answer key; not
+    # compared, not shown).
+    unreached: frozenset[State] = field(default=frozenset(), compare=False, repr=False)
 
     @property
     def share(self) -> float:
@@ -241,6 +247,7 @@ def _traps(
                 tuple(sorted({active[s] for s in members})),
                 tuple(sorted({chosen[s] for s in members if s in chosen})),
                 tuple((sensor.name, value) for sensor, value in zip(network.sensors, members[0])),
+                tuple(members),
             )
         )
     return traps
@@ -334,4 +341,5 @@ def check_model(
         dead,
         tuple(traps),
         never,
+        frozenset(s for s in non_goal if s not in reach),
     )
