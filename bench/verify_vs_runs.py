@@ -23,7 +23,8 @@ when no run entered it. Precision: true / (true + false).
 
 For every failed run (out of commands, stuck, or a limit cycle), its last `--tail` states:
 whether verify reported one of them in a cycle, and whether it predicted one of them as not
-reaching the goal. Recall: failed runs foreseen / failed runs.
+reaching the goal. Recall: failed runs foreseen / failed runs. And how specific the second is:
+the share of solved runs that passed through a state predicted as not reaching the goal.
 """
 
 from __future__ import annotations
@@ -147,6 +148,9 @@ def measure(spec: Spec, transitions: int, seed: int, problems: int, tail: int) -
     failed = [r for r in runs if r.reason != "solved"]
     foresaw_cycle = sum(any(s in in_trap for s, _, _ in r.steps[-tail:]) for r in failed)
     foresaw_unreached = sum(any(s in checked.unreached for s, _, _ in r.steps[-tail:]) for r in failed)
+    # How specific "does not reach the goal" is: solved runs that passed through such a state.
+    solved = [r for r in runs if r.reason == "solved"]
+    alarms = sum(any(s in checked.unreached for s, _, _ in r.steps) for r in solved)
     escapes = sum(sum(e for _, _, e in r.steps) > 0 for r in runs)
     judged = verdicts["true"] + verdicts["false"]
     return {
@@ -162,6 +166,7 @@ def measure(spec: Spec, transitions: int, seed: int, problems: int, tail: int) -
         "failed_runs": len(failed),
         "recall_cycle": foresaw_cycle / len(failed) if failed else None,
         "recall_unreached": foresaw_unreached / len(failed) if failed else None,
+        "solved_through_unreached": alarms / len(solved) if solved else None,
         "entered": checked.entered,
         "entered_reach": checked.entered_reach,
         "traps": traps,
@@ -196,12 +201,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             rows.append(row)
             p = "-" if row["precision"] is None else f"{row['precision']:.0%}"
             rc = "-" if row["recall_cycle"] is None else f"{row['recall_cycle']:.0%}"
+            fa = "-" if row["solved_through_unreached"] is None else f"{row['solved_through_unreached']:.0%}"
             ru = "-" if row["recall_unreached"] is None else f"{row['recall_unreached']:.0%}"
             print(
                 f"{spec.name} n={n} seed={seed}: solved {row['solved']}/{row['problems']} "
                 f"(failed {row['failed']}; {row['runs_with_escape']} runs used the escape); "
                 f"{row['model_cycles']} model cycles {row['verdicts']}, precision {p}; "
-                f"recall of {row['failed_runs']} failures: in a cycle {rc}, predicted unreached {ru}",
+                f"recall of {row['failed_runs']} failures: in a cycle {rc}, predicted unreached {ru}; "
+                f"solved runs through a state predicted unreached: {fa}",
                 flush=True,
             )
             if args.verbose:

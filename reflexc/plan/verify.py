@@ -38,9 +38,11 @@ from reflexc.learn.model import OutcomeModel, learn_model
 from reflexc.plan.executor import Executor
 from reflexc.spec.model import Spec
 
-# An outcome the model gives at least this chance is an edge of the followed graph; rarer ones
-# count as not reaching the goal (the trees' guess leaks a little chance everywhere, and a
-# cycle that leaks out by a few percent a turn is still a cycle the robot circles).
+# An outcome the model gives less than this chance is left out of a prediction, and the outcomes
+# kept share the whole chance (_kept): the trees' guess leaks a little chance everywhere, so a
+# cycle that leaks out by a few percent a turn is still a cycle the robot circles; and the leak
+# is no more a failure than a success, or every movement would discount the chance it passes on
+# and a task many movements deep would look out of reach from all but its last steps.
 MIN_EDGE = 0.1
 # A state reaches the goal when following the network gets there with at least this chance
 # within HORIZON movements under the model (a cycle it is likely to circle is a trap).
@@ -253,13 +255,31 @@ def _traps(
     return traps
 
 
+def _kept(outcomes: Sequence[tuple[State, float]]) -> tuple[tuple[State, float], ...]:
+    """A prediction without its outcomes rarer than MIN_EDGE, the rest scaled to share the whole
+    chance (all of it when none is that likely: the model is sure of nothing there).
+
+    Counting the outcomes left out as failures (as verify did) discounts every movement by
+    their share, and the discount compounds: a path of n movements that each leak a share e
+    keeps (1 - e)^n of its chance, so on the rover, whose problems take about 30 movements
+    and whose model leaks 5-20% at every contact state, every state but the last few steps
+    read "does not reach the goal" and each contact state a cycle with no way out, on
+    networks that solve 97-100% of real problems (bench/verify_vs_runs.py). Left out of both
+    sides, a leak neither passes chance on nor loses it: a cycle that leaks a few percent a
+    turn is still closed, and a state whose likely outcomes lead away from the goal still
+    does not reach it."""
+    kept = [(after, p) for after, p in outcomes if p >= MIN_EDGE] or list(outcomes)
+    total = sum(p for _, p in kept)
+    return tuple((after, p / total) for after, p in kept)
+
+
 def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[State]) -> dict[State, float]:
     """Per state, the chance that following the network reaches the goal within HORIZON
-    movements under the model (the goal's states: 1); outcomes rarer than MIN_EDGE never do."""
+    movements under the model's kept outcomes, `moves` (the goal's states: 1)."""
     states = list(moves)
     index = {s: i for i, s in enumerate(states)}
-    to_goal = [sum(p for after, p in moves[s] if p >= MIN_EDGE and after in goal) for s in states]
-    edges = [[(index[after], p) for after, p in moves[s] if p >= MIN_EDGE and after in index] for s in states]
+    to_goal = [sum(p for after, p in moves[s] if after in goal) for s in states]
+    edges = [[(index[after], p) for after, p in moves[s] if after in index] for s in states]
     # Each state's successors and their chances apart: the sums below take the same products in
     # the same order as sum(p * chance[j] for j, p in out), without a generator per state.
     targets = [[j for j, _ in out] for out in edges]
@@ -315,12 +335,11 @@ def check_model(
     graph.add_nodes_from(active)
     moves: dict[State, tuple[tuple[State, float], ...]] = {}
     for state, action in chosen.items():
-        moves[state] = tuple(
-            (full(action, after), p) for after, p in model.outcomes(action, model.project(state))
+        moves[state] = _kept(
+            [(full(action, after), p) for after, p in model.outcomes(action, model.project(state))]
         )
-        for after, p in moves[state]:
-            if p >= MIN_EDGE:
-                graph.add_edge(state, after)
+        for after, _ in moves[state]:
+            graph.add_edge(state, after)
     chance = _chances(moves, goal)
     reach = goal | {s for s, c in chance.items() if c >= REACH_CHANCE}
     visited = {r.before for r in records} | {r.after for r in records}
