@@ -6,9 +6,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from reflexc.ir import EQ, Layer, Literal, Network, Pattern, Record
 from reflexc.pipeline import compile_records
-from reflexc.plan.verify import verify
+from reflexc.plan.verify import _kept, verify
+from reflexc.spec.model import BOOL, DISCRETE, LOW, Action, Parameters, Sensor, Spec
 from tests.toy import toy_records, toy_spec
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -86,3 +89,68 @@ def test_under_the_model_a_network_that_only_turns_circles_everywhere() -> None:
     assert checked.model is not None and checked.model.reach == 0 and checked.model.traps
     assert checked.model.traps[0].actions == ("TL",) and checked.problems
     assert "under the learned outcome model" in checked.model.summary()
+
+
+# ---- The model check's chances: outcomes rarer than MIN_EDGE are left out of both sides ----
+
+
+def _line_spec(length: int) -> Spec:
+    """A robot on a line of `length` + 1 cells that drives forward to the last, with a lamp
+    that a movement now and then switches (it matters to nothing)."""
+    return Spec(
+        name="line",
+        description="drive to the end of a line",
+        sensors=(
+            Sensor("pos", DISCRETE, tuple(range(length + 1)), index=0, goal=True),
+            Sensor("lamp", BOOL, (0, 1), index=1),
+        ),
+        actions=(Action("MF", LOW), Action("MB", LOW)),
+        events=(),
+        goal=Pattern((Literal("pos", EQ, (length,)),)),
+        parameters=Parameters({}),
+    )
+
+
+def _driver(spec: Spec, length: int) -> Network:
+    layer = Layer(0, f"achieve pos={length}", Pattern(()), Literal("pos", EQ, (length,)), "op", action="MF")
+    return Network(spec.sensors_ir(), spec.action_names, spec.goal, (layer,), None, {})
+
+
+def test_kept_outcomes_share_the_whole_chance_and_rare_ones_are_left_out() -> None:
+    a, b, c, d = ((i,) for i in range(4))
+    kept = _kept([(a, 0.6), (b, 0.3), (c, 0.06), (d, 0.04)])
+    assert [s for s, _ in kept] == [a, b] and [p for _, p in kept] == pytest.approx([2 / 3, 1 / 3])
+    spread = _kept([((i,), 0.05) for i in range(20)])  # nothing likely: all of it is kept
+    assert len(spread) == 20 and [p for _, p in spread] == pytest.approx([0.05] * 20)
+
+
+def test_a_task_many_movements_deep_reaches_the_goal_though_every_movement_leaks_a_little() -> None:
+    # Every drive moves one cell on; one in 14 also switches the lamp (7%, under MIN_EDGE), and
+    # a movement from a lamp-on state never was seen. Counting that 7% as failure at each of
+    # 30 cells left the start 0.93^30 = 11% of reaching the goal ("a cycle with no way out").
+    length = 30
+    spec = _line_spec(length)
+    records = []
+    for pos in range(length):
+        for k in range(14):
+            lamp = 1 if k == 0 else 0
+            records.append(Record((pos, 0), "MF", (pos + 1, lamp)))
+    model = verify(_driver(spec, length), records, spec).model
+    assert model is not None
+    start = (0, 0)
+    assert start not in model.unreached
+    assert model.reach == model.states and not model.traps
+
+
+def test_a_cycle_that_leaks_a_few_percent_a_turn_is_still_a_cycle_with_no_way_out() -> None:
+    # From 0 a drive reaches 1 and from 1 it falls back to 0 (the line wraps), and one in 25
+    # gets to the end instead: the model's 4% to the goal is left out, so the pair is a trap.
+    length = 2
+    spec = _line_spec(length)
+    records = [Record((0, 0), "MF", (1, 0)) for _ in range(25)]
+    records += [Record((1, 0), "MF", (0, 0)) for _ in range(24)] + [Record((1, 0), "MF", (2, 0))]
+    model = verify(_driver(spec, length), records, spec).model
+    assert model is not None
+    assert {(0, 0), (1, 0)} <= model.unreached
+    assert [trap.states for trap in model.traps] == [2]
+    assert set(model.traps[0].members) == {(0, 0), (1, 0)}
