@@ -154,3 +154,41 @@ def test_a_cycle_that_leaks_a_few_percent_a_turn_is_still_a_cycle_with_no_way_ou
     assert {(0, 0), (1, 0)} <= model.unreached
     assert [trap.states for trap in model.traps] == [2]
     assert set(model.traps[0].members) == {(0, 0), (1, 0)}
+
+
+def test_a_history_sensor_keeps_its_value_through_an_action_that_does_not_set_it() -> None:
+    # `last` records whether the last movement was a drive; BEEP (it only lights the lamp)
+    # leaves it as it was. The network beeps once, then drives twice; with `last` 0 it only
+    # beeps (a real trap). The data beeped mostly with `last` 0: taking BEEP's most common
+    # value after for every state put the robot that had driven into the trap after its beep.
+    spec = Spec(
+        name="beeper",
+        description="beep, then drive to the end",
+        sensors=(
+            Sensor("last", DISCRETE, (0, 1), index=0, history=True),
+            Sensor("lamp", BOOL, (0, 1), index=1),
+            Sensor("pos", DISCRETE, (0, 1, 2), index=2, goal=True),
+        ),
+        actions=(Action("MF", LOW), Action("BEEP", LOW)),
+        events=(),
+        goal=Pattern((Literal("pos", EQ, (2,)),)),
+        parameters=Parameters({}),
+    )
+    done = Literal("pos", EQ, (2,))
+    last = Literal("last", EQ, (1,))
+    lamp = [Literal("lamp", EQ, (v,)) for v in (0, 1)]
+    layers = (
+        Layer(0, "beep", Pattern((last, lamp[0])), done, "op", action="BEEP"),
+        Layer(1, "drive", Pattern((last, lamp[1])), done, "op", action="MF"),
+        Layer(2, "wait", Pattern(()), done, "op", action="BEEP"),
+    )
+    network = Network(spec.sensors_ir(), spec.action_names, spec.goal, layers, None, {})
+    records = [Record((0, 0, 0), "BEEP", (0, 1, 0)) for _ in range(10)]
+    records += [Record((0, 1, 0), "BEEP", (0, 1, 0)) for _ in range(10)]
+    records += [Record((1, 0, 0), "BEEP", (1, 1, 0)) for _ in range(3)]
+    records += [Record((1, 1, p), "MF", (1, 1, p + 1)) for p in (0, 1) for _ in range(10)]
+    model = verify(network, records, spec).model
+    assert model is not None
+    assert (1, 0, 0) not in model.unreached  # beep, drive, drive
+    assert (0, 0, 0) in model.unreached and (0, 1, 0) in model.unreached  # beeping forever
+    assert all(trap.example[0] == ("last", 0) for trap in model.traps) and model.traps

@@ -307,27 +307,42 @@ def check_model(
         size *= len(domain)
     if size > MAX_STATES:
         return None
-    # A history sensor records the last movement: after an action, the value it was seen to
-    # take after that action most often (the model leaves history sensors out).
+    # A history sensor records the last movement (the model leaves history sensors out): after
+    # an action, the value it was seen to take most often after that action from the value it
+    # had before; from a value the data never saw the action leave, the action's most common
+    # value after. From the value before, as an action that is not a movement (a high-level one,
+    # an actuator command the sensor does not record) leaves it as it was: the rover's prev_move
+    # after a plan is the movement before it, not the movement seen most often before plans.
     history = [i for i, sensor in enumerate(network.sensors) if sensor.history]
-    after_history: dict[str, tuple[Value, ...]] = {}
     by_action: dict[str, Counter[tuple[Value, ...]]] = {}
-    for (action, end), n in Counter((r.action, r.after) for r in records).items():
-        by_action.setdefault(action, Counter())[tuple(end[i] for i in history)] += n
-    for action in network.actions:
-        seen = by_action.get(action)
-        common = min(seen.items(), key=lambda kv: (-kv[1], str(kv[0])))[0] if seen else None
-        after_history[action] = common if common is not None else tuple(domains[i][0] for i in history)
+    by_before: dict[tuple[str, tuple[Value, ...]], Counter[tuple[Value, ...]]] = {}
+    for (before, action, end), n in Counter((r.before, r.action, r.after) for r in records).items():
+        was, now = tuple(before[i] for i in history), tuple(end[i] for i in history)
+        by_action.setdefault(action, Counter())[now] += n
+        by_before.setdefault((action, was), Counter())[now] += n
 
-    made: dict[tuple[str, tuple[Value, ...]], State] = {}  # the outcomes repeat from state to state
+    def likeliest(seen: Counter[tuple[Value, ...]]) -> tuple[Value, ...]:
+        return min(seen.items(), key=lambda kv: (-kv[1], str(kv[0])))[0]
 
-    def full(action: str, after: tuple[Value, ...]) -> State:
-        state = made.get((action, after))
+    after_history: dict[tuple[str, tuple[Value, ...]], tuple[Value, ...]] = {}
+
+    def history_after(action: str, was: tuple[Value, ...]) -> tuple[Value, ...]:
+        value = after_history.get((action, was))
+        if value is None:
+            seen = by_before.get((action, was)) or by_action.get(action)
+            value = likeliest(seen) if seen else tuple(domains[i][0] for i in history)
+            after_history[(action, was)] = value
+        return value
+
+    made: dict[tuple[str, tuple[Value, ...], tuple[Value, ...]], State] = {}  # outcomes repeat
+
+    def full(action: str, was: tuple[Value, ...], after: tuple[Value, ...]) -> State:
+        state = made.get((action, was, after))
         if state is None:
             out = list(after)
-            for i, value in zip(history, after_history[action]):
+            for i, value in zip(history, history_after(action, was)):
                 out.insert(i, value)
-            state = made[(action, after)] = tuple(out)
+            state = made[(action, was, after)] = tuple(out)
         return state
 
     goal, active, chosen, dead = _decided(Executor(network), itertools.product(*domains))
@@ -335,8 +350,9 @@ def check_model(
     graph.add_nodes_from(active)
     moves: dict[State, tuple[tuple[State, float], ...]] = {}
     for state, action in chosen.items():
+        was = tuple(state[i] for i in history)
         moves[state] = _kept(
-            [(full(action, after), p) for after, p in model.outcomes(action, model.project(state))]
+            [(full(action, was, after), p) for after, p in model.outcomes(action, model.project(state))]
         )
         for after, _ in moves[state]:
             graph.add_edge(state, after)
