@@ -112,13 +112,22 @@ def trap_verdict(trap: Trap, runs: Sequence[Run]) -> dict[str, int]:
     return dict(out)
 
 
+def _verdict(v: Mapping[str, int]) -> str:
+    if not v["entered"]:
+        return "unseen"
+    if v["escaped"] + v["ended_in"]:
+        return "true"
+    return "false" if v["left_by_network"] == v["entered"] else "mixed"
+
+
 def measure(spec: Spec, transitions: int, seed: int, problems: int, tail: int) -> dict[str, Any]:
     raw = list(collect(spec, transitions, seed))
     quantize = Quantizer(spec.sensors_ir()).transition
     records = [quantize(t) for t in raw]
     knowledge = compile_records(spec, records)
     model = None if knowledge.policy is None else knowledge.policy.model
-    checked = verify_knowledge(spec, knowledge, records, model).model
+    verification = verify_knowledge(spec, knowledge, records, model)
+    checked = verification.model
     assert checked is not None, "the state space is too large for the model check"
     sim = open_robot(spec)
     runs: list[Run] = []
@@ -133,17 +142,13 @@ def measure(spec: Spec, transitions: int, seed: int, problems: int, tail: int) -
     verdicts = Counter(true=0, false=0, unseen=0)
     for trap in checked.traps:
         v = trap_verdict(trap, runs)
-        verdict = (
-            "unseen"
-            if not v["entered"]
-            else "true"
-            if v["escaped"] + v["ended_in"]
-            else "false"
-            if v["left_by_network"] == v["entered"]
-            else "mixed"
-        )
+        verdict = _verdict(v)
         verdicts[verdict] += 1
         traps.append({"cycle": trap.text(), "verdict": verdict, **v})
+    data_verdicts: Counter[str] = Counter()
+    for trap in verification.traps:  # the check over the outcomes seen in the data
+        v = trap_verdict(trap, runs)
+        data_verdicts[_verdict(v)] += 1
     in_trap = set().union(*(set(t.members) for t in checked.traps)) if checked.traps else set()
     failed = [r for r in runs if r.reason != "solved"]
     foresaw_cycle = sum(any(s in in_trap for s, _, _ in r.steps[-tail:]) for r in failed)
@@ -162,6 +167,9 @@ def measure(spec: Spec, transitions: int, seed: int, problems: int, tail: int) -
         "runs_with_escape": escapes,
         "model_cycles": len(checked.traps),
         "verdicts": dict(verdicts),
+        "escaped_cycles": sum(bool(t.escape) for t in checked.traps),
+        "data_cycles": len(verification.traps),
+        "data_verdicts": dict(data_verdicts),
         "precision": verdicts["true"] / judged if judged else None,
         "failed_runs": len(failed),
         "recall_cycle": foresaw_cycle / len(failed) if failed else None,
@@ -206,7 +214,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(
                 f"{spec.name} n={n} seed={seed}: solved {row['solved']}/{row['problems']} "
                 f"(failed {row['failed']}; {row['runs_with_escape']} runs used the escape); "
-                f"{row['model_cycles']} model cycles {row['verdicts']}, precision {p}; "
+                f"{row['model_cycles']} model cycles {row['verdicts']} ({row['escaped_cycles']} left by the "
+                f"escape under the model), precision {p}; data-check cycles {row['data_verdicts']}; "
                 f"recall of {row['failed_runs']} failures: in a cycle {rc}, predicted unreached {ru}; "
                 f"solved runs through a state predicted unreached: {fa}",
                 flush=True,

@@ -192,3 +192,36 @@ def test_a_history_sensor_keeps_its_value_through_an_action_that_does_not_set_it
     assert (1, 0, 0) not in model.unreached  # beep, drive, drive
     assert (0, 0, 0) in model.unreached and (0, 1, 0) in model.unreached  # beeping forever
     assert all(trap.example[0] == ("last", 0) for trap in model.traps) and model.traps
+
+
+def _wrapping_line(escape_to: int) -> tuple[Spec, list[Record]]:
+    """The line of length 2 whose drives go round 0 -> 1 -> 0 (a trap), with MB seen to take
+    the robot from either cell to `escape_to`."""
+    spec = _line_spec(2)
+    records = [Record((0, 0), "MF", (1, 0)) for _ in range(20)]
+    records += [Record((1, 0), "MF", (0, 0)) for _ in range(20)]
+    records += [Record((p, 0), "MB", (escape_to, 0)) for p in (0, 1) for _ in range(20)]
+    return spec, records
+
+
+def test_a_cycle_the_cycle_escape_gets_out_of_says_so() -> None:
+    spec, records = _wrapping_line(2)
+    network = _driver(spec, 2)
+    network = Network(
+        network.sensors,
+        network.actions,
+        network.goal,
+        network.layers,
+        None,
+        {"cycle_escape": "MB", "cycle_escape_moves": 1},
+    )
+    model = verify(network, records, spec).model
+    assert model is not None and len(model.traps) == 1  # the network still circles
+    assert model.traps[0].escape == "MB 1 time"
+    assert "the cycle escape (MB 1 time) gets out of it under the model" in model.traps[0].text()
+    assert "1 cycle with no way out, left by the cycle escape under the model" in model.summary()
+    # An escape that leads back into the cycle gets the robot nowhere.
+    spec, records = _wrapping_line(0)
+    model = verify(network, records, spec).model
+    assert model is not None and len(model.traps) == 1 and model.traps[0].escape == ""
+    assert "escape" not in model.summary()

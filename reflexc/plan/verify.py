@@ -25,17 +25,18 @@ opposite or self-defeating subgoals, which the report used to be alone to mentio
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import operator
 from collections import Counter
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import networkx as nx
 
 from reflexc.ir import Network, Record, State, Value
 from reflexc.learn.model import OutcomeModel, learn_model
-from reflexc.plan.executor import Executor
+from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.spec.model import Spec
 
 # An outcome the model gives less than this chance is left out of a prediction, and the outcomes
@@ -63,6 +64,10 @@ class Trap:
     # Every one of its states (for a measurement of what the robot really does in them; not
     # compared, not shown).
     members: tuple[State, ...] = field(default=(), compare=False, repr=False)
+    # Under the model, from every one of its states the cycle escape of Controller.act (what it
+    # issues, how many times) leads where the goal is reached: the network circles, and the
+    # controller gets out ("" when it does not, or when there is no model).
+    escape: str = ""
 
     def text(self) -> str:
         """The cycle, its layers and actions and one of its states, as the console and report.md say it."""
@@ -70,6 +75,7 @@ class Trap:
         return (
             f"a cycle of {self.states} state{'s' * (self.states != 1)} with no way to the goal: layers "
             f"{', '.join(self.layers)}, actions {', '.join(self.actions) or 'none'} (one of its states: {state})"
+            + (f"; the cycle escape ({self.escape}) gets out of it under the model" if self.escape else "")
         )
 
 
@@ -114,6 +120,16 @@ class ModelCheck:
             f"{self.entered} it can get into from visited states"
         )
         parts = _findings(len(self.traps), 0, self.dead_ends, self.never_active, "any state")
+        escaped = sum(bool(trap.escape) for trap in self.traps)
+        if escaped:  # the cycles come first
+            which = (
+                ","
+                if len(self.traps) == 1
+                else ", all"
+                if escaped == len(self.traps)
+                else f", {escaped} of them"
+            )
+            parts[0] += f"{which} left by the cycle escape under the model"
         return text + ("; " + "; ".join(parts) if parts else "")
 
 
@@ -295,6 +311,43 @@ def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[S
     return dict(zip(states, chance))
 
 
+def _escaped(
+    trap: Trap,
+    guard: CycleGuard,
+    chosen: Mapping[State, str],
+    chance: Mapping[State, float],
+    goal: set[State],
+    outcomes: Callable[[State, str], tuple[tuple[State, float], ...]],
+) -> str:
+    """The cycle escape as the report names it when, noticed in any of the trap's states, the
+    movements it issues lead under the model to states from which the network reaches the goal
+    with REACH_CHANCE; "" when from some state they do not. The escape is what Controller.act
+    issues instead of the network's decision (the spec's cycle_escape, or the escape tree's
+    action in the state where the cycle is noticed), cycle_escape_moves times."""
+    escape = guard.escape
+    for state in trap.members:
+        action = escape if isinstance(escape, str) else escape(state) if escape is not None else None
+        action = action or chosen.get(state)
+        if action is None:
+            return ""
+        spread = {state: 1.0}
+        for _ in range(guard.moves):
+            nxt: dict[State, float] = {}
+            for s, p in spread.items():
+                if s in goal:
+                    nxt[s] = nxt.get(s, 0.0) + p
+                    continue
+                for after, q in outcomes(s, action):
+                    nxt[after] = nxt.get(after, 0.0) + p * q
+            spread = nxt
+        reached = sum(p * (1.0 if s in goal else chance.get(s, 0.0)) for s, p in spread.items())
+        if reached < REACH_CHANCE:
+            return ""
+    if not isinstance(escape, str):
+        return "the learned escape"
+    return f"{escape} {guard.moves} time{'s' * (guard.moves != 1)}"
+
+
 def check_model(
     network: Network, records: Sequence[Record], spec: Spec, model: OutcomeModel | None = None
 ) -> ModelCheck | None:
@@ -366,6 +419,18 @@ def check_model(
     entered -= goal
     non_goal = [s for s in graph.nodes if s not in goal]
     traps = _traps(graph, entered, reach, network, active, chosen)
+    guard = CycleGuard(Executor(network))
+    if guard.escape is not None and guard.moves > 0:
+
+        def outcomes(state: State, action: str) -> tuple[tuple[State, float], ...]:
+            was = tuple(state[i] for i in history)
+            after = model.outcomes(action, model.project(state))
+            return _kept([(full(action, was, a), p) for a, p in after])
+
+        traps = [
+            dataclasses.replace(trap, escape=_escaped(trap, guard, chosen, chance, goal, outcomes))
+            for trap in traps
+        ]
     used = set(active.values())
     never = tuple(layer.name for layer in network.layers if layer.name not in used)
     return ModelCheck(
