@@ -146,12 +146,16 @@ def measure(spec: Spec, transitions: int, seed: int, problems: int, tail: int) -
         verdicts[verdict] += 1
         traps.append({"cycle": trap.text(), "verdict": verdict, **v})
     data_verdicts: Counter[str] = Counter()
+    data_traps = []
     for trap in verification.traps:  # the check over the outcomes seen in the data
         v = trap_verdict(trap, runs)
         data_verdicts[_verdict(v)] += 1
+        data_traps.append({"cycle": trap.text(), "verdict": _verdict(v), **v})
+    in_data_trap = set().union(*(set(t.members) for t in verification.traps))
     in_trap = set().union(*(set(t.members) for t in checked.traps)) if checked.traps else set()
     failed = [r for r in runs if r.reason != "solved"]
     foresaw_cycle = sum(any(s in in_trap for s, _, _ in r.steps[-tail:]) for r in failed)
+    foresaw_data = sum(any(s in in_data_trap for s, _, _ in r.steps[-tail:]) for r in failed)
     foresaw_unreached = sum(any(s in checked.unreached for s, _, _ in r.steps[-tail:]) for r in failed)
     # How specific "does not reach the goal" is: solved runs that passed through such a state.
     solved = [r for r in runs if r.reason == "solved"]
@@ -173,11 +177,13 @@ def measure(spec: Spec, transitions: int, seed: int, problems: int, tail: int) -
         "precision": verdicts["true"] / judged if judged else None,
         "failed_runs": len(failed),
         "recall_cycle": foresaw_cycle / len(failed) if failed else None,
+        "recall_data_cycle": foresaw_data / len(failed) if failed else None,
         "recall_unreached": foresaw_unreached / len(failed) if failed else None,
         "solved_through_unreached": alarms / len(solved) if solved else None,
         "entered": checked.entered,
         "entered_reach": checked.entered_reach,
         "traps": traps,
+        "data_traps": data_traps,
         "failures": [
             {"seed": r.seed, "reason": r.reason, "tail": [[list(s), a, e] for s, a, e in r.steps[-8:]]}
             for r in failed
@@ -210,18 +216,22 @@ def main(argv: Sequence[str] | None = None) -> int:
             p = "-" if row["precision"] is None else f"{row['precision']:.0%}"
             rc = "-" if row["recall_cycle"] is None else f"{row['recall_cycle']:.0%}"
             fa = "-" if row["solved_through_unreached"] is None else f"{row['solved_through_unreached']:.0%}"
+            rd = "-" if row["recall_data_cycle"] is None else f"{row['recall_data_cycle']:.0%}"
             ru = "-" if row["recall_unreached"] is None else f"{row['recall_unreached']:.0%}"
             print(
                 f"{spec.name} n={n} seed={seed}: solved {row['solved']}/{row['problems']} "
                 f"(failed {row['failed']}; {row['runs_with_escape']} runs used the escape); "
                 f"{row['model_cycles']} model cycles {row['verdicts']} ({row['escaped_cycles']} left by the "
-                f"escape under the model), precision {p}; data-check cycles {row['data_verdicts']}; "
+                f"escape under the model), precision {p}; data-check cycles {row['data_verdicts']} "
+                f"(failures in one: {rd}); "
                 f"recall of {row['failed_runs']} failures: in a cycle {rc}, predicted unreached {ru}; "
                 f"solved runs through a state predicted unreached: {fa}",
                 flush=True,
             )
             if args.verbose:
-                for t in row["traps"]:
+                for t in row["traps"] + [
+                    {**t, "verdict": "data: " + t["verdict"]} for t in row["data_traps"]
+                ]:
                     print(
                         f"  [{t['verdict']}] entered {t['entered']} circled {t['circled']} "
                         f"escaped {t['escaped']} ended_in {t['ended_in']} left {t['left_by_network']}: "
