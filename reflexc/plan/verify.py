@@ -19,8 +19,12 @@ of the sensors' domains) through the learned outcome model (reflexc.learn.model:
 data show, generalized, with the designer's known transitions and givens over it), which
 sees the designer-given movements the data never showed: the share of all states from
 which the goal can be reached; cycles with no way out among the states the robot can get
-into from those the data visited; layers never active anywhere. And it lists the chain's
-opposite or self-defeating subgoals, which the report used to be alone to mention.
+into from those the data visited (each saying whether the controller's cycle escape gets out
+of it); layers never active anywhere. Outcomes the model gives less than MIN_EDGE are left
+out of both sides there (_kept). And it lists the chain's opposite or self-defeating
+subgoals, which the report used to be alone to mention.
+
+How true it is, against the emitted controller on fresh problems: bench/verify_vs_runs.py.
 """
 
 from __future__ import annotations
