@@ -25,6 +25,13 @@ For every failed run (out of commands, stuck, or a limit cycle), its last `--tai
 whether verify reported one of them in a cycle, and whether it predicted one of them as not
 reaching the goal. Recall: failed runs foreseen / failed runs. And how specific the second is:
 the share of solved runs that passed through a state predicted as not reaching the goal.
+The cycles of the check over the data's seen outcomes are judged the same way, and the
+failed runs that end in one counted. `--set NAME=VALUE` sets a learning parameter (e.g.
+`--set planner=chain` on the gripper, whose chain network solves nothing: a check of recall).
+
+Measured (docs/decisions.md, "Verify's rare outcomes"): rover, 3000, seeds 1 and 3, 200
+problems: 21 and 23 cycles before, 4 entered by runs and all left by the network's own
+action; none after.
 """
 
 from __future__ import annotations
