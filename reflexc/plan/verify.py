@@ -19,28 +19,35 @@ of the sensors' domains) through the learned outcome model (reflexc.learn.model:
 data show, generalized, with the designer's known transitions and givens over it), which
 sees the designer-given movements the data never showed: the share of all states from
 which the goal can be reached; cycles with no way out among the states the robot can get
-into from those the data visited; layers never active anywhere. And it lists the chain's
-opposite or self-defeating subgoals, which the report used to be alone to mention.
+into from those the data visited (each saying whether the controller's cycle escape gets out
+of it); layers never active anywhere. Outcomes the model gives less than MIN_EDGE are left
+out of both sides there (_kept). And it lists the chain's opposite or self-defeating
+subgoals, which the report used to be alone to mention.
+
+How true it is, against the emitted controller on fresh problems: bench/verify_vs_runs.py.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import operator
 from collections import Counter
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
 
 import networkx as nx
 
 from reflexc.ir import Network, Record, State, Value
 from reflexc.learn.model import OutcomeModel, learn_model
-from reflexc.plan.executor import Executor
+from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.spec.model import Spec
 
-# An outcome the model gives at least this chance is an edge of the followed graph; rarer ones
-# count as not reaching the goal (the trees' guess leaks a little chance everywhere, and a
-# cycle that leaks out by a few percent a turn is still a cycle the robot circles).
+# An outcome the model gives less than this chance is left out of a prediction, and the outcomes
+# kept share the whole chance (_kept): the trees' guess leaks a little chance everywhere, so a
+# cycle that leaks out by a few percent a turn is still a cycle the robot circles; and the leak
+# is no more a failure than a success, or every movement would discount the chance it passes on
+# and a task many movements deep would look out of reach from all but its last steps.
 MIN_EDGE = 0.1
 # A state reaches the goal when following the network gets there with at least this chance
 # within HORIZON movements under the model (a cycle it is likely to circle is a trap).
@@ -58,6 +65,13 @@ class Trap:
     layers: tuple[str, ...]  # the layers active in them ("(none)": no layer, the fallback)
     actions: tuple[str, ...]
     example: tuple[tuple[str, object], ...]  # one of its states, sensor by sensor
+    # Every one of its states (for a measurement of what the robot really does in them; not
+    # compared, not shown).
+    members: tuple[State, ...] = field(default=(), compare=False, repr=False)
+    # Under the model, from every one of its states the cycle escape of Controller.act (what it
+    # issues, how many times) leads where the goal is reached: the network circles, and the
+    # controller gets out ("" when it does not, or when there is no model).
+    escape: str = ""
 
     def text(self) -> str:
         """The cycle, its layers and actions and one of its states, as the console and report.md say it."""
@@ -65,6 +79,7 @@ class Trap:
         return (
             f"a cycle of {self.states} state{'s' * (self.states != 1)} with no way to the goal: layers "
             f"{', '.join(self.layers)}, actions {', '.join(self.actions) or 'none'} (one of its states: {state})"
+            + (f"; the cycle escape ({self.escape}) gets out of it under the model" if self.escape else "")
         )
 
 
@@ -94,6 +109,9 @@ class ModelCheck:
     dead_ends: int  # non-goal states where the network has no action
     traps: tuple[Trap, ...]  # among the states entered
     never_active: tuple[str, ...]  # layers active in no state at all
+    # The non-goal states from which the goal is not reached (a measurement's answer key; not
+    # compared, not shown).
+    unreached: frozenset[State] = field(default=frozenset(), compare=False, repr=False)
 
     @property
     def share(self) -> float:
@@ -106,6 +124,16 @@ class ModelCheck:
             f"{self.entered} it can get into from visited states"
         )
         parts = _findings(len(self.traps), 0, self.dead_ends, self.never_active, "any state")
+        escaped = sum(bool(trap.escape) for trap in self.traps)
+        if escaped:  # the cycles come first
+            which = (
+                ","
+                if len(self.traps) == 1
+                else ", all"
+                if escaped == len(self.traps)
+                else f", {escaped} of them"
+            )
+            parts[0] += f"{which} left by the cycle escape under the model"
         return text + ("; " + "; ".join(parts) if parts else "")
 
 
@@ -241,18 +269,37 @@ def _traps(
                 tuple(sorted({active[s] for s in members})),
                 tuple(sorted({chosen[s] for s in members if s in chosen})),
                 tuple((sensor.name, value) for sensor, value in zip(network.sensors, members[0])),
+                tuple(members),
             )
         )
     return traps
 
 
+def _kept(outcomes: Sequence[tuple[State, float]]) -> tuple[tuple[State, float], ...]:
+    """A prediction without its outcomes rarer than MIN_EDGE, the rest scaled to share the whole
+    chance (all of it when none is that likely: the model is sure of nothing there).
+
+    Counting the outcomes left out as failures (as verify did) discounts every movement by
+    their share, and the discount compounds: a path of n movements that each leak a share e
+    keeps (1 - e)^n of its chance, so on the rover, whose problems take about 30 movements
+    and whose model leaks 5-20% at every contact state, every state but the last few steps
+    read "does not reach the goal" and each contact state a cycle with no way out, on
+    networks that solve 97-100% of real problems (bench/verify_vs_runs.py). Left out of both
+    sides, a leak neither passes chance on nor loses it: a cycle that leaks a few percent a
+    turn is still closed, and a state whose likely outcomes lead away from the goal still
+    does not reach it."""
+    kept = [(after, p) for after, p in outcomes if p >= MIN_EDGE] or list(outcomes)
+    total = sum(p for _, p in kept)
+    return tuple((after, p / total) for after, p in kept)
+
+
 def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[State]) -> dict[State, float]:
     """Per state, the chance that following the network reaches the goal within HORIZON
-    movements under the model (the goal's states: 1); outcomes rarer than MIN_EDGE never do."""
+    movements under the model's kept outcomes, `moves` (the goal's states: 1)."""
     states = list(moves)
     index = {s: i for i, s in enumerate(states)}
-    to_goal = [sum(p for after, p in moves[s] if p >= MIN_EDGE and after in goal) for s in states]
-    edges = [[(index[after], p) for after, p in moves[s] if p >= MIN_EDGE and after in index] for s in states]
+    to_goal = [sum(p for after, p in moves[s] if after in goal) for s in states]
+    edges = [[(index[after], p) for after, p in moves[s] if after in index] for s in states]
     # Each state's successors and their chances apart: the sums below take the same products in
     # the same order as sum(p * chance[j] for j, p in out), without a generator per state.
     targets = [[j for j, _ in out] for out in edges]
@@ -268,6 +315,43 @@ def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[S
     return dict(zip(states, chance))
 
 
+def _escaped(
+    trap: Trap,
+    guard: CycleGuard,
+    chosen: Mapping[State, str],
+    chance: Mapping[State, float],
+    goal: set[State],
+    outcomes: Callable[[State, str], tuple[tuple[State, float], ...]],
+) -> str:
+    """The cycle escape as the report names it when, noticed in any of the trap's states, the
+    movements it issues lead under the model to states from which the network reaches the goal
+    with REACH_CHANCE; "" when from some state they do not. The escape is what Controller.act
+    issues instead of the network's decision (the spec's cycle_escape, or the escape tree's
+    action in the state where the cycle is noticed), cycle_escape_moves times."""
+    escape = guard.escape
+    for state in trap.members:
+        action = escape if isinstance(escape, str) else escape(state) if escape is not None else None
+        action = action or chosen.get(state)
+        if action is None:
+            return ""
+        spread = {state: 1.0}
+        for _ in range(guard.moves):
+            nxt: dict[State, float] = {}
+            for s, p in spread.items():
+                if s in goal:
+                    nxt[s] = nxt.get(s, 0.0) + p
+                    continue
+                for after, q in outcomes(s, action):
+                    nxt[after] = nxt.get(after, 0.0) + p * q
+            spread = nxt
+        reached = sum(p * (1.0 if s in goal else chance.get(s, 0.0)) for s, p in spread.items())
+        if reached < REACH_CHANCE:
+            return ""
+    if not isinstance(escape, str):
+        return "the learned escape"
+    return f"{escape} {guard.moves} time{'s' * (guard.moves != 1)}"
+
+
 def check_model(
     network: Network, records: Sequence[Record], spec: Spec, model: OutcomeModel | None = None
 ) -> ModelCheck | None:
@@ -280,27 +364,42 @@ def check_model(
         size *= len(domain)
     if size > MAX_STATES:
         return None
-    # A history sensor records the last movement: after an action, the value it was seen to
-    # take after that action most often (the model leaves history sensors out).
+    # A history sensor records the last movement (the model leaves history sensors out): after
+    # an action, the value it was seen to take most often after that action from the value it
+    # had before; from a value the data never saw the action leave, the action's most common
+    # value after. From the value before, as an action that is not a movement (a high-level one,
+    # an actuator command the sensor does not record) leaves it as it was: the rover's prev_move
+    # after a plan is the movement before it, not the movement seen most often before plans.
     history = [i for i, sensor in enumerate(network.sensors) if sensor.history]
-    after_history: dict[str, tuple[Value, ...]] = {}
     by_action: dict[str, Counter[tuple[Value, ...]]] = {}
-    for (action, end), n in Counter((r.action, r.after) for r in records).items():
-        by_action.setdefault(action, Counter())[tuple(end[i] for i in history)] += n
-    for action in network.actions:
-        seen = by_action.get(action)
-        common = min(seen.items(), key=lambda kv: (-kv[1], str(kv[0])))[0] if seen else None
-        after_history[action] = common if common is not None else tuple(domains[i][0] for i in history)
+    by_before: dict[tuple[str, tuple[Value, ...]], Counter[tuple[Value, ...]]] = {}
+    for (before, action, end), n in Counter((r.before, r.action, r.after) for r in records).items():
+        was, now = tuple(before[i] for i in history), tuple(end[i] for i in history)
+        by_action.setdefault(action, Counter())[now] += n
+        by_before.setdefault((action, was), Counter())[now] += n
 
-    made: dict[tuple[str, tuple[Value, ...]], State] = {}  # the outcomes repeat from state to state
+    def likeliest(seen: Counter[tuple[Value, ...]]) -> tuple[Value, ...]:
+        return min(seen.items(), key=lambda kv: (-kv[1], str(kv[0])))[0]
 
-    def full(action: str, after: tuple[Value, ...]) -> State:
-        state = made.get((action, after))
+    after_history: dict[tuple[str, tuple[Value, ...]], tuple[Value, ...]] = {}
+
+    def history_after(action: str, was: tuple[Value, ...]) -> tuple[Value, ...]:
+        value = after_history.get((action, was))
+        if value is None:
+            seen = by_before.get((action, was)) or by_action.get(action)
+            value = likeliest(seen) if seen else tuple(domains[i][0] for i in history)
+            after_history[(action, was)] = value
+        return value
+
+    made: dict[tuple[str, tuple[Value, ...], tuple[Value, ...]], State] = {}  # outcomes repeat
+
+    def full(action: str, was: tuple[Value, ...], after: tuple[Value, ...]) -> State:
+        state = made.get((action, was, after))
         if state is None:
             out = list(after)
-            for i, value in zip(history, after_history[action]):
+            for i, value in zip(history, history_after(action, was)):
                 out.insert(i, value)
-            state = made[(action, after)] = tuple(out)
+            state = made[(action, was, after)] = tuple(out)
         return state
 
     goal, active, chosen, dead = _decided(Executor(network), itertools.product(*domains))
@@ -308,12 +407,12 @@ def check_model(
     graph.add_nodes_from(active)
     moves: dict[State, tuple[tuple[State, float], ...]] = {}
     for state, action in chosen.items():
-        moves[state] = tuple(
-            (full(action, after), p) for after, p in model.outcomes(action, model.project(state))
+        was = tuple(state[i] for i in history)
+        moves[state] = _kept(
+            [(full(action, was, after), p) for after, p in model.outcomes(action, model.project(state))]
         )
-        for after, p in moves[state]:
-            if p >= MIN_EDGE:
-                graph.add_edge(state, after)
+        for after, _ in moves[state]:
+            graph.add_edge(state, after)
     chance = _chances(moves, goal)
     reach = goal | {s for s, c in chance.items() if c >= REACH_CHANCE}
     visited = {r.before for r in records} | {r.after for r in records}
@@ -324,6 +423,18 @@ def check_model(
     entered -= goal
     non_goal = [s for s in graph.nodes if s not in goal]
     traps = _traps(graph, entered, reach, network, active, chosen)
+    guard = CycleGuard(Executor(network))
+    if guard.escape is not None and guard.moves > 0:
+
+        def outcomes(state: State, action: str) -> tuple[tuple[State, float], ...]:
+            was = tuple(state[i] for i in history)
+            after = model.outcomes(action, model.project(state))
+            return _kept([(full(action, was, a), p) for a, p in after])
+
+        traps = [
+            dataclasses.replace(trap, escape=_escaped(trap, guard, chosen, chance, goal, outcomes))
+            for trap in traps
+        ]
     used = set(active.values())
     never = tuple(layer.name for layer in network.layers if layer.name not in used)
     return ModelCheck(
@@ -334,4 +445,5 @@ def check_model(
         dead,
         tuple(traps),
         never,
+        frozenset(s for s in non_goal if s not in reach),
     )
