@@ -172,3 +172,17 @@ def test_report_md_says_which_escape_the_controller_uses() -> None:
     )
     named = report_markdown(dataclasses.replace(knowledge, network=network))
     assert "the spec's `cycle_escape`: `TL`" in named and "learned from the data" not in named
+
+
+def test_the_trace_shows_each_escape_move_act_issues() -> None:
+    net = network()
+    mod = module(net)
+    records: list[dict] = []  # type: ignore[type-arg]
+    controller = mod.Controller(trace=records.append)
+    loop = [readings(1, 0.5), readings(0, 0.5)]  # back off, turn, bump again, ...
+    issued = [controller.act(loop[i % 2]) for i in range(10)]
+    assert len(records) == 10  # one record a step, under act() as under step()
+    assert [r["issued"] for r in records] == issued
+    assert [r["action"] for r in records[6:8]] != ["TL", "TL"] and issued[6:8] == ["TL", "TL"]
+    plain = mod.Controller(trace=records.append)
+    assert plain.step(loop[0]) == records[-1]["issued"] == records[-1]["action"]

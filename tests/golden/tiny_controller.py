@@ -533,7 +533,8 @@ class Controller:
     episode's burst of contradictions (the same obstacle met again and again) does not pass for
     a changed robot.
     `trace`, if given, is called on every step with the explain() dict plus "transition" (the
-    movement that ended, or None), "predicted" (sensor -> allowed values) and "contradicted".
+    movement that ended, or None), "predicted" (sensor -> allowed values), "contradicted" and
+    "issued" (the action returned: the decision, or act()'s cycle escape when it overrides it).
     """
 
     # needs_relearning's rule, on the constants above
@@ -553,6 +554,7 @@ class Controller:
         self._decided = None  # the action step() decided in it
         self._held = None  # that state while step() may answer it at once, else None
         self._guard = _CycleGuard(CYCLE_PERIOD, CYCLE_REPEATS, CYCLE_ESCAPE, CYCLE_ESCAPE_MOVES)  # act()
+        self._record = None  # under act(), the step's trace record, sent once act() knows what it issues
 
     @property
     def cycles(self):
@@ -580,11 +582,18 @@ class Controller:
         """step(readings, ended), but out of limit cycles: once the same (state, action) sequence of
         period at most CYCLE_PERIOD has repeated CYCLE_REPEATS times, CYCLE_ESCAPE is issued for
         the next CYCLE_ESCAPE_MOVES calls instead (and checked as the movement made)."""
-        action = self.step(readings, ended)
+        self._record = False  # step() keeps its trace record for act() to finish
+        try:
+            action = self.step(readings, ended)
+        finally:
+            record, self._record = self._record, None
         issued = self._guard.issue(self._state, action)
         self._action = issued  # the movement under way is the one issued (step() set the one decided)
         if issued != action:
             self._held = None  # the next step starts a movement, as the escape is not the decision
+        if record:
+            record['issued'] = issued
+            self.trace(record)
         return issued
 
     def step(self, readings, ended=False):
@@ -652,5 +661,10 @@ class Controller:
             self._before = None if action is None else state
             self._action = action
         if self.trace is not None:
-            self.trace(_traced(state, previous, start) if ended else _traced(state, None, None))
+            record = _traced(state, previous, start) if ended else _traced(state, None, None)
+            record['issued'] = action
+            if self._record is False:
+                self._record = record  # act() sends it with the action it issues
+            else:
+                self.trace(record)
         return action
