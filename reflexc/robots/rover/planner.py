@@ -353,6 +353,9 @@ class Planner:
     # set out from (up to the arrival radius short of it, or aside by its heading miss).
     edge_room: float = 0.0
     _graph: TangentGraph | None = field(default=None, repr=False)
+    # clear()'s last arguments and answer: target_reachable asks it every tick, and a turn in
+    # place asks the same question again (the test is a pure function of them and the map).
+    _last_clear: tuple[Point, Point, float, bool] | None = field(default=None, repr=False)
 
     @property
     def graph(self) -> TangentGraph:
@@ -363,7 +366,12 @@ class Planner:
         return self._graph
 
     def clear(self, a: Point, b: Point, slack: float = 0.0) -> bool:
-        return segment_clear(self.obstacles, a, b, self.clearance, slack)
+        last = self._last_clear
+        if last is not None and last[0] == a and last[1] == b and last[2] == slack:
+            return last[3]
+        clear = segment_clear(self.obstacles, a, b, self.clearance, slack)
+        self._last_clear = (a, b, slack, clear)
+        return clear
 
     def _inside(self, p: Point) -> bool:
         x0, y0, x1, y1 = self.bounds

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 import pymunk
+from pymunk import Vec2d
 
 from reflexc.errors import SimulatorError
 from reflexc.robots.rover.planner import Obstacle, Planner, Point, segment_clear
@@ -297,6 +298,9 @@ class Physics:
         self._feeler.filter = pymunk.ShapeFilter(group=_ROVER_GROUP)
         self._own = pymunk.ShapeFilter(group=_ROVER_GROUP)
         self._turn_radius = HALF_DIAGONAL + rotate_margin
+        # rotate_free's answer at the last position it was asked about: the space's other shapes
+        # are static, so the same position gives the same answer (a turn in place keeps it).
+        self._free_at: tuple[Vec2d | None, bool] = (None, False)
 
     @property
     def pose(self) -> tuple[float, float, float]:
@@ -329,4 +333,9 @@ class Physics:
 
     def rotate_free(self) -> bool:
         """No obstacle or wall within the rover's half-diagonal (plus margin) of its centre."""
-        return not self.space.point_query(self.rover.position, self._turn_radius, self._own)
+        position = self.rover.position
+        at, free = self._free_at
+        if position != at:
+            free = not self.space.point_query(position, self._turn_radius, self._own)
+            self._free_at = (position, free)
+        return free
