@@ -157,3 +157,56 @@ def test_the_curve_refuses_an_executor_it_would_not_use(tmp_path: Path) -> None:
         with pytest.raises(ReflexcError, match="apply to one controller"):
             args.func(args)
     assert list(tmp_path.iterdir()) == []
+
+
+def _distances_by_obstacle(obstacles, a, b):  # type: ignore[no-untyped-def]
+    """segments_distances as it was first written: a loop over the obstacles and their edges."""
+    import numpy as np
+
+    from reflexc.robots.rover.planner import CIRCLE, _edges, _np_orient, _np_point_segment
+
+    k = a.shape[0]
+    out = np.empty((k, len(obstacles)))
+    ax, ay, bx, by = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
+    for j, obs in enumerate(obstacles):
+        if obs.kind == CIRCLE:
+            (cx, cy), r = obs.points[0], obs.radius
+            out[:, j] = np.maximum(0.0, _np_point_segment(np.float64(cx), np.float64(cy), ax, ay, bx, by) - r)
+            continue
+        best = np.full(k, np.inf)
+        crossed = np.zeros(k, dtype=bool)
+        inside_a = np.ones(k, dtype=bool)
+        inside_b = np.ones(k, dtype=bool)
+        for (cx, cy), (dx, dy) in _edges(obs.points):
+            o1 = _np_orient(ax, ay, bx, by, cx, cy)
+            o2 = _np_orient(ax, ay, bx, by, dx, dy)
+            o3 = _np_orient(cx, cy, dx, dy, ax, ay)
+            o4 = _np_orient(cx, cy, dx, dy, bx, by)
+            crossed |= (o1 * o2 <= 0) & (o3 * o4 <= 0) & ~((o1 == 0) & (o2 == 0))
+            inside_a &= o3 >= 0
+            inside_b &= o4 >= 0
+            best = np.minimum(best, _np_point_segment(np.float64(cx), np.float64(cy), ax, ay, bx, by))
+            best = np.minimum(best, _np_point_segment(ax, ay, cx, cy, dx, dy))
+            best = np.minimum(best, _np_point_segment(bx, by, cx, cy, dx, dy))
+        out[:, j] = np.where(crossed | inside_a | inside_b, 0.0, best)
+    return out
+
+
+def test_the_one_pass_distances_are_the_loop_over_obstacles_bit_for_bit() -> None:
+    import numpy as np
+
+    from reflexc.robots.rover import RoverSim
+    from reflexc.robots.rover.planner import segments_distances
+
+    sim = RoverSim(SPEC)
+    rng = random.Random(5)
+    for seed in range(12):
+        obstacles = sim.new_problem(seed).obstacles
+        a = np.array([(rng.uniform(0, 3), rng.uniform(0, 3)) for _ in range(200)])
+        b = np.array([(rng.uniform(0, 3), rng.uniform(0, 3)) for _ in range(200)])
+        b[:20] = a[:20]  # points: the segments of points_distances
+        for pick in (obstacles, obstacles[:1], obstacles[-1:], ()):
+            want = _distances_by_obstacle(pick, a, b)
+            got = segments_distances(pick, a, b)
+            assert got.shape == want.shape
+            assert got.tobytes() == want.tobytes()

@@ -206,32 +206,91 @@ def _np_orient(px: Any, py: Any, qx: Any, qy: Any, rx: Any, ry: Any) -> Any:
     return (qx - px) * (ry - py) - (qy - py) * (rx - px)
 
 
+@dataclass(frozen=True)
+class _Geometry:
+    """A map's shapes as arrays (one row, a column per circle or polygon edge), built once per map."""
+
+    circles: np.ndarray  # column of each circle among the obstacles
+    cx: np.ndarray  # (1, C) centres and radii
+    cy: np.ndarray
+    r: np.ndarray
+    polygons: np.ndarray  # column of each polygon among the obstacles
+    starts: np.ndarray  # (P,) each polygon's first edge among the edge columns
+    ex0: np.ndarray  # (1, E) edge starts and ends, polygon after polygon
+    ey0: np.ndarray
+    ex1: np.ndarray
+    ey1: np.ndarray
+
+
+_GEOMETRY: dict[tuple[Obstacle, ...], _Geometry] = {}
+
+
+def _geometry(obstacles: tuple[Obstacle, ...]) -> _Geometry:
+    geo = _GEOMETRY.get(obstacles)
+    if geo is not None:
+        return geo
+    circles = [j for j, obs in enumerate(obstacles) if obs.kind == CIRCLE]
+    polygons = [j for j, obs in enumerate(obstacles) if obs.kind != CIRCLE]
+    edges = [e for j in polygons for e in _edges(obstacles[j].points)]
+    starts, n = [], 0
+    for j in polygons:
+        starts.append(n)
+        n += len(obstacles[j].points)
+
+    def row(values: list[float]) -> np.ndarray:
+        return np.array(values, dtype=float).reshape(1, -1)
+
+    geo = _Geometry(
+        np.array(circles, dtype=np.intp),
+        row([obstacles[j].points[0][0] for j in circles]),
+        row([obstacles[j].points[0][1] for j in circles]),
+        row([obstacles[j].radius for j in circles]),
+        np.array(polygons, dtype=np.intp),
+        np.array(starts, dtype=np.intp),
+        row([c[0] for c, _ in edges]),
+        row([c[1] for c, _ in edges]),
+        row([d[0] for _, d in edges]),
+        row([d[1] for _, d in edges]),
+    )
+    if len(_GEOMETRY) >= 64:  # a collection goes through many maps; keep the recent ones
+        _GEOMETRY.clear()
+    _GEOMETRY[obstacles] = geo
+    return geo
+
+
 def segments_distances(obstacles: Sequence[Obstacle], a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance of each segment a[i]-b[i] (arrays of shape (K, 2)) to each obstacle: shape (K, M)."""
+    """Distance of each segment a[i]-b[i] (arrays of shape (K, 2)) to each obstacle: shape (K, M).
+
+    Every circle, and every polygon edge, is a column of one array operation: the arithmetic
+    of each element is what a loop over the obstacles and their edges would do, in its order.
+    """
     k = a.shape[0]
     out = np.empty((k, len(obstacles)))
-    ax, ay, bx, by = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
-    for j, obs in enumerate(obstacles):
-        if obs.kind == CIRCLE:
-            (cx, cy), r = obs.points[0], obs.radius
-            out[:, j] = np.maximum(0.0, _np_point_segment(np.float64(cx), np.float64(cy), ax, ay, bx, by) - r)
-            continue
-        best = np.full(k, np.inf)
-        crossed = np.zeros(k, dtype=bool)
-        inside_a = np.ones(k, dtype=bool)
-        inside_b = np.ones(k, dtype=bool)
-        for (cx, cy), (dx, dy) in _edges(obs.points):
-            o1 = _np_orient(ax, ay, bx, by, cx, cy)
-            o2 = _np_orient(ax, ay, bx, by, dx, dy)
-            o3 = _np_orient(cx, cy, dx, dy, ax, ay)
-            o4 = _np_orient(cx, cy, dx, dy, bx, by)
-            crossed |= (o1 * o2 <= 0) & (o3 * o4 <= 0) & ~((o1 == 0) & (o2 == 0))
-            inside_a &= o3 >= 0
-            inside_b &= o4 >= 0
-            best = np.minimum(best, _np_point_segment(np.float64(cx), np.float64(cy), ax, ay, bx, by))
-            best = np.minimum(best, _np_point_segment(ax, ay, cx, cy, dx, dy))
-            best = np.minimum(best, _np_point_segment(bx, by, cx, cy, dx, dy))
-        out[:, j] = np.where(crossed | inside_a | inside_b, 0.0, best)
+    geo = _geometry(tuple(obstacles))
+    ax, ay, bx, by = a[:, 0:1], a[:, 1:2], b[:, 0:1], b[:, 1:2]
+    if len(geo.circles):
+        d = _np_point_segment(geo.cx, geo.cy, ax, ay, bx, by)
+        out[:, geo.circles] = np.maximum(0.0, d - geo.r)
+    if len(geo.polygons):
+        cx, cy, dx, dy = geo.ex0, geo.ey0, geo.ex1, geo.ey1
+        o1 = _np_orient(ax, ay, bx, by, cx, cy)
+        o2 = _np_orient(ax, ay, bx, by, dx, dy)
+        o3 = _np_orient(cx, cy, dx, dy, ax, ay)
+        o4 = _np_orient(cx, cy, dx, dy, bx, by)
+        crossed = (o1 * o2 <= 0) & (o3 * o4 <= 0) & ~((o1 == 0) & (o2 == 0))
+        best = np.minimum(
+            np.minimum(
+                _np_point_segment(cx, cy, ax, ay, bx, by), _np_point_segment(ax, ay, cx, cy, dx, dy)
+            ),
+            _np_point_segment(bx, by, cx, cy, dx, dy),
+        )
+        starts = geo.starts
+        touch = (
+            np.logical_or.reduceat(crossed, starts, axis=1)
+            | np.logical_and.reduceat(o3 >= 0, starts, axis=1)
+            | np.logical_and.reduceat(o4 >= 0, starts, axis=1)
+        )
+        out[:, geo.polygons] = np.where(touch, 0.0, np.minimum.reduceat(best, starts, axis=1))
     return out
 
 
