@@ -210,3 +210,24 @@ def test_the_one_pass_distances_are_the_loop_over_obstacles_bit_for_bit() -> Non
             got = segments_distances(pick, a, b)
             assert got.shape == want.shape
             assert got.tobytes() == want.tobytes()
+
+
+@pytest.mark.parametrize("fault", [None, "dead_touch", "slow_motors"])
+def test_the_lazy_stop_test_answers_as_the_full_readings(fault: str | None, monkeypatch: pytest.MonkeyPatch) -> None:
+    from reflexc.robots.rover import RoverSim
+
+    lazy = RoverSim._changed
+    asked = Counter()
+
+    def both(self: RoverSim, pose: tuple[float, float, float], start: tuple[object, ...]) -> bool:
+        memo = self._reach_memo
+        full = self._watch(self._readings(pose)) != start
+        self._reach_memo = memo  # the full readings' only effect: undo it before the lazy test
+        got = lazy(self, pose, start)
+        assert got == full
+        asked[got] += 1
+        return got
+
+    monkeypatch.setattr(RoverSim, "_changed", both)
+    list(collect(SPEC, 300, 11, fault=fault))
+    assert asked[True] > 50 and asked[False] > 500

@@ -234,7 +234,16 @@ class RoverSim:
         self._names = spec.sensor_names
         # prev_move (history=True) changes the moment an action starts, so it never ends one.
         self._watched = tuple(i for i, s in enumerate(self._sensors) if not s.history)
-        self._quantize = Quantizer(self._sensors).readings  # the stop test runs it every tick
+        self._quantize = Quantizer(self._sensors).readings
+        # The stop test's view of the watched state: sensor name -> (its place in the watched
+        # tuple, the classify of a continuous sensor or None for a discrete one).
+        self._watch_at: dict[str, tuple[int, Callable[[float], object] | None]] = {
+            self._sensors[i].name: (
+                k,
+                None if self._sensors[i].quantization is None else self._sensors[i].quantization.classify,  # type: ignore[union-attr]
+            )
+            for k, i in enumerate(self._watched)
+        }
         self._dist_q = spec.sensor("target_distance").quantization
         self.arrival = _zero_radius(self._dist_q)
         # What a straight move planned by PP keeps from map obstacles: the rover drives with its
@@ -521,11 +530,58 @@ class RoverSim:
                 # the record must show, so it ends the action even if no class changed.
                 self._subgoal = None
                 handed_over = True
-            if handed_over or stalled or self._watch(self._readings((x1, y1, h1))) != start:
+            if handed_over or stalled or self._changed((x1, y1, h1), start):
                 break
         physics.stop()
         self.trajectory.append(physics.pose)
         return ticks, collided
+
+    def _changed(self, pose: tuple[float, float, float], start: tuple[object, ...]) -> bool:
+        """`self._watch(self._readings(pose)) != start`, the cheap readings first.
+
+        Each reading is what `_readings` gives, by the same arithmetic; the first watched one
+        whose class differs from `start` decides, so the costly ones (rotate_free, then
+        target_reachable's map test) run only on a tick that changes no cheaper one. Skipping
+        target_reachable on the tick that ends the movement leaves the same record: its only
+        effect is the hysteresis memo, and `execute` reads the same pose again right after, with
+        the memo as it stood (the test is monotone in its slack, so the answer is the same).
+        """
+        at = self._watch_at
+        problem = self.problem
+        x, y, h = pose
+        p = (x, y)
+        tactile = -1 if self._stuck else self._code
+        pending = 1 if self._pending else 0
+        for name, value in (
+            ("tactile", tactile),
+            ("map_updated", pending),
+            ("ball_carried", 0 if self._carried else 1),
+            ("at_goal", 0 if self._arrived(p, problem.goal) else 1),
+        ):
+            entry = at.get(name)
+            if entry is not None and value != start[entry[0]]:
+                return True
+        tx, ty = self.current_target
+        d = math.hypot(tx - x, ty - y)
+        theta = _wrap(math.atan2(ty - y, tx - x) - h) if d > 0 else 0.0
+        angle = d * math.sin(theta) if abs(theta) < math.pi / 2 else math.copysign(d, theta)
+        for name, raw in (("target_distance", float(d)), ("target_angle", float(angle))):
+            entry = at.get(name)
+            if entry is not None:
+                if raw != raw:  # NaN: the full quantizer says what it makes of it
+                    return self._watch(self._readings(pose)) != start
+                k, classify = entry
+                if classify(raw) != start[k]:  # type: ignore[misc]
+                    return True
+        entry = at.get("rotate_free")
+        if entry is not None and (0 if self._physics.rotate_free() else 1) != start[entry[0]]:
+            return True
+        if pending or tactile != 0:
+            reachable, self._reach_memo = 1, None
+        else:
+            reachable = 0 if self._clear_to((tx, ty), p) else 1
+        entry = at.get("target_reachable")
+        return entry is not None and reachable != start[entry[0]]
 
     def _track_progress(self, window: list[float], done: float, commanded: float) -> bool:
         """Update the stall detector; True when this movement has stalled (it cannot be made)."""
