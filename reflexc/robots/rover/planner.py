@@ -415,6 +415,9 @@ class Planner:
     # clear()'s last arguments and answer: target_reachable asks it every tick, and a turn in
     # place asks the same question again (the test is a pure function of them and the map).
     _last_clear: tuple[Point, Point, float, bool] | None = field(default=None, repr=False)
+    # The graph nodes seen from a point (relaxed), by point: one PP call asks for the rover's
+    # and the target's up to three times, and the next PP call on this map for the target's again.
+    _seen: dict[Point, np.ndarray] = field(default_factory=dict, repr=False)
 
     @property
     def graph(self) -> TangentGraph:
@@ -448,14 +451,14 @@ class Planner:
             return [start, target]
         tg = self.graph
         nodes = tg.nodes
-        from_start = _visible_from(self.obstacles, nodes, start, self.clearance, relaxed=True)
+        from_start = self._visible(start)
         if len(nodes):
             least = self.arrival if first_at_least is None else first_at_least
             far = np.hypot(nodes[:, 0] - start[0], nodes[:, 1] - start[1]) >= least
-            from_start &= far
+            from_start = from_start & far
         # Relaxed at the target too: a leg toward a target nearer than the clearance to an
         # obstacle may come as near as the target is (segment_clear's rule for ends).
-        to_target = _visible_from(self.obstacles, nodes, target, self.clearance, relaxed=True)
+        to_target = self._visible(target)
         g = tg.graph
         s, t = -1, -2
         g.add_node(s)
@@ -587,5 +590,15 @@ class Planner:
         return Plan(None, tuple(path or ()), "none")
 
     def _sees_a_vertex(self, p: Point) -> bool:
-        nodes = self.graph.nodes
-        return bool(_visible_from(self.obstacles, nodes, p, self.clearance, relaxed=True).any())
+        return bool(self._visible(p).any())
+
+    def _visible(self, p: Point) -> np.ndarray:
+        """_visible_from(p, relaxed) on this map's graph, read-only, computed once per point."""
+        seen = self._seen.get(p)
+        if seen is None:
+            seen = _visible_from(self.obstacles, self.graph.nodes, p, self.clearance, relaxed=True)
+            seen.flags.writeable = False
+            if len(self._seen) >= 32:
+                self._seen.clear()
+            self._seen[p] = seen
+        return seen
