@@ -231,3 +231,52 @@ def test_the_lazy_stop_test_answers_as_the_full_readings(fault: str | None, monk
     monkeypatch.setattr(RoverSim, "_changed", both)
     list(collect(SPEC, 300, 11, fault=fault))
     assert asked[True] > 50 and asked[False] > 500
+
+
+def _clear_as_first_written(obstacles, a, b, clearance, slack=0.0):  # type: ignore[no-untyped-def]
+    """segment_clear before its helpers were written out into it."""
+    from reflexc.robots.rover.planner import _AWAY_TOL
+
+    ax, ay = a
+    dx, dy = b[0] - ax, b[1] - ay
+    n2 = dx * dx + dy * dy
+    for obs in obstacles:
+        cx, cy = obs.centre
+        t = 0.0 if n2 == 0 else max(0.0, min(1.0, ((cx - ax) * dx + (cy - ay) * dy) / n2))
+        if math.hypot(cx - (ax + t * dx), cy - (ay + t * dy)) > obs.bound + clearance:
+            continue
+        d_seg = obs.segment_distance(a, b)
+        if d_seg > clearance - slack:
+            continue
+        d_start = obs.point_distance(a)
+        if d_start <= clearance and d_seg >= d_start - slack - _AWAY_TOL:
+            continue
+        d_end = obs.point_distance(b)
+        if d_end <= clearance and d_seg >= d_end - slack - _AWAY_TOL:
+            continue
+        return False
+    return True
+
+
+def test_the_written_out_clearance_test_answers_as_the_first() -> None:
+    from reflexc.robots.rover import RoverSim
+    from reflexc.robots.rover.planner import Obstacle, segment_clear
+
+    sim = RoverSim(SPEC)
+    rng = random.Random(6)
+    answers = Counter()
+    for seed in range(20):
+        problem = sim.new_problem(seed)
+        # Touch marks: small circles beside the obstacles, as WO writes them.
+        marks = tuple(Obstacle.circle(o.centre[0] + o.bound, o.centre[1], 0.1) for o in problem.obstacles)
+        obstacles = problem.obstacles + marks
+        for _ in range(300):
+            o = rng.choice(obstacles)
+            # Starts and ends near an obstacle, where the exceptions for moving away decide.
+            a = (o.centre[0] + rng.uniform(-0.6, 0.6), o.centre[1] + rng.uniform(-0.6, 0.6))
+            b = a if rng.random() < 0.05 else (rng.uniform(0, 3), rng.uniform(0, 3))
+            for clearance, slack in ((0.18, 0.0), (0.18, 0.05), (0.25, 0.0)):
+                want = _clear_as_first_written(obstacles, a, b, clearance, slack)
+                assert segment_clear(obstacles, a, b, clearance, slack) == want
+                answers[want] += 1
+    assert answers[True] > 1000 and answers[False] > 1000

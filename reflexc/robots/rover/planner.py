@@ -162,15 +162,40 @@ def segment_clear(
     reachable, since a real heading misses the exact segment by up to the angle dead band.
     """
     ax, ay = a
-    dx, dy = b[0] - ax, b[1] - ay
+    bx, by = b
+    dx, dy = bx - ax, by - ay
     n2 = dx * dx + dy * dy
+    hypot = math.hypot
+    # It runs every tick: the helpers' arithmetic is written out here, the same operations in
+    # the same order (min(1.0, v) is `v if v < 1.0 else 1.0`, max(0.0, v) `v if v > 0.0 else 0.0`).
     for obs in obstacles:
         cx, cy = obs.centre
-        # Cheap rejection by the bounding circle before the exact test: _point_segment((cx, cy),
-        # a, b) written out, the same arithmetic in the same order (it runs every tick).
-        t = 0.0 if n2 == 0 else max(0.0, min(1.0, ((cx - ax) * dx + (cy - ay) * dy) / n2))
-        if math.hypot(cx - (ax + t * dx), cy - (ay + t * dy)) > obs.bound + clearance:
+        # Cheap rejection by the bounding circle before the exact test: _point_segment((cx, cy), a, b).
+        if n2 == 0:
+            t = 0.0
+        else:
+            t = ((cx - ax) * dx + (cy - ay) * dy) / n2
+            t = t if t < 1.0 else 1.0
+            t = t if t > 0.0 else 0.0
+        h = hypot(cx - (ax + t * dx), cy - (ay + t * dy))
+        if h > obs.bound + clearance:
             continue
+        if obs.kind == CIRCLE:
+            # A circle's segment_distance is that same distance less the radius (its bound).
+            r = obs.radius
+            d_seg = h - r
+            d_seg = d_seg if d_seg > 0.0 else 0.0
+            if d_seg > clearance - slack:
+                continue
+            d_start = hypot(ax - cx, ay - cy) - r
+            d_start = d_start if d_start > 0.0 else 0.0
+            if d_start <= clearance and d_seg >= d_start - slack - _AWAY_TOL:
+                continue
+            d_end = hypot(bx - cx, by - cy) - r
+            d_end = d_end if d_end > 0.0 else 0.0
+            if d_end <= clearance and d_seg >= d_end - slack - _AWAY_TOL:
+                continue
+            return False
         d_seg = obs.segment_distance(a, b)
         if d_seg > clearance - slack:
             continue
