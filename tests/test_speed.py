@@ -280,3 +280,24 @@ def test_the_written_out_clearance_test_answers_as_the_first() -> None:
                 assert segment_clear(obstacles, a, b, clearance, slack) == want
                 answers[want] += 1
     assert answers[True] > 1000 and answers[False] > 1000
+
+
+def test_contacts_skip_the_query_only_where_it_finds_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
+    from reflexc.robots.rover.world import Physics
+
+    bounded = Physics.contacts
+    found = Counter()
+
+    def both(self: Physics) -> list:  # type: ignore[type-arg]
+        got = bounded(self)
+        kept = self._open
+        self._open = (math.inf, math.inf, -math.inf, -math.inf)  # never open: always query
+        full = bounded(self)
+        self._open = kept
+        assert got == full
+        found[bool(full)] += 1
+        return got
+
+    monkeypatch.setattr(Physics, "contacts", both)
+    list(collect(SPEC, 300, 12, fault="big_obstacles"))
+    assert found[True] > 100 and found[False] > 1000

@@ -296,6 +296,13 @@ class Physics:
         # The touch sensors: the hull grown by `touch_range`, never added to the space, only queried.
         self._feeler = pymunk.Poly(self.rover, hull.get_vertices(), radius=touch_range)
         self._feeler.filter = pymunk.ShapeFilter(group=_ROVER_GROUP)
+        # Most ticks touch nothing: where the feeler cannot reach any shape (it lies within
+        # `reach` of the rover's centre; a centimetre to spare), contacts() needs no query.
+        reach = HALF_DIAGONAL + touch_range + 0.01
+        self._open = (reach, reach, f - reach, f - reach)
+        self._near = tuple(
+            (obs.centre[0], obs.centre[1], (obs.bound + reach) ** 2) for obs in problem.obstacles
+        )
         self._own = pymunk.ShapeFilter(group=_ROVER_GROUP)
         self._turn_radius = HALF_DIAGONAL + rotate_margin
         # rotate_free's answer at the last position it was asked about: the space's other shapes
@@ -319,6 +326,14 @@ class Physics:
         self.rover.angular_velocity = 0.0
 
     def contacts(self) -> list[Contact]:
+        x, y = self.rover.position
+        x0, y0, x1, y1 = self._open
+        if x0 < x < x1 and y0 < y < y1:
+            for cx, cy, reach2 in self._near:
+                if (x - cx) ** 2 + (y - cy) ** 2 <= reach2:
+                    break
+            else:
+                return []
         out = []
         for info in self.space.shape_query(self._feeler):
             what, index = self._what[info.shape]
