@@ -601,7 +601,7 @@ class RoverSim:
         body = self._physics.rover
         codes: list[int] = []
         new_touch = False
-        h = body.angle
+        h = self._physics.pose[2]
         cos_h, sin_h = math.cos(h), math.sin(h)
         for c in contacts:
             local = body.world_to_local(c.point)

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 import pymunk
-from pymunk import Vec2d
 
 from reflexc.errors import SimulatorError
 from reflexc.robots.rover.planner import Obstacle, Planner, Point, segment_clear
@@ -307,18 +306,25 @@ class Physics:
         self._turn_radius = HALF_DIAGONAL + rotate_margin
         # rotate_free's answer at the last position it was asked about: the space's other shapes
         # are static, so the same position gives the same answer (a turn in place keeps it).
-        self._free_at: tuple[Vec2d | None, bool] = (None, False)
+        self._free_at: tuple[tuple[float, float] | None, bool] = (None, False)
+        # The pose as the last step left it, read from pymunk once: a tick asks for it from the
+        # stop test, the touch sensors and rotate_free. Only step() moves the rover.
+        self._pose: tuple[float, float, float] | None = None
 
     @property
     def pose(self) -> tuple[float, float, float]:
-        p = self.rover.position
-        return (float(p.x), float(p.y), float(self.rover.angle))
+        pose = self._pose
+        if pose is None:
+            p = self.rover.position
+            pose = self._pose = (float(p.x), float(p.y), float(self.rover.angle))
+        return pose
 
     def step(self, speed: float, turn: float, dt: float) -> None:
         """One tick with the tracks commanded to `speed` (m/s, forward +) and `turn` (rad/s, left +)."""
-        h = self.rover.angle
+        h = self.pose[2]
         self.rover.velocity = (speed * math.cos(h), speed * math.sin(h))
         self.rover.angular_velocity = turn
+        self._pose = None
         self.space.step(dt)
 
     def stop(self) -> None:
@@ -326,7 +332,7 @@ class Physics:
         self.rover.angular_velocity = 0.0
 
     def contacts(self) -> list[Contact]:
-        x, y = self.rover.position
+        x, y, _ = self.pose
         x0, y0, x1, y1 = self._open
         if x0 < x < x1 and y0 < y < y1:
             for cx, cy, reach2 in self._near:
@@ -348,9 +354,9 @@ class Physics:
 
     def rotate_free(self) -> bool:
         """No obstacle or wall within the rover's half-diagonal (plus margin) of its centre."""
-        position = self.rover.position
+        x, y, _ = self.pose
         at, free = self._free_at
-        if position != at:
-            free = not self.space.point_query(position, self._turn_radius, self._own)
-            self._free_at = (position, free)
+        if at is None or x != at[0] or y != at[1]:
+            free = not self.space.point_query((x, y), self._turn_radius, self._own)
+            self._free_at = ((x, y), free)
         return free
