@@ -80,6 +80,17 @@ SENSOR_VALUES: Mapping[str, tuple[int, ...] | None] = {
 LOW_LEVEL = ("TL", "TR", "MF", "MB")
 ACTIONS = LOW_LEVEL + ("WO", "PP", "PB")
 _MOVE_CODE = {"TL": 1, "TR": 2, "MF": 3, "MB": 4}
+# The order in which the per-tick stop test reads the sensors: the cheap ones first.
+_STOP_ORDER = (
+    "tactile",
+    "map_updated",
+    "ball_carried",
+    "at_goal",
+    "target_distance",
+    "target_angle",
+    "rotate_free",
+    "target_reachable",
+)
 
 # A movement stalls when over `stall_ticks` it makes less than this share of the commanded progress,
 # and a stall ends with the first tick that makes at least _UNSTALL of it.
@@ -235,15 +246,13 @@ class RoverSim:
         # prev_move (history=True) changes the moment an action starts, so it never ends one.
         self._watched = tuple(i for i, s in enumerate(self._sensors) if not s.history)
         self._quantize = Quantizer(self._sensors).readings
-        # The stop test's view of the watched state: sensor name -> (its place in the watched
-        # tuple, the classify of a continuous sensor or None for a discrete one).
-        self._watch_at: dict[str, tuple[int, Callable[[float], object] | None]] = {
-            self._sensors[i].name: (
-                k,
-                None if self._sensors[i].quantization is None else self._sensors[i].quantization.classify,  # type: ignore[union-attr]
-            )
-            for k, i in enumerate(self._watched)
-        }
+        # The stop test's view of the watched state: for each sensor it reads, in the order it
+        # reads them, its place in the watched tuple (None: not watched); and the classifiers.
+        place = {self._sensors[i].name: k for k, i in enumerate(self._watched)}
+        self._stop_places = tuple(place.get(name) for name in _STOP_ORDER)
+        classify = {s.name: s.quantization.classify for s in self._sensors if s.quantization is not None}
+        self._classify_distance = classify["target_distance"]
+        self._classify_angle = classify["target_angle"]
         self._dist_q = spec.sensor("target_distance").quantization
         self.arrival = _zero_radius(self._dist_q)
         # What a straight move planned by PP keeps from map obstacles: the rover drives with its
@@ -546,42 +555,39 @@ class RoverSim:
         effect is the hysteresis memo, and `execute` reads the same pose again right after, with
         the memo as it stood (the test is monotone in its slack, so the answer is the same).
         """
-        at = self._watch_at
-        problem = self.problem
+        kt, km, kb, kg, kd, ka, kf, kr = self._stop_places
+        tactile = -1 if self._stuck else self._code
+        if kt is not None and tactile != start[kt]:
+            return True
+        pending = 1 if self._pending else 0
+        if km is not None and pending != start[km]:
+            return True
+        if kb is not None and (0 if self._carried else 1) != start[kb]:
+            return True
         x, y, h = pose
         p = (x, y)
-        tactile = -1 if self._stuck else self._code
-        pending = 1 if self._pending else 0
-        for name, value in (
-            ("tactile", tactile),
-            ("map_updated", pending),
-            ("ball_carried", 0 if self._carried else 1),
-            ("at_goal", 0 if self._arrived(p, problem.goal) else 1),
-        ):
-            entry = at.get(name)
-            if entry is not None and value != start[entry[0]]:
-                return True
+        if kg is not None and (0 if self._arrived(p, self.problem.goal) else 1) != start[kg]:
+            return True
         tx, ty = self.current_target
         d = math.hypot(tx - x, ty - y)
-        theta = _wrap(math.atan2(ty - y, tx - x) - h) if d > 0 else 0.0
-        angle = d * math.sin(theta) if abs(theta) < math.pi / 2 else math.copysign(d, theta)
-        for name, raw in (("target_distance", float(d)), ("target_angle", float(angle))):
-            entry = at.get(name)
-            if entry is not None:
-                if raw != raw:  # NaN: the full quantizer says what it makes of it
-                    return self._watch(self._readings(pose)) != start
-                k, classify = entry
-                if classify(raw) != start[k]:  # type: ignore[misc]
-                    return True
-        entry = at.get("rotate_free")
-        if entry is not None and (0 if self._physics.rotate_free() else 1) != start[entry[0]]:
+        if d != d:  # NaN: the full quantizer says what it makes of it
+            return self._watch(self._readings(pose)) != start
+        if kd is not None and self._classify_distance(float(d)) != start[kd]:
+            return True
+        if ka is not None:
+            theta = _wrap(math.atan2(ty - y, tx - x) - h) if d > 0 else 0.0
+            angle = d * math.sin(theta) if abs(theta) < math.pi / 2 else math.copysign(d, theta)
+            if angle != angle:
+                return self._watch(self._readings(pose)) != start
+            if self._classify_angle(float(angle)) != start[ka]:
+                return True
+        if kf is not None and (0 if self._physics.rotate_free() else 1) != start[kf]:
             return True
         if pending or tactile != 0:
             reachable, self._reach_memo = 1, None
         else:
             reachable = 0 if self._clear_to((tx, ty), p) else 1
-        entry = at.get("target_reachable")
-        return entry is not None and reachable != start[entry[0]]
+        return kr is not None and reachable != start[kr]
 
     def _track_progress(self, window: list[float], done: float, commanded: float) -> bool:
         """Update the stall detector; True when this movement has stalled (it cannot be made)."""
