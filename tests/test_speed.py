@@ -301,3 +301,39 @@ def test_contacts_skip_the_query_only_where_it_finds_nothing(monkeypatch: pytest
     monkeypatch.setattr(Physics, "contacts", both)
     list(collect(SPEC, 300, 12, fault="big_obstacles"))
     assert found[True] > 100 and found[False] > 1000
+
+
+def test_the_written_out_polygon_distances_are_the_helpers_bit_for_bit() -> None:
+    from reflexc.robots.rover import RoverSim
+    from reflexc.robots.rover.planner import _inside_edges, _point_segment, _segments_cross
+
+    def point_distance(obs, p):  # type: ignore[no-untyped-def]
+        if _inside_edges(obs.edges, p):
+            return 0.0
+        return min(_point_segment(p, a, b) for a, b in obs.edges)
+
+    def segment_distance(obs, a, b):  # type: ignore[no-untyped-def]
+        if _inside_edges(obs.edges, a) or _inside_edges(obs.edges, b):
+            return 0.0
+        best = math.inf
+        for c, d in obs.edges:
+            if _segments_cross(a, b, c, d):
+                return 0.0
+            best = min(best, _point_segment(c, a, b), _point_segment(a, c, d), _point_segment(b, c, d))
+        return best
+
+    sim = RoverSim(SPEC)
+    rng = random.Random(8)
+    zeros = 0
+    for seed in range(30):
+        for obs in sim.new_problem(seed).obstacles:
+            if obs.kind == "circle":
+                continue
+            for _ in range(100):
+                a = (obs.centre[0] + rng.uniform(-0.5, 0.5), obs.centre[1] + rng.uniform(-0.5, 0.5))
+                b = a if rng.random() < 0.05 else (rng.uniform(0, 3), rng.uniform(0, 3))
+                assert obs.point_distance(a).hex() == point_distance(obs, a).hex()
+                got = obs.segment_distance(a, b)
+                assert got.hex() == segment_distance(obs, a, b).hex()
+                zeros += got == 0.0
+    assert zeros > 100

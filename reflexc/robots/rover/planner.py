@@ -42,6 +42,11 @@ class Obstacle:
     centre: Point = field(init=False, compare=False, repr=False)
     bound: float = field(init=False, compare=False, repr=False)
     edges: tuple[tuple[Point, Point], ...] = field(init=False, compare=False, repr=False)  # a polygon's
+    # A polygon's edges c -> d as (cx, cy, dx, dy, dx - cx, dy - cy, |d - c|^2): what the distance
+    # helpers compute from an edge first, computed once (the same operations, so the same bits).
+    terms: tuple[tuple[float, float, float, float, float, float, float], ...] = field(
+        init=False, compare=False, repr=False
+    )
 
     def __post_init__(self) -> None:
         if self.kind == CIRCLE:
@@ -54,7 +59,13 @@ class Obstacle:
             raise ValueError(f"unknown obstacle kind {self.kind!r}")
         object.__setattr__(self, "centre", centre)
         object.__setattr__(self, "bound", bound)
-        object.__setattr__(self, "edges", tuple(_edges(self.points)) if self.kind == POLYGON else ())
+        edges = tuple(_edges(self.points)) if self.kind == POLYGON else ()
+        object.__setattr__(self, "edges", edges)
+        terms = []
+        for (cx, cy), (dx, dy) in edges:
+            ex, ey = dx - cx, dy - cy
+            terms.append((cx, cy, dx, dy, ex, ey, ex * ex + ey * ey))
+        object.__setattr__(self, "terms", tuple(terms))
 
     @staticmethod
     def circle(x: float, y: float, r: float) -> Obstacle:
@@ -78,22 +89,13 @@ class Obstacle:
         if self.kind == CIRCLE:
             c = self.points[0]
             return max(0.0, math.hypot(p[0] - c[0], p[1] - c[1]) - self.radius)
-        if _inside_edges(self.edges, p):
-            return 0.0
-        return min(_point_segment(p, a, b) for a, b in self.edges)
+        return _polygon_point_distance(self.terms, p)
 
     def segment_distance(self, a: Point, b: Point) -> float:
         """Distance from the segment ab to the shape; 0 when they meet."""
         if self.kind == CIRCLE:
             return max(0.0, _point_segment(self.points[0], a, b) - self.radius)
-        if _inside_edges(self.edges, a) or _inside_edges(self.edges, b):
-            return 0.0
-        best = math.inf
-        for c, d in self.edges:
-            if _segments_cross(a, b, c, d):
-                return 0.0
-            best = min(best, _point_segment(c, a, b), _point_segment(a, c, d), _point_segment(b, c, d))
-        return best
+        return _polygon_segment_distance(self.terms, a, b)
 
     def nearest_point(self, p: Point) -> Point:
         """The point of the shape's boundary nearest to p (p itself when p is inside a polygon)."""
@@ -124,6 +126,91 @@ def _inside_edges(edges: Sequence[tuple[Point, Point]], p: Point) -> bool:
         if (bx - ax) * (py - ay) - (by - ay) * (px - ax) < 0:
             return False
     return True
+
+
+# The polygon distances run every tick (target_reachable): _inside_edges, _point_segment and
+# _segments_cross written out on an edge's precomputed terms, the same operations in the same
+# order (min(1.0, v) is `v if v < 1.0 else 1.0` and max(0.0, v) `v if v > 0.0 else 0.0`).
+# test_speed.py holds them to the helpers bit for bit.
+
+_Terms = Sequence[tuple[float, float, float, float, float, float, float]]
+
+
+def _polygon_point_distance(terms: _Terms, p: Point) -> float:
+    """A polygon's point_distance: 0 inside, else the least _point_segment(p, c, d) over its edges."""
+    px, py = p
+    for cx, cy, _, _, ex, ey, _ in terms:
+        if ex * (py - cy) - ey * (px - cx) < 0:
+            break
+    else:
+        return 0.0
+    best = math.inf
+    hypot = math.hypot
+    for cx, cy, _, _, ex, ey, en2 in terms:
+        if en2 == 0:
+            t = 0.0
+        else:
+            t = ((px - cx) * ex + (py - cy) * ey) / en2
+            t = t if t < 1.0 else 1.0
+            t = t if t > 0.0 else 0.0
+        d = hypot(px - (cx + t * ex), py - (cy + t * ey))
+        if d < best:
+            best = d
+    return best
+
+
+def _polygon_segment_distance(terms: _Terms, a: Point, b: Point) -> float:
+    """A polygon's segment_distance: 0 when ab meets it, else the least of the edge-end distances."""
+    ax, ay = a
+    bx, by = b
+    for cx, cy, _, _, ex, ey, _ in terms:
+        if ex * (ay - cy) - ey * (ax - cx) < 0:
+            break
+    else:
+        return 0.0  # a inside
+    for cx, cy, _, _, ex, ey, _ in terms:
+        if ex * (by - cy) - ey * (bx - cx) < 0:
+            break
+    else:
+        return 0.0  # b inside
+    abx, aby = bx - ax, by - ay
+    ab2 = abx * abx + aby * aby
+    hypot = math.hypot
+    best = math.inf
+    for cx, cy, dx, dy, ex, ey, en2 in terms:
+        o1 = abx * (cy - ay) - aby * (cx - ax)
+        o2 = abx * (dy - ay) - aby * (dx - ax)
+        o3 = ex * (ay - cy) - ey * (ax - cx)
+        o4 = ex * (by - cy) - ey * (bx - cx)
+        if (o1 * o2 <= 0) and (o3 * o4 <= 0) and not (o1 == o2 == 0):
+            return 0.0
+        # _point_segment(c, a, b)
+        if ab2 == 0:
+            t = 0.0
+        else:
+            t = ((cx - ax) * abx + (cy - ay) * aby) / ab2
+            t = t if t < 1.0 else 1.0
+            t = t if t > 0.0 else 0.0
+        d = hypot(cx - (ax + t * abx), cy - (ay + t * aby))
+        if d < best:
+            best = d
+        # _point_segment(a, c, d) and _point_segment(b, c, d)
+        if en2 == 0:
+            t = u = 0.0
+        else:
+            t = ((ax - cx) * ex + (ay - cy) * ey) / en2
+            t = t if t < 1.0 else 1.0
+            t = t if t > 0.0 else 0.0
+            u = ((bx - cx) * ex + (by - cy) * ey) / en2
+            u = u if u < 1.0 else 1.0
+            u = u if u > 0.0 else 0.0
+        d = hypot(ax - (cx + t * ex), ay - (cy + t * ey))
+        if d < best:
+            best = d
+        d = hypot(bx - (cx + u * ex), by - (cy + u * ey))
+        if d < best:
+            best = d
+    return best
 
 
 def _project(p: Point, a: Point, b: Point) -> Point:
