@@ -282,25 +282,28 @@ def test_the_written_out_clearance_test_answers_as_the_first() -> None:
     assert answers[True] > 1000 and answers[False] > 1000
 
 
-def test_contacts_skip_the_query_only_where_it_finds_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_contacts_and_rotate_free_skip_the_query_only_where_it_finds_nothing(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     from reflexc.robots.rover.world import Physics
 
-    bounded = Physics.contacts
+    bounded, free = Physics.contacts, Physics.rotate_free
     found = Counter()
 
     def both(self: Physics) -> list:  # type: ignore[type-arg]
-        got = bounded(self)
-        kept = self._open
-        self._open = (math.inf, math.inf, -math.inf, -math.inf)  # never open: always query
-        full = bounded(self)
-        self._open = kept
-        assert got == full
-        found[bool(full)] += 1
+        got, got_free = bounded(self), free(self)
+        kept = self._open, self._alone_at, self._free_at
+        self._open = (math.inf, math.inf, -math.inf, -math.inf)  # never alone: always query
+        self._alone_at = self._free_at = (None, False)
+        full, full_free = bounded(self), free(self)
+        self._open, self._alone_at, self._free_at = kept
+        assert got == full and got_free == full_free
+        found[bool(full), full_free] += 1
         return got
 
     monkeypatch.setattr(Physics, "contacts", both)
     list(collect(SPEC, 300, 12, fault="big_obstacles"))
-    assert found[True] > 100 and found[False] > 1000
+    assert found[True, False] > 100 and found[False, False] > 100 and found[False, True] > 1000
 
 
 def test_the_written_out_polygon_distances_are_the_helpers_bit_for_bit() -> None:

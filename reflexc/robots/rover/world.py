@@ -295,15 +295,15 @@ class Physics:
         # The touch sensors: the hull grown by `touch_range`, never added to the space, only queried.
         self._feeler = pymunk.Poly(self.rover, hull.get_vertices(), radius=touch_range)
         self._feeler.filter = pymunk.ShapeFilter(group=_ROVER_GROUP)
-        # Most ticks touch nothing: where the feeler cannot reach any shape (it lies within
-        # `reach` of the rover's centre; a centimetre to spare), contacts() needs no query.
-        reach = HALF_DIAGONAL + touch_range + 0.01
-        self._open = (reach, reach, f - reach, f - reach)
-        self._near = tuple(
-            (obs.centre[0], obs.centre[1], (obs.bound + reach) ** 2) for obs in problem.obstacles
-        )
         self._own = pymunk.ShapeFilter(group=_ROVER_GROUP)
         self._turn_radius = HALF_DIAGONAL + rotate_margin
+        # Most ticks find nothing near: where no shape comes within `room` of the rover's centre
+        # (the feeler lies within HALF_DIAGONAL + touch_range of it; a centimetre to spare),
+        # contacts() and rotate_free() need no query. Each obstacle lies within its bound of its centre.
+        room = max(HALF_DIAGONAL + touch_range, self._turn_radius) + 0.01
+        self._open = (room, room, f - room, f - room)
+        self._near = tuple((obs.centre[0], obs.centre[1], (obs.bound + room) ** 2) for obs in problem.obstacles)
+        self._alone_at: tuple[tuple[float, float, float] | None, bool] = (None, False)
         # rotate_free's answer at the last position it was asked about: the space's other shapes
         # are static, so the same position gives the same answer (a turn in place keeps it).
         self._free_at: tuple[tuple[float, float] | None, bool] = (None, False)
@@ -331,15 +331,25 @@ class Physics:
         self.rover.velocity = (0.0, 0.0)
         self.rover.angular_velocity = 0.0
 
+    def _alone(self) -> bool:
+        """Whether no shape comes within `room` of the rover's centre (at this step's pose)."""
+        pose = self.pose
+        at, alone = self._alone_at
+        if at is not pose:
+            x, y, _ = pose
+            x0, y0, x1, y1 = self._open
+            alone = x0 < x < x1 and y0 < y < y1
+            if alone:
+                for cx, cy, reach2 in self._near:
+                    if (x - cx) ** 2 + (y - cy) ** 2 <= reach2:
+                        alone = False
+                        break
+            self._alone_at = (pose, alone)
+        return alone
+
     def contacts(self) -> list[Contact]:
-        x, y, _ = self.pose
-        x0, y0, x1, y1 = self._open
-        if x0 < x < x1 and y0 < y < y1:
-            for cx, cy, reach2 in self._near:
-                if (x - cx) ** 2 + (y - cy) ** 2 <= reach2:
-                    break
-            else:
-                return []
+        if self._alone():
+            return []
         out = []
         for info in self.space.shape_query(self._feeler):
             what, index = self._what[info.shape]
@@ -357,6 +367,6 @@ class Physics:
         x, y, _ = self.pose
         at, free = self._free_at
         if at is None or x != at[0] or y != at[1]:
-            free = not self.space.point_query((x, y), self._turn_radius, self._own)
+            free = self._alone() or not self.space.point_query((x, y), self._turn_radius, self._own)
             self._free_at = ((x, y), free)
         return free
