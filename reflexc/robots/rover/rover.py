@@ -517,6 +517,7 @@ class RoverSim:
         direction = 1.0 if (speed > 0 or turn > 0) else -1.0
         self._prev_move = _MOVE_CODE[action]
         start = self._watch(before)
+        self._goal, self._final = self.problem.goal, self.final_target  # for _changed
         window: list[float] = []
         collided = False
         physics = self._physics
@@ -566,9 +567,10 @@ class RoverSim:
             return True
         x, y, h = pose
         p = (x, y)
-        if kg is not None and (0 if self._arrived(p, self.problem.goal) else 1) != start[kg]:
+        if kg is not None and (0 if self._arrived(p, self._goal) else 1) != start[kg]:
             return True
-        tx, ty = self.current_target
+        # current_target, read without its properties (the ball or goal is fixed within a movement).
+        tx, ty = self._subgoal if self._subgoal is not None else self._final
         d = math.hypot(tx - x, ty - y)
         if d != d:  # NaN: the full quantizer says what it makes of it
             return self._watch(self._readings(pose)) != start
@@ -604,6 +606,9 @@ class RoverSim:
     def _update_contacts(self, collide: bool) -> bool:
         """Read the touch sensors; note touches of unmapped things. True when a new one was noted."""
         contacts = self._physics.contacts()
+        if not contacts:  # most ticks
+            self._code = 0
+            return False
         body = self._physics.rover
         codes: list[int] = []
         new_touch = False
