@@ -213,7 +213,9 @@ def test_the_one_pass_distances_are_the_loop_over_obstacles_bit_for_bit() -> Non
 
 
 @pytest.mark.parametrize("fault", [None, "dead_touch", "slow_motors"])
-def test_the_lazy_stop_test_answers_as_the_full_readings(fault: str | None, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_lazy_stop_test_answers_as_the_full_readings(
+    fault: str | None, monkeypatch: pytest.MonkeyPatch
+) -> None:
     from reflexc.robots.rover import RoverSim
 
     lazy = RoverSim._changed

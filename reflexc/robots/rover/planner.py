@@ -391,9 +391,7 @@ def segments_distances(obstacles: Sequence[Obstacle], a: np.ndarray, b: np.ndarr
         o4 = _np_orient(cx, cy, dx, dy, bx, by)
         crossed = (o1 * o2 <= 0) & (o3 * o4 <= 0) & ~((o1 == 0) & (o2 == 0))
         best = np.minimum(
-            np.minimum(
-                _np_point_segment(cx, cy, ax, ay, bx, by), _np_point_segment(ax, ay, cx, cy, dx, dy)
-            ),
+            np.minimum(_np_point_segment(cx, cy, ax, ay, bx, by), _np_point_segment(ax, ay, cx, cy, dx, dy)),
             _np_point_segment(bx, by, cx, cy, dx, dy),
         )
         starts = geo.starts

@@ -302,7 +302,9 @@ class Physics:
         # contacts() and rotate_free() need no query. Each obstacle lies within its bound of its centre.
         room = max(HALF_DIAGONAL + touch_range, self._turn_radius) + 0.01
         self._open = (room, room, f - room, f - room)
-        self._near = tuple((obs.centre[0], obs.centre[1], (obs.bound + room) ** 2) for obs in problem.obstacles)
+        self._near = tuple(
+            (obs.centre[0], obs.centre[1], (obs.bound + room) ** 2) for obs in problem.obstacles
+        )
         self._alone_at: tuple[tuple[float, float, float] | None, bool] = (None, False)
         # rotate_free's answer at the last position it was asked about: the space's other shapes
         # are static, so the same position gives the same answer (a turn in place keeps it).
