@@ -491,11 +491,14 @@ def _visible_from(
         return np.zeros(0, dtype=bool)
     if not obstacles:
         return np.ones(len(nodes), dtype=bool)
-    start = np.repeat(np.array([p], dtype=float), len(nodes), axis=0)
-    d_seg = segments_distances(obstacles, start, nodes)
+    # One more segment, from p to p, gives p's own distances (points_distances(p)) in the same call.
+    start = np.repeat(np.array([p], dtype=float), len(nodes) + relaxed, axis=0)
+    ends = np.concatenate([nodes, start[:1]]) if relaxed else nodes
+    d_all = segments_distances(obstacles, start, ends)
+    d_seg = d_all[: len(nodes)]
     ok = d_seg > clearance + _EDGE_SLACK
     if relaxed:
-        d_start = points_distances(obstacles, start[:1])[0]
+        d_start = d_all[len(nodes)]
         ok |= (d_start <= clearance) & (d_seg >= d_start - _AWAY_TOL_GRAPH)
     return np.asarray(ok.all(axis=1))
 
