@@ -19,6 +19,12 @@ HALF_LENGTH = ROVER_LENGTH / 2
 HALF_WIDTH = ROVER_WIDTH / 2
 HALF_DIAGONAL = math.hypot(HALF_LENGTH, HALF_WIDTH)  # what a straight move must keep clear on the map
 
+# The setters behind `body.velocity = v` and `body.angular_velocity = w`, called directly: a
+# pymunk Body routes every attribute assignment through a Python __setattr__ first, which cost
+# more than the step's contact solving when nothing touches.
+_SET_VELOCITY = pymunk.Body.velocity.fset  # type: ignore[attr-defined]
+_SET_ANGULAR_VELOCITY = pymunk.Body.angular_velocity.fset  # type: ignore[attr-defined]
+
 _ROVER_GROUP = 1  # pymunk filter group: the rover's own shapes never query each other
 _WALL_THICKNESS = 0.1
 
@@ -324,8 +330,8 @@ class Physics:
     def step(self, speed: float, turn: float, dt: float) -> None:
         """One tick with the tracks commanded to `speed` (m/s, forward +) and `turn` (rad/s, left +)."""
         h = self.pose[2]
-        self.rover.velocity = (speed * math.cos(h), speed * math.sin(h))
-        self.rover.angular_velocity = turn
+        _SET_VELOCITY(self.rover, (speed * math.cos(h), speed * math.sin(h)))
+        _SET_ANGULAR_VELOCITY(self.rover, turn)
         self._pose = None
         self.space.step(dt)
 
@@ -343,7 +349,8 @@ class Physics:
             alone = x0 < x < x1 and y0 < y < y1
             if alone:
                 for cx, cy, reach2 in self._near:
-                    if (x - cx) ** 2 + (y - cy) ** 2 <= reach2:
+                    dx, dy = x - cx, y - cy
+                    if dx * dx + dy * dy <= reach2:
                         alone = False
                         break
             self._alone_at = (pose, alone)
