@@ -284,7 +284,7 @@ def test_the_written_out_clearance_test_answers_as_the_first() -> None:
     assert answers[True] > 1000 and answers[False] > 1000
 
 
-def test_contacts_and_rotate_free_skip_the_query_only_where_it_finds_nothing(
+def test_contacts_and_rotate_free_answer_as_the_pymunk_queries(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     from reflexc.robots.rover.world import Physics
@@ -297,7 +297,9 @@ def test_contacts_and_rotate_free_skip_the_query_only_where_it_finds_nothing(
         kept = self._open, self._alone_at, self._free_at
         self._open = (math.inf, math.inf, -math.inf, -math.inf)  # never alone: always query
         self._alone_at = self._free_at = (None, False)
-        full, full_free = bounded(self), free(self)
+        full = bounded(self)
+        x, y, _ = self.pose
+        full_free = not self.space.point_query((x, y), self._turn_radius, self._own)  # pymunk alone
         self._open, self._alone_at, self._free_at = kept
         assert got == full and got_free == full_free
         found[bool(full), full_free] += 1

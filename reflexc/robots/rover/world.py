@@ -25,6 +25,7 @@ HALF_DIAGONAL = math.hypot(HALF_LENGTH, HALF_WIDTH)  # what a straight move must
 _SET_VELOCITY = pymunk.Body.velocity.fset  # type: ignore[attr-defined]
 _SET_ANGULAR_VELOCITY = pymunk.Body.angular_velocity.fset  # type: ignore[attr-defined]
 
+_ROUNDING = 1e-9  # how far pymunk's distances may differ from the map geometry's, with room to spare
 _ROVER_GROUP = 1  # pymunk filter group: the rover's own shapes never query each other
 _WALL_THICKNESS = 0.1
 
@@ -312,6 +313,8 @@ class Physics:
             (obs.centre[0], obs.centre[1], (obs.bound + room) ** 2) for obs in problem.obstacles
         )
         self._alone_at: tuple[tuple[float, float, float] | None, bool] = (None, False)
+        self._obstacles = problem.obstacles
+        self._field = f
         # rotate_free's answer at the last position it was asked about: the space's other shapes
         # are static, so the same position gives the same answer (a turn in place keeps it).
         self._free_at: tuple[tuple[float, float] | None, bool] = (None, False)
@@ -376,6 +379,37 @@ class Physics:
         x, y, _ = self.pose
         at, free = self._free_at
         if at is None or x != at[0] or y != at[1]:
-            free = self._alone() or not self.space.point_query((x, y), self._turn_radius, self._own)
+            if self._alone():
+                free = True
+            else:
+                decided = self._free_by_geometry(x, y)
+                if decided is None:
+                    decided = not self.space.point_query((x, y), self._turn_radius, self._own)
+                free = decided
             self._free_at = ((x, y), free)
         return free
+
+    def _free_by_geometry(self, x: float, y: float) -> bool | None:
+        """rotate_free from the shapes' own geometry where it decides with room for rounding, else None.
+
+        pymunk counts a shape within the turn radius when its distance is less than that; the
+        shapes are the problem's obstacles and the walls just outside the field. A distance
+        within `_ROUNDING` of the radius is left to pymunk's own arithmetic.
+        """
+        lo, hi = self._turn_radius - _ROUNDING, self._turn_radius + _ROUNDING
+        f = self._field
+        ambiguous = False
+        for d in (x, y, f - x, f - y):  # the walls (inside a wall the distance is negative)
+            if d < lo:
+                return False
+            ambiguous |= d <= hi
+        p = (x, y)
+        for obs in self._obstacles:
+            cx, cy = obs.centre
+            if math.hypot(x - cx, y - cy) - obs.bound > hi:
+                continue
+            d = obs.point_distance(p)
+            if d < lo:
+                return False
+            ambiguous |= d <= hi
+        return None if ambiguous else True
