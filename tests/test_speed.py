@@ -344,3 +344,10 @@ def test_the_written_out_polygon_distances_are_the_helpers_bit_for_bit() -> None
                 assert got.hex() == segment_distance(obs, a, b).hex()
                 zeros += got == 0.0
     assert zeros > 100
+
+
+def test_the_public_pymunk_calls_log_what_the_direct_ones_log(monkeypatch: pytest.MonkeyPatch) -> None:
+    from reflexc.robots.rover import world
+
+    monkeypatch.setattr(world, "_chipmunk", None)  # as with a pymunk that keeps its library elsewhere
+    assert _digest(list(collect(SPEC, 600, 7))) == GOLDEN[None]

@@ -24,6 +24,14 @@ HALF_DIAGONAL = math.hypot(HALF_LENGTH, HALF_WIDTH)  # what a straight move must
 # more than the step's contact solving when nothing touches.
 _SET_VELOCITY = pymunk.Body.velocity.fset  # type: ignore[attr-defined]
 _SET_ANGULAR_VELOCITY = pymunk.Body.angular_velocity.fset  # type: ignore[attr-defined]
+# And pymunk's C library, called as its Space.step and Body.position/angle call it, without the
+# Python around them (Space.step's bookkeeping of shapes added or removed during a step and of
+# post-step callbacks, of which this space has none; the Vec2d a position read builds). None
+# where this pymunk keeps it elsewhere: then the public calls are used.
+try:
+    from pymunk.space import lib as _chipmunk
+except ImportError:  # pragma: no cover - depends on the pymunk release
+    _chipmunk = None
 
 _ROUNDING = 1e-9  # how far pymunk's distances may differ from the map geometry's, with room to spare
 _ROVER_GROUP = 1  # pymunk filter group: the rover's own shapes never query each other
@@ -315,6 +323,10 @@ class Physics:
         self._alone_at: tuple[tuple[float, float, float] | None, bool] = (None, False)
         self._obstacles = problem.obstacles
         self._field = f
+        self._c_space = self._c_body = None
+        if _chipmunk is not None and not space.threaded:
+            self._c_space = getattr(space, "_space", None)
+            self._c_body = getattr(self.rover, "_body", None)
         # rotate_free's answer at the last position it was asked about: the space's other shapes
         # are static, so the same position gives the same answer (a turn in place keeps it).
         self._free_at: tuple[tuple[float, float] | None, bool] = (None, False)
@@ -326,8 +338,13 @@ class Physics:
     def pose(self) -> tuple[float, float, float]:
         pose = self._pose
         if pose is None:
-            p = self.rover.position
-            pose = self._pose = (float(p.x), float(p.y), float(self.rover.angle))
+            if self._c_body is not None:
+                p = _chipmunk.cpBodyGetPosition(self._c_body)
+                pose = (float(p.x), float(p.y), float(_chipmunk.cpBodyGetAngle(self._c_body)))
+            else:
+                q = self.rover.position
+                pose = (float(q.x), float(q.y), float(self.rover.angle))
+            self._pose = pose
         return pose
 
     def step(self, speed: float, turn: float, dt: float) -> None:
@@ -336,7 +353,10 @@ class Physics:
         _SET_VELOCITY(self.rover, (speed * math.cos(h), speed * math.sin(h)))
         _SET_ANGULAR_VELOCITY(self.rover, turn)
         self._pose = None
-        self.space.step(dt)
+        if self._c_space is not None:
+            _chipmunk.cpSpaceStep(self._c_space, dt)
+        else:
+            self.space.step(dt)
 
     def stop(self) -> None:
         self.rover.velocity = (0.0, 0.0)
