@@ -163,7 +163,15 @@ def _distances_by_obstacle(obstacles, a, b):  # type: ignore[no-untyped-def]
     """segments_distances as it was first written: a loop over the obstacles and their edges."""
     import numpy as np
 
-    from reflexc.robots.rover.planner import CIRCLE, _edges, _np_orient, _np_point_segment
+    from reflexc.robots.rover.planner import CIRCLE, _edges, _np_orient
+
+    def _np_point_segment(px, py, ax, ay, bx, by):  # type: ignore[no-untyped-def]
+        dx, dy = bx - ax, by - ay
+        n2 = dx * dx + dy * dy
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.where(n2 > 0, ((px - ax) * dx + (py - ay) * dy) / np.where(n2 > 0, n2, 1.0), 0.0)
+        t = np.clip(t, 0.0, 1.0)
+        return np.hypot(px - (ax + t * dx), py - (ay + t * dy))
 
     k = a.shape[0]
     out = np.empty((k, len(obstacles)))

@@ -308,9 +308,12 @@ def point_clearance(obstacles: Sequence[Obstacle], p: Point) -> float:
 def _np_point_segment(px: Any, py: Any, ax: Any, ay: Any, bx: Any, by: Any) -> np.ndarray:
     dx, dy = bx - ax, by - ay
     n2 = dx * dx + dy * dy
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = np.where(n2 > 0, ((px - ax) * dx + (py - ay) * dy) / np.where(n2 > 0, n2, 1.0), 0.0)
-    t = np.clip(t, 0.0, 1.0)
+    some = n2 > 0
+    # Nothing here divides by zero (a zero n2 divides 0 by 1), so no floating-point state to
+    # guard; maximum then minimum is clip(t, 0, 1) (up to the sign of a zero t, which t * dx
+    # added to ax cannot show).
+    t = np.where(some, ((px - ax) * dx + (py - ay) * dy) / np.where(some, n2, 1.0), 0.0)
+    t = np.minimum(np.maximum(t, 0.0), 1.0)
     return np.hypot(px - (ax + t * dx), py - (ay + t * dy))
 
 
