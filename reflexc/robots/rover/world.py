@@ -320,7 +320,7 @@ class Physics:
         self._near = tuple(
             (obs.centre[0], obs.centre[1], (obs.bound + room) ** 2) for obs in problem.obstacles
         )
-        self._alone_at: tuple[tuple[float, float, float] | None, bool] = (None, False)
+        self._alone_at: tuple[tuple[float, float] | None, bool] = (None, False)
         self._obstacles = problem.obstacles
         self._field = f
         self._c_space = self._c_body = None
@@ -363,11 +363,10 @@ class Physics:
         self.rover.angular_velocity = 0.0
 
     def _alone(self) -> bool:
-        """Whether no shape comes within `room` of the rover's centre (at this step's pose)."""
-        pose = self.pose
+        """Whether no shape comes within `room` of the rover's centre (a turn in place keeps the answer)."""
+        x, y, _ = self.pose
         at, alone = self._alone_at
-        if at is not pose:
-            x, y, _ = pose
+        if at is None or x != at[0] or y != at[1]:
             x0, y0, x1, y1 = self._open
             alone = x0 < x < x1 and y0 < y < y1
             if alone:
@@ -376,7 +375,7 @@ class Physics:
                     if dx * dx + dy * dy <= reach2:
                         alone = False
                         break
-            self._alone_at = (pose, alone)
+            self._alone_at = ((x, y), alone)
         return alone
 
     def contacts(self) -> list[Contact]:
