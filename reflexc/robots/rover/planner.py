@@ -482,7 +482,8 @@ def build_graph(
         if obstacles:
             ok = segments_distances(obstacles, a, b).min(axis=1) > clearance + edge_room + _EDGE_SLACK
         lengths = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
-        g.add_weighted_edges_from((int(i), int(j), float(w)) for i, j, w in zip(ii[ok], jj[ok], lengths[ok]))
+        # tolist() gives the same ints and floats as int() and float() of each element.
+        g.add_weighted_edges_from(zip(ii[ok].tolist(), jj[ok].tolist(), lengths[ok].tolist()))
     return TangentGraph(nodes, g)
 
 
