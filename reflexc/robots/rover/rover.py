@@ -351,6 +351,7 @@ class RoverSim:
         self.trajectory: list[tuple[float, float, float]] = [self._physics.pose]
         self.marks: list[MapMark] = []
         self.last_plan: Plan | None = None
+        self._after: dict[str, float] | None = None  # the readings after the last action
         self._update_contacts(collide=False)
         return self.readings()
 
@@ -482,7 +483,9 @@ class RoverSim:
         """Run one action and report it (see docs/guides/simulator.md for what each action does)."""
         if action not in ACTIONS:
             raise SimulatorError(f"unknown action {action!r}; the rover simulator has {', '.join(ACTIONS)}")
-        before = self.readings()
+        # Only execute() and load() change what the readings read: after the last action they
+        # are what it reported (reading again would give the same, hysteresis memo included).
+        before = dict(self._after) if self._after is not None else self.readings()
         ticks, collided = 0, False
         if action in LOW_LEVEL:
             ticks, collided = self._move(action, before)
@@ -493,6 +496,7 @@ class RoverSim:
         else:
             self._pick_ball()
         after = self.readings()
+        self._after = dict(after)
         if self.solved:
             ended = GOAL
         elif self._watch(before) != self._watch(after):
