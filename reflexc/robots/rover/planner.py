@@ -317,6 +317,14 @@ def _np_point_segment(px: Any, py: Any, ax: Any, ay: Any, bx: Any, by: Any) -> n
     return np.hypot(px - (ax + t * dx), py - (ay + t * dy))
 
 
+def _np_point_edge(px: Any, py: Any, cx: Any, cy: Any, ex: Any, ey: Any, en2: Any) -> np.ndarray:
+    """_np_point_segment(px, py, cx, cy, cx + ex, cy + ey) for edges of a length, their vector
+    and squared length given: the same operations on the same numbers, without the guards."""
+    t = ((px - cx) * ex + (py - cy) * ey) / en2
+    t = np.minimum(np.maximum(t, 0.0), 1.0)
+    return np.hypot(px - (cx + t * ex), py - (cy + t * ey))
+
+
 def _np_orient(px: Any, py: Any, qx: Any, qy: Any, rx: Any, ry: Any) -> Any:
     return (qx - px) * (ry - py) - (qy - py) * (rx - px)
 
@@ -335,6 +343,11 @@ class _Geometry:
     ey0: np.ndarray
     ex1: np.ndarray
     ey1: np.ndarray
+    # Each edge's vector and squared length (ex1 - ex0, ey1 - ey0, ...), which the distances
+    # from points to the edges start with; every edge has a length in a convex polygon.
+    ex: np.ndarray
+    ey: np.ndarray
+    en2: np.ndarray
 
 
 _GEOMETRY: dict[tuple[Obstacle, ...], _Geometry] = {}
@@ -355,6 +368,9 @@ def _geometry(obstacles: tuple[Obstacle, ...]) -> _Geometry:
     def row(values: list[float]) -> np.ndarray:
         return np.array(values, dtype=float).reshape(1, -1)
 
+    x0, y0 = row([c[0] for c, _ in edges]), row([c[1] for c, _ in edges])
+    x1, y1 = row([d[0] for _, d in edges]), row([d[1] for _, d in edges])
+    ex, ey = x1 - x0, y1 - y0
     geo = _Geometry(
         np.array(circles, dtype=np.intp),
         row([obstacles[j].points[0][0] for j in circles]),
@@ -362,10 +378,13 @@ def _geometry(obstacles: tuple[Obstacle, ...]) -> _Geometry:
         row([obstacles[j].radius for j in circles]),
         np.array(polygons, dtype=np.intp),
         np.array(starts, dtype=np.intp),
-        row([c[0] for c, _ in edges]),
-        row([c[1] for c, _ in edges]),
-        row([d[0] for _, d in edges]),
-        row([d[1] for _, d in edges]),
+        x0,
+        y0,
+        x1,
+        y1,
+        ex,
+        ey,
+        ex * ex + ey * ey,
     )
     if len(_GEOMETRY) >= 64:  # a collection goes through many maps; keep the recent ones
         _GEOMETRY.clear()
@@ -388,15 +407,19 @@ def segments_distances(obstacles: Sequence[Obstacle], a: np.ndarray, b: np.ndarr
         out[:, geo.circles] = np.maximum(0.0, d - geo.r)
     if len(geo.polygons):
         cx, cy, dx, dy = geo.ex0, geo.ey0, geo.ex1, geo.ey1
+        ex, ey = geo.ex, geo.ey
         o1 = _np_orient(ax, ay, bx, by, cx, cy)
         o2 = _np_orient(ax, ay, bx, by, dx, dy)
-        o3 = _np_orient(cx, cy, dx, dy, ax, ay)
-        o4 = _np_orient(cx, cy, dx, dy, bx, by)
+        o3 = ex * (ay - cy) - ey * (ax - cx)  # _np_orient(cx, cy, dx, dy, ax, ay)
+        o4 = ex * (by - cy) - ey * (bx - cx)
         crossed = (o1 * o2 <= 0) & (o3 * o4 <= 0) & ~((o1 == 0) & (o2 == 0))
-        best = np.minimum(
-            np.minimum(_np_point_segment(cx, cy, ax, ay, bx, by), _np_point_segment(ax, ay, cx, cy, dx, dy)),
-            _np_point_segment(bx, by, cx, cy, dx, dy),
-        )
+        if (geo.en2 > 0).all():
+            to_a = _np_point_edge(ax, ay, cx, cy, ex, ey, geo.en2)
+            to_b = _np_point_edge(bx, by, cx, cy, ex, ey, geo.en2)
+        else:  # a polygon given a repeated vertex
+            to_a = _np_point_segment(ax, ay, cx, cy, dx, dy)
+            to_b = _np_point_segment(bx, by, cx, cy, dx, dy)
+        best = np.minimum(np.minimum(_np_point_segment(cx, cy, ax, ay, bx, by), to_a), to_b)
         starts = geo.starts
         touch = (
             np.logical_or.reduceat(crossed, starts, axis=1)
