@@ -478,6 +478,11 @@ class TangentGraph:
 
     nodes: np.ndarray  # (N, 2) vertex positions
     graph: nx.Graph
+    # The same positions as float pairs, for the search's Python arithmetic (same values).
+    points: list[Point] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.points = [(x, y) for x, y in self.nodes.tolist()]
 
 
 def build_graph(
@@ -603,11 +608,15 @@ class Planner:
         s, t = -1, -2
         g.add_node(s)
         g.add_node(t)
+        points = tg.points
         try:
-            for i in np.flatnonzero(from_start):
-                g.add_edge(s, int(i), weight=math.dist(start, nodes[i]))
-            for i in np.flatnonzero(to_target):
-                g.add_edge(t, int(i), weight=math.dist(target, nodes[i]))
+            dist = math.dist
+            g.add_weighted_edges_from(
+                (s, i, dist(start, points[i])) for i in np.flatnonzero(from_start).tolist()
+            )
+            g.add_weighted_edges_from(
+                (t, i, dist(target, points[i])) for i in np.flatnonzero(to_target).tolist()
+            )
             try:
                 ids = nx.astar_path(
                     g, s, t, heuristic=lambda u, v: self._heuristic(u, v, start, target), weight="weight"
@@ -617,12 +626,12 @@ class Planner:
         finally:
             g.remove_node(s)
             g.remove_node(t)
-        return [start] + [(float(nodes[i][0]), float(nodes[i][1])) for i in ids[1:-1]] + [target]
+        return [start] + [points[i] for i in ids[1:-1]] + [target]
 
     def _heuristic(self, u: int, v: int, start: Point, target: Point) -> float:
-        nodes = self.graph.nodes
-        pu = start if u == -1 else target if u == -2 else (float(nodes[u][0]), float(nodes[u][1]))
-        pv = start if v == -1 else target if v == -2 else (float(nodes[v][0]), float(nodes[v][1]))
+        points = self.graph.points
+        pu = start if u == -1 else target if u == -2 else points[u]
+        pv = start if v == -1 else target if v == -2 else points[v]
         return math.dist(pu, pv)
 
     def potential_step(self, p: Point, target: Point, step: float) -> Point | None:
