@@ -292,30 +292,42 @@ def test_the_written_out_clearance_test_answers_as_the_first() -> None:
     assert answers[True] > 1000 and answers[False] > 1000
 
 
-def test_contacts_and_rotate_free_answer_as_the_pymunk_queries(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
+def test_contacts_and_rotate_free_answer_as_the_pymunk_queries(monkeypatch: pytest.MonkeyPatch) -> None:
     from reflexc.robots.rover.world import Physics
 
-    bounded, free = Physics.contacts, Physics.rotate_free
+    near, bounded, free = Physics.nothing_near, Physics.contacts, Physics.rotate_free
     found = Counter()
 
-    def both(self: Physics) -> list:  # type: ignore[type-arg]
-        got, got_free = bounded(self), free(self)
-        kept = self._open, self._alone_at, self._free_at
-        self._open = (math.inf, math.inf, -math.inf, -math.inf)  # never alone: always query
-        self._alone_at = self._free_at = (None, False)
+    def queried(self: Physics) -> tuple[list, bool]:  # type: ignore[type-arg]
+        kept = self._open, self._near_at, self._free_at
+        self._open = (math.inf, math.inf, -math.inf, -math.inf)  # never nothing near: always query
+        self._near_at = self._free_at = (None, False)
         full = bounded(self)
         x, y, _ = self.pose
         full_free = not self.space.point_query((x, y), self._turn_radius, self._own)  # pymunk alone
-        self._open, self._alone_at, self._free_at = kept
+        self._open, self._near_at, self._free_at = kept
+        return full, full_free
+
+    def checked_near(self: Physics) -> bool:
+        got = near(self)
+        if got:
+            full, full_free = queried(self)
+            assert full == [] and full_free
+            found["nothing near"] += 1
+        return got
+
+    def checked(self: Physics) -> list:  # type: ignore[type-arg]
+        got, got_free = bounded(self), free(self)
+        full, full_free = queried(self)
         assert got == full and got_free == full_free
         found[bool(full), full_free] += 1
         return got
 
-    monkeypatch.setattr(Physics, "contacts", both)
+    monkeypatch.setattr(Physics, "nothing_near", checked_near)
+    monkeypatch.setattr(Physics, "contacts", checked)
     list(collect(SPEC, 300, 12, fault="big_obstacles"))
-    assert found[True, False] > 100 and found[False, False] > 100 and found[False, True] > 1000
+    assert found[True, False] > 100 and found[False, False] > 100 and found[False, True] > 300
+    assert found["nothing near"] > 1000
 
 
 def test_the_written_out_polygon_distances_are_the_helpers_bit_for_bit() -> None:

@@ -525,26 +525,29 @@ class RoverSim:
         window: list[float] = []
         collided = False
         physics = self._physics
+        step, dt, changed, track = physics.step, self._dt, self._changed, self._track_progress
         ticks = 0
         x1, y1, h1 = physics.pose  # nothing but physics.step() moves the rover within the loop
         while ticks < self._tick_cap:
             ticks += 1
             x0, y0, h0 = x1, y1, h1
-            physics.step(speed, turn, self._dt)
-            x1, y1, h1 = physics.pose
+            x1, y1, h1 = step(speed, turn, dt)
             if speed:
                 done = ((x1 - x0) * math.cos(h0) + (y1 - y0) * math.sin(h0)) * direction
             else:
                 done = _wrap(h1 - h0) * direction
-            stalled = self._track_progress(window, done, commanded)
-            collided |= self._update_contacts(collide=True)
+            stalled = track(window, done, commanded)
+            if physics.nothing_near():  # no touch: what _update_contacts makes of no contacts
+                self._code = 0
+            else:
+                collided |= self._update_contacts(collide=True)
             handed_over = False
             if self._subgoal is not None and self._arrived((x1, y1), self._subgoal):
                 # Reaching a subgoal hands the target back to the final target; that is an event
                 # the record must show, so it ends the action even if no class changed.
                 self._subgoal = None
                 handed_over = True
-            if handed_over or stalled or self._changed((x1, y1, h1), start):
+            if handed_over or stalled or changed((x1, y1, h1), start):
                 break
         physics.stop()
         self.trajectory.append(physics.pose)

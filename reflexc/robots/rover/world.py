@@ -320,7 +320,7 @@ class Physics:
         self._near = tuple(
             (obs.centre[0], obs.centre[1], (obs.bound + room) ** 2) for obs in problem.obstacles
         )
-        self._alone_at: tuple[tuple[float, float] | None, bool] = (None, False)
+        self._near_at: tuple[tuple[float, float] | None, bool] = (None, False)
         self._obstacles = problem.obstacles
         self._field = f
         self._c_space = self._c_body = None
@@ -347,8 +347,9 @@ class Physics:
             self._pose = pose
         return pose
 
-    def step(self, speed: float, turn: float, dt: float) -> None:
-        """One tick with the tracks commanded to `speed` (m/s, forward +) and `turn` (rad/s, left +)."""
+    def step(self, speed: float, turn: float, dt: float) -> tuple[float, float, float]:
+        """One tick with the tracks commanded to `speed` (m/s, forward +) and `turn` (rad/s, left +);
+        the pose it leaves."""
         h = self.pose[2]
         _SET_VELOCITY(self.rover, (speed * math.cos(h), speed * math.sin(h)))
         _SET_ANGULAR_VELOCITY(self.rover, turn)
@@ -357,15 +358,16 @@ class Physics:
             _chipmunk.cpSpaceStep(self._c_space, dt)
         else:
             self.space.step(dt)
+        return self.pose
 
     def stop(self) -> None:
         self.rover.velocity = (0.0, 0.0)
         self.rover.angular_velocity = 0.0
 
-    def _alone(self) -> bool:
+    def nothing_near(self) -> bool:
         """Whether no shape comes within `room` of the rover's centre (a turn in place keeps the answer)."""
         x, y, _ = self.pose
-        at, alone = self._alone_at
+        at, alone = self._near_at
         if at is None or x != at[0] or y != at[1]:
             x0, y0, x1, y1 = self._open
             alone = x0 < x < x1 and y0 < y < y1
@@ -375,11 +377,11 @@ class Physics:
                     if dx * dx + dy * dy <= reach2:
                         alone = False
                         break
-            self._alone_at = ((x, y), alone)
+            self._near_at = ((x, y), alone)
         return alone
 
     def contacts(self) -> list[Contact]:
-        if self._alone():
+        if self.nothing_near():
             return []
         out = []
         for info in self.space.shape_query(self._feeler):
@@ -398,7 +400,7 @@ class Physics:
         x, y, _ = self.pose
         at, free = self._free_at
         if at is None or x != at[0] or y != at[1]:
-            if self._alone():
+            if self.nothing_near():
                 free = True
             else:
                 decided = self._free_by_geometry(x, y)
