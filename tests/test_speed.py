@@ -371,3 +371,22 @@ def test_the_public_pymunk_calls_log_what_the_direct_ones_log(monkeypatch: pytes
 
     monkeypatch.setattr(world, "_chipmunk", None)  # as with a pymunk that keeps its library elsewhere
     assert _digest(list(collect(SPEC, 600, 7))) == GOLDEN[None]
+
+
+def test_the_stop_test_classifies_as_the_quantization() -> None:
+    from reflexc.ir import Quantization
+    from reflexc.robots.rover.rover import _classifier
+
+    rng = random.Random(9)
+    quantizations = [s.quantization for s in SPEC.sensors_ir() if s.quantization is not None] + [
+        Quantization("bins", thresholds=(0.15, 0.5, 1.0), labels=("0", "near", "mid", "far")),
+        Quantization("sign", deadband=0.05),
+    ]
+    for q in quantizations:
+        classify = _classifier(q)
+        edges = [*q.thresholds, q.deadband, -q.deadband]
+        values = (
+            [rng.uniform(-3, 3) for _ in range(2000)] + edges + [math.nextafter(e, math.inf) for e in edges]
+        )
+        values += [math.nextafter(e, -math.inf) for e in edges] + [0.0, -0.0, math.inf, -math.inf, math.nan]
+        assert [classify(x) for x in values] == [q.classify(x) for x in values]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass
 from typing import Callable, Mapping
 
@@ -154,6 +155,15 @@ def _zero_radius(q: Quantization | None) -> float:
     raise SimulatorError("sensor 'target_distance' needs a quantization whose lowest class is '0'")
 
 
+def _classifier(q: Quantization) -> Callable[[float], str]:
+    """`q.classify`, giving the same class for every reading: bins by bisection (the label after
+    the thresholds not above x, which is the first threshold above it), when they are in order."""
+    thresholds, labels = q.thresholds, q.labels
+    if q.kind == "bins" and len(labels) == len(thresholds) + 1 and list(thresholds) == sorted(thresholds):
+        return lambda x: labels[bisect_right(thresholds, x)]
+    return q.classify
+
+
 def _heading_miss(q: Quantization | None) -> float:
     """How far the heading line may miss a target whose angle reads "0": the spec's dead band."""
     return q.deadband if q is not None and q.kind == "sign" else 0.0
@@ -250,9 +260,9 @@ class RoverSim:
         # reads them, its place in the watched tuple (None: not watched); and the classifiers.
         place = {self._sensors[i].name: k for k, i in enumerate(self._watched)}
         self._stop_places = tuple(place.get(name) for name in _STOP_ORDER)
-        classify = {s.name: s.quantization.classify for s in self._sensors if s.quantization is not None}
-        self._classify_distance = classify["target_distance"]
-        self._classify_angle = classify["target_angle"]
+        quantized = {s.name: s.quantization for s in self._sensors if s.quantization is not None}
+        self._classify_distance = _classifier(quantized["target_distance"])
+        self._classify_angle = _classifier(quantized["target_angle"])
         self._dist_q = spec.sensor("target_distance").quantization
         self.arrival = _zero_radius(self._dist_q)
         # What a straight move planned by PP keeps from map obstacles: the rover drives with its
@@ -428,7 +438,7 @@ class RoverSim:
 
     def _arrived(self, p: Point, q: Point) -> bool:
         d = math.dist(p, q)
-        return self._dist_q.classify(d) == "0" if self._dist_q is not None else d < self.arrival
+        return self._classify_distance(d) == "0" if self._dist_q is not None else d < self.arrival
 
     def readings(self) -> dict[str, float]:
         """Raw readings now: ints for discrete sensors, floats (metres) for continuous ones."""
