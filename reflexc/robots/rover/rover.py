@@ -496,9 +496,10 @@ class RoverSim:
         # Only execute() and load() change what the readings read: after the last action they
         # are what it reported (reading again would give the same, hysteresis memo included).
         before = dict(self._after) if self._after is not None else self.readings()
+        start = self._watch(before)
         ticks, collided = 0, False
         if action in LOW_LEVEL:
-            ticks, collided = self._move(action, before)
+            ticks, collided = self._move(action, start)
         elif action == "WO":
             self._write_obstacles()
         elif action == "PP":
@@ -509,7 +510,7 @@ class RoverSim:
         self._after = dict(after)
         if self.solved:
             ended = GOAL
-        elif self._watch(before) != self._watch(after):
+        elif start != self._watch(after):
             ended = CHANGED
         else:
             ended = TIME  # the tick cap, a stall, or a high-level action that changed nothing
@@ -519,8 +520,9 @@ class RoverSim:
         state = self._quantize(readings)
         return tuple([state[i] for i in self._watched])
 
-    def _move(self, action: str, before: Mapping[str, float]) -> tuple[int, bool]:
-        """Tick until a quantized state (other than prev_move) changes, a subgoal is reached, or the cap."""
+    def _move(self, action: str, start: tuple[object, ...]) -> tuple[int, bool]:
+        """Tick until a quantized state (other than prev_move) changes from `start` (the watched
+        state before), a subgoal is reached, or the cap."""
         speed = {"MF": self._speed, "MB": -self._speed}.get(action, 0.0)
         turn = {"TL": self._turn, "TR": -self._turn}.get(action, 0.0)
         if self.fault == "swap_turns":
@@ -530,7 +532,6 @@ class RoverSim:
         commanded = abs(speed) * self._dt if speed else abs(turn) * self._dt
         direction = 1.0 if (speed > 0 or turn > 0) else -1.0
         self._prev_move = _MOVE_CODE[action]
-        start = self._watch(before)
         self._goal, self._final = self.problem.goal, self.final_target  # for _changed
         window: list[float] = []
         collided = False
