@@ -390,3 +390,33 @@ def test_the_stop_test_classifies_as_the_quantization() -> None:
         )
         values += [math.nextafter(e, -math.inf) for e in edges] + [0.0, -0.0, math.inf, -math.inf, math.nan]
         assert [classify(x) for x in values] == [q.classify(x) for x in values]
+
+
+def test_a_graph_extended_by_marks_is_the_graph_built_afresh() -> None:
+    from reflexc.robots.rover import RoverSim
+    from reflexc.robots.rover.planner import Obstacle, build_graph
+
+    sim = RoverSim(SPEC)
+    rng = random.Random(10)
+    extended = 0
+    for seed in range(8):
+        obstacles = sim.new_problem(seed).known
+        settings = (sim.clearance, 0.05, (0.25, 0.25, 2.75, 2.75), 0.025)
+        base = build_graph(obstacles, *settings)
+        for _ in range(6):
+            marks = tuple(
+                Obstacle.circle(rng.uniform(0.3, 2.7), rng.uniform(0.3, 2.7), 0.1)
+                for _ in range(rng.randint(0, 2))
+            )
+            obstacles = obstacles + marks
+            got = build_graph(obstacles, *settings, base=base)
+            want = build_graph(obstacles, *settings)
+            assert got.nodes.tobytes() == want.nodes.tobytes()
+            # The same edges and weights in the same order (the search's ties follow it).
+            assert [(n, list(e.items())) for n, e in got.graph.adjacency()] == [
+                (n, list(e.items())) for n, e in want.graph.adjacency()
+            ]
+            assert got.pair_gap.tobytes() == want.pair_gap.tobytes()
+            extended += got.graph.number_of_edges() > 0
+            base = got
+    assert extended > 20

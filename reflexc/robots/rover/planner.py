@@ -480,9 +480,25 @@ class TangentGraph:
     graph: nx.Graph
     # The same positions as float pairs, for the search's Python arithmetic (same values).
     points: list[Point] = field(init=False, repr=False)
+    # What a graph of the same map with obstacles added reuses (build_graph's `base`): the
+    # obstacles and settings it was built for, the candidate vertices inside the bounds, each
+    # one's least distance to the obstacles, which candidate each node is, and the least
+    # distance of the segment between nodes i < j to the obstacles (row i, column j).
+    built_for: tuple[tuple[Obstacle, ...], tuple[float, ...]] = field(default=((), ()), repr=False)
+    candidates: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
+    candidate_gap: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    kept: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp), repr=False)
+    pair_gap: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
 
     def __post_init__(self) -> None:
         self.points = [(x, y) for x, y in self.nodes.tolist()]
+
+
+def _least(obstacles: Sequence[Obstacle], a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Each segment's least distance to the obstacles (inf where there are none)."""
+    if not obstacles or not len(a):
+        return np.full(len(a), np.inf)
+    return segments_distances(obstacles, a, b).min(axis=1)
 
 
 def build_graph(
@@ -491,28 +507,63 @@ def build_graph(
     margin: float,
     bounds: tuple[float, float, float, float],
     edge_room: float = 0.0,
+    base: TangentGraph | None = None,
 ) -> TangentGraph:
     """Graph nodes: obstacle vertices inflated by clearance + margin, free and inside bounds; edges: clear
-    sight that keeps clearance + edge_room from every obstacle."""
-    cand = [v for obs in obstacles for v in inflated_vertices(obs, clearance + margin)]
+    sight that keeps clearance + edge_room from every obstacle.
+
+    With `base`, the graph of the same settings on the first of these obstacles (the map before
+    WO wrote marks), its distances to those obstacles are taken from it: each distance is the
+    same number whichever call computes it, and the least of them the same in any order.
+    """
+    obstacles = tuple(obstacles)
+    settings = (clearance, margin, *bounds, edge_room)
+    n_old = len(base.built_for[0]) if base is not None else 0
+    if base is None or base.built_for != (obstacles[:n_old], settings):
+        base, n_old = None, 0
+    added = obstacles[n_old:]
+    cand = [v for obs in added for v in inflated_vertices(obs, clearance + margin)]
     x0, y0, x1, y1 = bounds
     cand = [v for v in cand if x0 <= v[0] <= x1 and y0 <= v[1] <= y1]
-    nodes = np.array(cand, dtype=float).reshape(-1, 2)
-    if len(nodes) and obstacles:
-        free = points_distances(obstacles, nodes).min(axis=1) > clearance + _EDGE_SLACK
-        nodes = nodes[free]
+    fresh = np.array(cand, dtype=float).reshape(-1, 2)
+    if base is not None:
+        candidates = np.concatenate([base.candidates, fresh])
+        old = len(base.candidates)
+        gap = np.concatenate(
+            [
+                np.minimum(base.candidate_gap, _least(added, base.candidates, base.candidates)),
+                _least(obstacles, fresh, fresh),
+            ]
+        )
+    else:
+        candidates, old = fresh, 0
+        gap = _least(obstacles, fresh, fresh)
+    kept = np.flatnonzero(gap > clearance + _EDGE_SLACK) if obstacles else np.arange(len(candidates))
+    nodes = candidates[kept]
     g: nx.Graph = nx.Graph()
     g.add_nodes_from(range(len(nodes)))
+    pair_gap = np.zeros((len(nodes), len(nodes)))
     if len(nodes) > 1:
         ii, jj = np.triu_indices(len(nodes), k=1)
         a, b = nodes[ii], nodes[jj]
-        ok = np.ones(len(ii), dtype=bool)
-        if obstacles:
-            ok = segments_distances(obstacles, a, b).min(axis=1) > clearance + edge_room + _EDGE_SLACK
+        if base is not None:
+            # A pair of nodes both among the old candidates was a pair of the old graph's nodes
+            # (a candidate free of more obstacles was free of fewer).
+            both = (kept[ii] < old) & (kept[jj] < old)
+            oi = np.searchsorted(base.kept, kept[ii[both]])
+            oj = np.searchsorted(base.kept, kept[jj[both]])
+            pair = np.empty(len(ii))
+            pair[both] = np.minimum(base.pair_gap[oi, oj], _least(added, a[both], b[both]))
+            rest = ~both
+            pair[rest] = _least(obstacles, a[rest], b[rest])
+        else:
+            pair = _least(obstacles, a, b)
+        pair_gap[ii, jj] = pair
+        ok = pair > clearance + edge_room + _EDGE_SLACK
         lengths = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
         # tolist() gives the same ints and floats as int() and float() of each element.
         g.add_weighted_edges_from(zip(ii[ok].tolist(), jj[ok].tolist(), lengths[ok].tolist()))
-    return TangentGraph(nodes, g)
+    return TangentGraph(nodes, g, (obstacles, settings), candidates, gap, kept, pair_gap)
 
 
 def _visible_from(
@@ -557,6 +608,8 @@ class Planner:
     # set out from (up to the arrival radius short of it, or aside by its heading miss).
     edge_room: float = 0.0
     _graph: TangentGraph | None = field(default=None, repr=False)
+    # The graph of an earlier version of this map, to extend rather than build afresh (build_graph).
+    base: TangentGraph | None = field(default=None, repr=False, compare=False)
     # clear()'s last arguments and answer: target_reachable asks it every tick, and a turn in
     # place asks the same question again (the test is a pure function of them and the map).
     _last_clear: tuple[Point, Point, float, bool] | None = field(default=None, repr=False)
@@ -568,8 +621,14 @@ class Planner:
     def graph(self) -> TangentGraph:
         if self._graph is None:
             self._graph = build_graph(
-                self.obstacles, self.clearance, self.margin, self.bounds, self.edge_room
+                self.obstacles, self.clearance, self.margin, self.bounds, self.edge_room, self.base
             )
+            self.base = None
+        return self._graph
+
+    @property
+    def built_graph(self) -> TangentGraph | None:
+        """The graph if it has been built, else None (without building it)."""
         return self._graph
 
     def clear(self, a: Point, b: Point, slack: float = 0.0) -> bool:

@@ -11,7 +11,7 @@ from reflexc.errors import SimulatorError
 from reflexc.ir import Quantization
 from reflexc.logs.jsonl import Quantizer
 from reflexc.robots.interface import CHANGED, GOAL, TIME, Movement, Setting
-from reflexc.robots.rover.planner import Obstacle, Plan, Planner, Point
+from reflexc.robots.rover.planner import Obstacle, Plan, Planner, Point, TangentGraph
 from reflexc.robots.rover.world import (
     HALF_DIAGONAL,
     HALF_WIDTH,
@@ -351,6 +351,7 @@ class RoverSim:
         self._mark_shapes: list[Obstacle] = []
         self._planner: Planner | None = None
         self._tight_planner: Planner | None = None
+        self._bases: tuple[TangentGraph | None, ...] = (None, None)  # of planner, tight_planner
         # The target PP could reach only with the tight planner, and the map it did so on: until
         # either changes, target_reachable judges it with the tight clearance too.
         self._tight: tuple[Point, int] | None = None
@@ -394,6 +395,7 @@ class RoverSim:
                 rover_bounds(self.problem.field, room - HALF_DIAGONAL),
                 self.arrival,
                 edge_room=self._margin / 2,  # as potential-field subgoals keep
+                base=self._bases[0],
             )
         return self._planner
 
@@ -407,6 +409,7 @@ class RoverSim:
                 self._margin,
                 rover_bounds(self.problem.field),
                 self.arrival,
+                base=self._bases[1],
             )
         return self._tight_planner
 
@@ -673,6 +676,11 @@ class RoverSim:
             self._written.append((qx, qy))
             self.marks.append(MapMark("touch", centre, r, touch=(qx, qy)))
         self._pending.clear()
+        # The graphs of the map before these marks: the next planners extend them.
+        self._bases = tuple(
+            (p.built_graph if p is not None else None) or base
+            for p, base in zip((self._planner, self._tight_planner), self._bases)
+        )
         self._planner = None
         self._tight_planner = None
         self._map_version += 1
