@@ -332,33 +332,31 @@ class Physics:
         self._free_at: tuple[tuple[float, float] | None, bool] = (None, False)
         # The pose as the last step left it, read from pymunk once: a tick asks for it from the
         # stop test, the touch sensors and rotate_free. Only step() moves the rover.
-        self._pose: tuple[float, float, float] | None = None
+        self._pose = self._read_pose()
+
+    def _read_pose(self) -> tuple[float, float, float]:
+        if self._c_body is not None:
+            p = _chipmunk.cpBodyGetPosition(self._c_body)
+            return (float(p.x), float(p.y), float(_chipmunk.cpBodyGetAngle(self._c_body)))
+        q = self.rover.position
+        return (float(q.x), float(q.y), float(self.rover.angle))
 
     @property
     def pose(self) -> tuple[float, float, float]:
-        pose = self._pose
-        if pose is None:
-            if self._c_body is not None:
-                p = _chipmunk.cpBodyGetPosition(self._c_body)
-                pose = (float(p.x), float(p.y), float(_chipmunk.cpBodyGetAngle(self._c_body)))
-            else:
-                q = self.rover.position
-                pose = (float(q.x), float(q.y), float(self.rover.angle))
-            self._pose = pose
-        return pose
+        return self._pose
 
     def step(self, speed: float, turn: float, dt: float) -> tuple[float, float, float]:
         """One tick with the tracks commanded to `speed` (m/s, forward +) and `turn` (rad/s, left +);
         the pose it leaves."""
-        h = self.pose[2]
+        h = self._pose[2]
         _SET_VELOCITY(self.rover, (speed * math.cos(h), speed * math.sin(h)))
         _SET_ANGULAR_VELOCITY(self.rover, turn)
-        self._pose = None
         if self._c_space is not None:
             _chipmunk.cpSpaceStep(self._c_space, dt)
         else:
             self.space.step(dt)
-        return self.pose
+        pose = self._pose = self._read_pose()
+        return pose
 
     def stop(self) -> None:
         self.rover.velocity = (0.0, 0.0)
@@ -366,7 +364,7 @@ class Physics:
 
     def nothing_near(self) -> bool:
         """Whether no shape comes within `room` of the rover's centre (a turn in place keeps the answer)."""
-        x, y, _ = self.pose
+        x, y, _ = self._pose
         at, alone = self._near_at
         if at is None or x != at[0] or y != at[1]:
             x0, y0, x1, y1 = self._open
@@ -397,7 +395,7 @@ class Physics:
 
     def rotate_free(self) -> bool:
         """No obstacle or wall within the rover's half-diagonal (plus margin) of its centre."""
-        x, y, _ = self.pose
+        x, y, _ = self._pose
         at, free = self._free_at
         if at is None or x != at[0] or y != at[1]:
             if self.nothing_near():
