@@ -536,10 +536,12 @@ class RoverSim:
         direction = 1.0 if (speed > 0 or turn > 0) else -1.0
         self._prev_move = _MOVE_CODE[action]
         self._goal, self._final = self.problem.goal, self.final_target  # for _changed
-        window: list[float] = []
+        window: list[float] = []  # the stall detector's last `stall_ticks` progress figures
+        n, unstall, stall = self._stall_ticks, _UNSTALL * commanded, _STALL * commanded * self._stall_ticks
         collided = False
         physics = self._physics
-        step, dt, changed, track = physics.step, self._dt, self._changed, self._track_progress
+        step, dt, changed, classify = physics.step, self._dt, self._changed, self._classify_distance
+        pi, tau, dist = math.pi, 2 * math.pi, math.dist
         ticks = 0
         x1, y1, h1 = physics.pose  # nothing but physics.step() moves the rover within the loop
         while ticks < self._tick_cap:
@@ -549,14 +551,24 @@ class RoverSim:
             if speed:
                 done = ((x1 - x0) * math.cos(h0) + (y1 - y0) * math.sin(h0)) * direction
             else:
-                done = _wrap(h1 - h0) * direction
-            stalled = track(window, done, commanded)
+                done = ((h1 - h0 + pi) % tau - pi) * direction  # _wrap(h1 - h0)
+            # The stall detector: a movement that makes less than _STALL of the commanded progress
+            # over `stall_ticks` ticks has stalled; a stall ends with a tick that makes _UNSTALL of it.
+            if self._stuck and done >= unstall:
+                self._stuck = False
+            window.append(done)
+            if len(window) > n:
+                window.pop(0)
+            stalled = len(window) == n and sum(window) < stall
+            if stalled:
+                self._stuck = True
             if physics.nothing_near():  # no touch: what _update_contacts makes of no contacts
                 self._code = 0
             else:
                 collided |= self._update_contacts(collide=True)
             handed_over = False
-            if self._subgoal is not None and self._arrived((x1, y1), self._subgoal):
+            # self._arrived((x1, y1), self._subgoal), written out
+            if self._subgoal is not None and classify(dist((x1, y1), self._subgoal)) == "0":
                 # Reaching a subgoal hands the target back to the final target; that is an event
                 # the record must show, so it ends the action even if no class changed.
                 self._subgoal = None
@@ -588,7 +600,10 @@ class RoverSim:
             return True
         x, y, h = pose
         p = (x, y)
-        if kg is not None and (0 if self._arrived(p, self._goal) else 1) != start[kg]:
+        if (
+            kg is not None
+            and (0 if self._classify_distance(math.dist(p, self._goal)) == "0" else 1) != start[kg]
+        ):
             return True
         # current_target, read without its properties (the ball or goal is fixed within a movement).
         tx, ty = self._subgoal if self._subgoal is not None else self._final
@@ -611,18 +626,6 @@ class RoverSim:
         else:
             reachable = 0 if self._clear_to((tx, ty), p) else 1
         return kr is not None and reachable != start[kr]
-
-    def _track_progress(self, window: list[float], done: float, commanded: float) -> bool:
-        """Update the stall detector; True when this movement has stalled (it cannot be made)."""
-        if self._stuck and done >= _UNSTALL * commanded:
-            self._stuck = False
-        window.append(done)
-        if len(window) > self._stall_ticks:
-            window.pop(0)
-        if len(window) == self._stall_ticks and sum(window) < _STALL * commanded * self._stall_ticks:
-            self._stuck = True
-            return True
-        return False
 
     def _update_contacts(self, collide: bool) -> bool:
         """Read the touch sensors; note touches of unmapped things. True when a new one was noted."""
