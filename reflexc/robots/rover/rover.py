@@ -536,6 +536,9 @@ class RoverSim:
         direction = 1.0 if (speed > 0 or turn > 0) else -1.0
         self._prev_move = _MOVE_CODE[action]
         self._goal, self._final = self.problem.goal, self.final_target  # for _changed
+        # The position, target and target distance of the last tick whose position readings
+        # (at_goal, target_distance) read as at the start: the same four give the same readings.
+        self._steady: tuple[float, float, float, float, float] | None = None
         window: list[float] = []  # the stall detector's last `stall_ticks` progress figures
         n, unstall, stall = self._stall_ticks, _UNSTALL * commanded, _STALL * commanded * self._stall_ticks
         collided = False
@@ -600,24 +603,28 @@ class RoverSim:
             return True
         x, y, h = pose
         p = (x, y)
-        if (
-            kg is not None
-            and (0 if self._classify_distance(math.dist(p, self._goal)) == "0" else 1) != start[kg]
-        ):
-            return True
         # current_target, read without its properties (the ball or goal is fixed within a movement).
         tx, ty = self._subgoal if self._subgoal is not None else self._final
-        d = math.hypot(tx - x, ty - y)
-        if d != d:  # NaN: the full quantizer says what it makes of it
-            return self._watch(self._readings(pose)) != start
-        if kd is not None and self._classify_distance(float(d)) != start[kd]:
-            return True
+        steady = self._steady
+        if steady is not None and steady[0] == x and steady[1] == y and steady[2] == tx and steady[3] == ty:
+            d = steady[4]  # a turn in place: at_goal and target_distance read as the last tick's
+        else:
+            classify = self._classify_distance
+            if kg is not None and (0 if classify(math.dist(p, self._goal)) == "0" else 1) != start[kg]:
+                return True
+            d = math.hypot(tx - x, ty - y)
+            if d != d:  # NaN: the full quantizer says what it makes of it
+                return self._watch(self._readings(pose)) != start
+            if kd is not None and classify(d) != start[kd]:
+                return True
+            self._steady = (x, y, tx, ty, d)
         if ka is not None:
-            theta = _wrap(math.atan2(ty - y, tx - x) - h) if d > 0 else 0.0
+            # _wrap(atan2(...) - h), written out
+            theta = (math.atan2(ty - y, tx - x) - h + math.pi) % (2 * math.pi) - math.pi if d > 0 else 0.0
             angle = d * math.sin(theta) if abs(theta) < math.pi / 2 else math.copysign(d, theta)
             if angle != angle:
                 return self._watch(self._readings(pose)) != start
-            if self._classify_angle(float(angle)) != start[ka]:
+            if self._classify_angle(angle) != start[ka]:
                 return True
         if kf is not None and (0 if self._physics.rotate_free() else 1) != start[kf]:
             return True
