@@ -1,12 +1,15 @@
 """How fast random collection runs: transitions/s with 1 and 2 jobs, time per physics tick, a profile.
 
     .venv/bin/python bench/collect_speed.py --transitions 6000 --profile 2000
+    .venv/bin/python bench/collect_speed.py --against ../before --transitions 3000 --rounds 3
 
 Prints, in one run: transitions/s for each job count side by side (per wall second, per core
 and per CPU second), what starting the worker processes costs, the time of one bare pymunk
 step and of one simulator tick (physics plus the sensor reads that decide whether the action
 has ended), and the top cProfile entries of a one-process collection.
-The target is 1,000 transitions/s per core. Results: docs/results.md.
+The target is 3,000 transitions per CPU second (docs/speed.md). With --against, one process
+collects in this checkout and one in the other, in turns, each in a fresh interpreter, and the
+table gives both and their ratio.
 """
 
 from __future__ import annotations
@@ -14,11 +17,15 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
+import json
 import os
 import pstats
 import resource
+import subprocess
+import sys
 import sysconfig
 import time
+from pathlib import Path
 
 from reflexc.robots.collect import collect
 from reflexc.robots.parallel import collect_parallel
@@ -26,7 +33,64 @@ from reflexc.robots.rover import RoverSim
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
 
-TARGET_PER_CORE = 1000.0
+TARGET_PER_CPU_SECOND = 3000.0
+ROOT = Path(__file__).resolve().parent.parent
+
+# One timed collection in a fresh interpreter, on whichever reflexc PYTHONPATH finds first.
+_ONE_RUN = """
+import json, resource, sys, time
+import reflexc
+from reflexc.robots.collect import collect
+from reflexc.spec import load_spec
+spec = load_spec(sys.argv[1])
+n, seed = int(sys.argv[2]), int(sys.argv[3])
+use = resource.getrusage(resource.RUSAGE_SELF)
+cpu0, start = use.ru_utime + use.ru_stime, time.perf_counter()
+got = list(collect(spec, n, seed))
+wall = time.perf_counter() - start
+use = resource.getrusage(resource.RUSAGE_SELF)
+print(json.dumps({"cpu": use.ru_utime + use.ru_stime - cpu0, "wall": wall,
+                  "ticks": sum(t.ticks or 0 for t in got), "n": len(got), "where": reflexc.__file__}))
+"""
+
+
+def one_run(tree: Path, spec: str, transitions: int, seed: int) -> dict[str, float]:
+    """collect() of `transitions` in a fresh interpreter importing reflexc from `tree`."""
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    out = subprocess.run(
+        [sys.executable, "-c", _ONE_RUN, spec, str(transitions), str(seed)],
+        env=env,
+        cwd=tree,
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    got: dict[str, float] = json.loads(out.stdout.strip().splitlines()[-1])
+    where = Path(str(got.pop("where"))).resolve()
+    if tree.resolve() not in where.parents:  # e.g. an installed reflexc shadowing the checkout
+        raise SystemExit(f"the run meant for {tree} imported reflexc from {where}")
+    return got
+
+
+def side_by_side(other: Path, spec: str, transitions: int, seed: int, rounds: int) -> None:
+    """This checkout and `other` in turns: transitions per CPU second and CPU µs per tick."""
+    print(
+        f"{'round':>5}  {'tree':<40}  {'CPU s':>6}  {'per CPU-s':>9}  {'µs/tick (CPU)':>13}  {'µs/tick (wall)':>14}"
+    )
+    ratios = []
+    for k in range(1, rounds + 1):
+        figures = {}
+        for name, tree in (("other", other), ("this", ROOT)):
+            r = one_run(tree, spec, transitions, seed)
+            figures[name] = r
+            print(
+                f"{k:>5}  {str(tree):<40}  {r['cpu']:>6.2f}  {r['n'] / r['cpu']:>9.0f}  "
+                f"{r['cpu'] / r['ticks'] * 1e6:>13.1f}  {r['wall'] / r['ticks'] * 1e6:>14.1f}"
+            )
+        ratio = figures["other"]["cpu"] / figures["this"]["cpu"]
+        ratios.append(ratio)
+        print(f"{'':>5}  this checkout is {ratio:.2f} times as fast (CPU seconds, same transitions)")
+    print(f"ratios: {', '.join(f'{v:.2f}' for v in ratios)}")
 
 
 def _cpu_seconds() -> float:
@@ -59,7 +123,13 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--profile", type=int, default=2000, help="transitions to profile in-process (0: skip)")
     ap.add_argument("--top", type=int, default=15, help="profile entries to print (default 15)")
+    ap.add_argument("--against", type=Path, help="another checkout to time side by side (then nothing else)")
+    ap.add_argument("--rounds", type=int, default=3, help="turns of each with --against (default 3)")
     args = ap.parse_args()
+    if args.against is not None:
+        spec_path = str(Path(args.spec).resolve())
+        side_by_side(args.against.resolve(), spec_path, args.transitions, args.seed, args.rounds)
+        return 0
     spec = load_spec(args.spec)
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
@@ -80,7 +150,7 @@ def main() -> int:
         rate = len(got) / seconds
         per_core = rate / min(jobs, cores)
         per_cpu = len(got) / cpu
-        ok = "met" if per_cpu >= TARGET_PER_CORE else "MISSED"
+        ok = "met" if per_cpu >= TARGET_PER_CPU_SECOND else "MISSED"
         print(
             f"{jobs:>4}  {len(got):>11}  {seconds:>7.2f}  {rate:>13.0f}  {per_core:>10.0f}  "
             f"{cpu:>6.2f}  {per_cpu:>9.0f}  {ok}"
