@@ -536,9 +536,9 @@ class RoverSim:
         direction = 1.0 if (speed > 0 or turn > 0) else -1.0
         self._prev_move = _MOVE_CODE[action]
         self._goal, self._final = self.problem.goal, self.final_target  # for _changed
-        # The position, target and target distance of the last tick whose position readings
-        # (at_goal, target_distance) read as at the start: the same four give the same readings.
-        self._steady: tuple[float, float, float, float, float] | None = None
+        # What the position readings of the last tick that read as at the start read (position,
+        # target, touches), and its target distance: see _changed.
+        self._steady: tuple[tuple[float, ...], float] | None = None
         window: list[float] = []  # the stall detector's last `stall_ticks` progress figures
         n, unstall, stall = self._stall_ticks, _UNSTALL * commanded, _STALL * commanded * self._stall_ticks
         collided = False
@@ -605,9 +605,14 @@ class RoverSim:
         p = (x, y)
         # current_target, read without its properties (the ball or goal is fixed within a movement).
         tx, ty = self._subgoal if self._subgoal is not None else self._final
+        # The readings of the position alone (at_goal, target_distance, rotate_free and
+        # target_reachable, which also reads the touches) are those of the last tick that read
+        # them all as at the start, when all they read is the same: a turn in place.
+        key = (x, y, tx, ty, pending, tactile)
         steady = self._steady
-        if steady is not None and steady[0] == x and steady[1] == y and steady[2] == tx and steady[3] == ty:
-            d = steady[4]  # a turn in place: at_goal and target_distance read as the last tick's
+        again = steady is not None and steady[0] == key
+        if again:
+            d = steady[1]  # type: ignore[index]
         else:
             classify = self._classify_distance
             if kg is not None and (0 if classify(math.dist(p, self._goal)) == "0" else 1) != start[kg]:
@@ -617,7 +622,6 @@ class RoverSim:
                 return self._watch(self._readings(pose)) != start
             if kd is not None and classify(d) != start[kd]:
                 return True
-            self._steady = (x, y, tx, ty, d)
         if ka is not None:
             # _wrap(atan2(...) - h), written out
             theta = (math.atan2(ty - y, tx - x) - h + math.pi) % (2 * math.pi) - math.pi if d > 0 else 0.0
@@ -626,13 +630,20 @@ class RoverSim:
                 return self._watch(self._readings(pose)) != start
             if self._classify_angle(angle) != start[ka]:
                 return True
+        if again:
+            return False
         if kf is not None and (0 if self._physics.rotate_free() else 1) != start[kf]:
             return True
         if pending or tactile != 0:
             reachable, self._reach_memo = 1, None
         else:
+            # Asked again at the same position, target and memo, the map test answers the same
+            # and leaves the memo as it is; so a turn in place need not ask it again.
             reachable = 0 if self._clear_to((tx, ty), p) else 1
-        return kr is not None and reachable != start[kr]
+        if kr is not None and reachable != start[kr]:
+            return True
+        self._steady = (key, d)
+        return False
 
     def _update_contacts(self, collide: bool) -> bool:
         """Read the touch sensors; note touches of unmapped things. True when a new one was noted."""
