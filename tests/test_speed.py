@@ -420,3 +420,26 @@ def test_a_graph_extended_by_marks_is_the_graph_built_afresh() -> None:
             extended += got.graph.number_of_edges() > 0
             base = got
     assert extended > 20
+
+
+def test_connected_says_whether_the_shortest_path_exists() -> None:
+    from reflexc.robots.rover import RoverSim
+    from reflexc.robots.rover.planner import Planner
+    from reflexc.robots.rover.world import HALF_DIAGONAL, rover_bounds
+
+    sim = RoverSim(SPEC)
+    rng = random.Random(11)
+    answers = Counter()
+    for seed in range(15):
+        problem = sim.new_problem(seed)
+        planner = Planner(problem.obstacles, HALF_DIAGONAL + 0.1, 0.05, rover_bounds(3.0, 0.1), 0.15)
+        for _ in range(20):
+            a, b = (
+                (rng.uniform(0.3, 2.7), rng.uniform(0.3, 2.7)),
+                (rng.uniform(0.3, 2.7), rng.uniform(0.3, 2.7)),
+            )
+            for least in (None, 0.0, 0.5):
+                want = planner.shortest_path(a, b, least) is not None
+                assert planner.connected(a, b, least) == want
+                answers[want] += 1
+    assert answers[True] > 100 and answers[False] > 20

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import networkx as nx
 import numpy as np
@@ -653,6 +653,38 @@ class Planner:
         """
         if self.clear(start, target):
             return [start, target]
+
+        def search(g: nx.Graph, s: int, t: int) -> list[int] | None:
+            try:
+                ids: list[int] = nx.astar_path(
+                    g, s, t, heuristic=lambda u, v: self._heuristic(u, v, start, target), weight="weight"
+                )
+            except nx.NetworkXNoPath:
+                return None
+            return ids
+
+        ids = self._with_ends(start, target, first_at_least, search)
+        if ids is None:
+            return None
+        points = self.graph.points
+        return [start] + [points[i] for i in ids[1:-1]] + [target]
+
+    def connected(self, start: Point, target: Point, first_at_least: float | None = None) -> bool:
+        """Whether shortest_path(start, target, first_at_least) finds a path, without finding the
+        shortest (a breadth-first search; A* finds a path exactly when there is one)."""
+        if self.clear(start, target):
+            return True
+        return self._with_ends(start, target, first_at_least, nx.has_path)  # type: ignore[no-any-return]
+
+    def _with_ends(
+        self,
+        start: Point,
+        target: Point,
+        first_at_least: float | None,
+        search: Callable[[nx.Graph, int, int], Any],
+    ) -> Any:
+        """search(graph, -1, -2) on the tangent graph with start (-1) and target (-2) joined to the
+        vertices they see (the first vertex `first_at_least` from start), then the graph as it was."""
         tg = self.graph
         nodes = tg.nodes
         from_start = self._visible(start)
@@ -676,16 +708,10 @@ class Planner:
             g.add_weighted_edges_from(
                 (t, i, dist(target, points[i])) for i in np.flatnonzero(to_target).tolist()
             )
-            try:
-                ids = nx.astar_path(
-                    g, s, t, heuristic=lambda u, v: self._heuristic(u, v, start, target), weight="weight"
-                )
-            except nx.NetworkXNoPath:
-                return None
+            return search(g, s, t)
         finally:
             g.remove_node(s)
             g.remove_node(t)
-        return [start] + [points[i] for i in ids[1:-1]] + [target]
 
     def _heuristic(self, u: int, v: int, start: Point, target: Point) -> float:
         points = self.graph.points
@@ -777,7 +803,7 @@ class Planner:
         """
         if self.clear(p, target):
             return Plan(target, (p, target), "direct")
-        if self.shortest_path(p, target, first_at_least=0.0) is None and self._sees_a_vertex(p):
+        if not self.connected(p, target, first_at_least=0.0) and self._sees_a_vertex(p):
             return Plan(None, (), "none")  # no path on the map at all: PP changes nothing
         near = point_clearance(self.obstacles, p) <= self.clearance + self.margin
         if near:

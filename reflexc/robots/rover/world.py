@@ -115,10 +115,7 @@ def solvable(problem: Problem, margin: float = 0.05, arrival: float = 0.15) -> b
     """True when a planner that sees every obstacle and the walls finds start -> ball -> goal."""
     planner = Planner(problem.obstacles, HALF_DIAGONAL, margin, rover_bounds(problem.field), arrival)
     start = (problem.start[0], problem.start[1])
-    return (
-        planner.shortest_path(start, problem.ball) is not None
-        and planner.shortest_path(problem.ball, problem.goal) is not None
-    )
+    return planner.connected(start, problem.ball) and planner.connected(problem.ball, problem.goal)
 
 
 def generate_problem(seed: int, params: GenerationParams = GenerationParams()) -> Problem:
