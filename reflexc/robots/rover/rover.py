@@ -362,7 +362,8 @@ class RoverSim:
         self.trajectory: list[tuple[float, float, float]] = [self._physics.pose]
         self.marks: list[MapMark] = []
         self.last_plan: Plan | None = None
-        self._after: dict[str, float] | None = None  # the readings after the last action
+        # The readings after the last action, and their watched state.
+        self._after: tuple[dict[str, float], tuple[object, ...]] | None = None
         self._update_contacts(collide=False)
         return self.readings()
 
@@ -498,8 +499,11 @@ class RoverSim:
             raise SimulatorError(f"unknown action {action!r}; the rover simulator has {', '.join(ACTIONS)}")
         # Only execute() and load() change what the readings read: after the last action they
         # are what it reported (reading again would give the same, hysteresis memo included).
-        before = dict(self._after) if self._after is not None else self.readings()
-        start = self._watch(before)
+        if self._after is not None:
+            before, start = dict(self._after[0]), self._after[1]
+        else:
+            before = self.readings()
+            start = self._watch(before)
         ticks, collided = 0, False
         if action in LOW_LEVEL:
             ticks, collided = self._move(action, start)
@@ -510,10 +514,11 @@ class RoverSim:
         else:
             self._pick_ball()
         after = self.readings()
-        self._after = dict(after)
+        end = self._watch(after)
+        self._after = (dict(after), end)
         if self.solved:
             ended = GOAL
-        elif start != self._watch(after):
+        elif start != end:
             ended = CHANGED
         else:
             ended = TIME  # the tick cap, a stall, or a high-level action that changed nothing
