@@ -322,8 +322,9 @@ class Physics:
         self._field = f
         self._c_space = self._c_body = None
         if _chipmunk is not None and not space.threaded:
-            self._c_space = getattr(space, "_space", None)
-            self._c_body = getattr(self.rover, "_body", None)
+            c_space, c_body = getattr(space, "_space", None), getattr(self.rover, "_body", None)
+            if c_space is not None and c_body is not None:
+                self._c_space, self._c_body = c_space, c_body
         # rotate_free's answer at the last position it was asked about: the space's other shapes
         # are static, so the same position gives the same answer (a turn in place keeps it).
         self._free_at: tuple[tuple[float, float] | None, bool] = (None, False)
@@ -346,13 +347,20 @@ class Physics:
         """One tick with the tracks commanded to `speed` (m/s, forward +) and `turn` (rad/s, left +);
         the pose it leaves."""
         h = self._pose[2]
-        _SET_VELOCITY(self.rover, (speed * math.cos(h), speed * math.sin(h)))
-        _SET_ANGULAR_VELOCITY(self.rover, turn)
-        if self._c_space is not None:
+        velocity = (speed * math.cos(h), speed * math.sin(h))
+        body = self._c_body
+        if body is not None:  # what the Body setters, Space.step and the Body getters call
+            _chipmunk.cpBodySetVelocity(body, velocity)
+            _chipmunk.cpBodySetAngularVelocity(body, turn)
             _chipmunk.cpSpaceStep(self._c_space, dt)
+            p = _chipmunk.cpBodyGetPosition(body)
+            pose = (float(p.x), float(p.y), float(_chipmunk.cpBodyGetAngle(body)))
         else:
+            _SET_VELOCITY(self.rover, velocity)
+            _SET_ANGULAR_VELOCITY(self.rover, turn)
             self.space.step(dt)
-        pose = self._pose = self._read_pose()
+            pose = self._read_pose()
+        self._pose = pose
         return pose
 
     def stop(self) -> None:
