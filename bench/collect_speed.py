@@ -44,6 +44,7 @@ from reflexc.robots.collect import collect
 from reflexc.spec import load_spec
 spec = load_spec(sys.argv[1])
 n, seed = int(sys.argv[2]), int(sys.argv[3])
+list(collect(spec, 50, seed + 1))  # imports and first-call work, outside the timing
 use = resource.getrusage(resource.RUSAGE_SELF)
 cpu0, start = use.ru_utime + use.ru_stime, time.perf_counter()
 got = list(collect(spec, n, seed))
