@@ -684,10 +684,14 @@ class RoverSim:
 
     def _on_map(self, c: Contact) -> bool:
         """A touch point within one mark radius of a written or pending touch point is already noted."""
-        r = self._mark_radius
-        if any(math.dist(c.point, q) < r for q in self._written):
-            return True
-        return any(math.dist(c.point, q) < r for q, _ in self._pending)
+        r, point, dist = self._mark_radius, c.point, math.dist
+        for q in self._written:
+            if dist(point, q) < r:
+                return True
+        for q, _ in self._pending:
+            if dist(point, q) < r:
+                return True
+        return False
 
     def _write_obstacles(self) -> None:
         """WO: a circular mark for each touch not yet on the map; the map changes (new planner)."""
