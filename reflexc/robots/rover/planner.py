@@ -674,7 +674,39 @@ class Planner:
         shortest (a breadth-first search; A* finds a path exactly when there is one)."""
         if self.clear(start, target):
             return True
-        return self._with_ends(start, target, first_at_least, nx.has_path)  # type: ignore[no-any-return]
+        # A path start -> vertices -> target exists when a vertex the start reaches leads, along
+        # graph edges, to one that sees the target: a breadth-first walk from the start's vertices.
+        from_start, to_target = self._ends(start, target, first_at_least)
+        adjacency = self.graph.graph.adj
+        frontier = np.flatnonzero(from_start).tolist()
+        seen = set(frontier)
+        sees_target = to_target.tolist()
+        while frontier:
+            nearer = []
+            for u in frontier:
+                if sees_target[u]:
+                    return True
+                for v in adjacency[u]:
+                    if v not in seen:
+                        seen.add(v)
+                        nearer.append(v)
+            frontier = nearer
+        return False
+
+    def _ends(
+        self, start: Point, target: Point, first_at_least: float | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Masks of the graph vertices a path may leave start for (straight-line reachable,
+        `first_at_least` from it) and may reach target from."""
+        nodes = self.graph.nodes
+        from_start = self._visible(start)
+        if len(nodes):
+            least = self.arrival if first_at_least is None else first_at_least
+            far = np.hypot(nodes[:, 0] - start[0], nodes[:, 1] - start[1]) >= least
+            from_start = from_start & far
+        # Relaxed at the target too: a leg toward a target nearer than the clearance to an
+        # obstacle may come as near as the target is (segment_clear's rule for ends).
+        return from_start, self._visible(target)
 
     def _with_ends(
         self,
@@ -686,15 +718,7 @@ class Planner:
         """search(graph, -1, -2) on the tangent graph with start (-1) and target (-2) joined to the
         vertices they see (the first vertex `first_at_least` from start), then the graph as it was."""
         tg = self.graph
-        nodes = tg.nodes
-        from_start = self._visible(start)
-        if len(nodes):
-            least = self.arrival if first_at_least is None else first_at_least
-            far = np.hypot(nodes[:, 0] - start[0], nodes[:, 1] - start[1]) >= least
-            from_start = from_start & far
-        # Relaxed at the target too: a leg toward a target nearer than the clearance to an
-        # obstacle may come as near as the target is (segment_clear's rule for ends).
-        to_target = self._visible(target)
+        from_start, to_target = self._ends(start, target, first_at_least)
         g = tg.graph
         s, t = -1, -2
         g.add_node(s)
