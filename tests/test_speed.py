@@ -157,3 +157,289 @@ def test_the_curve_refuses_an_executor_it_would_not_use(tmp_path: Path) -> None:
         with pytest.raises(ReflexcError, match="apply to one controller"):
             args.func(args)
     assert list(tmp_path.iterdir()) == []
+
+
+def _distances_by_obstacle(obstacles, a, b):  # type: ignore[no-untyped-def]
+    """segments_distances as it was first written: a loop over the obstacles and their edges."""
+    import numpy as np
+
+    from reflexc.robots.rover.planner import CIRCLE, _edges, _np_orient
+
+    def _np_point_segment(px, py, ax, ay, bx, by):  # type: ignore[no-untyped-def]
+        dx, dy = bx - ax, by - ay
+        n2 = dx * dx + dy * dy
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.where(n2 > 0, ((px - ax) * dx + (py - ay) * dy) / np.where(n2 > 0, n2, 1.0), 0.0)
+        t = np.clip(t, 0.0, 1.0)
+        return np.hypot(px - (ax + t * dx), py - (ay + t * dy))
+
+    k = a.shape[0]
+    out = np.empty((k, len(obstacles)))
+    ax, ay, bx, by = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
+    for j, obs in enumerate(obstacles):
+        if obs.kind == CIRCLE:
+            (cx, cy), r = obs.points[0], obs.radius
+            out[:, j] = np.maximum(0.0, _np_point_segment(np.float64(cx), np.float64(cy), ax, ay, bx, by) - r)
+            continue
+        best = np.full(k, np.inf)
+        crossed = np.zeros(k, dtype=bool)
+        inside_a = np.ones(k, dtype=bool)
+        inside_b = np.ones(k, dtype=bool)
+        for (cx, cy), (dx, dy) in _edges(obs.points):
+            o1 = _np_orient(ax, ay, bx, by, cx, cy)
+            o2 = _np_orient(ax, ay, bx, by, dx, dy)
+            o3 = _np_orient(cx, cy, dx, dy, ax, ay)
+            o4 = _np_orient(cx, cy, dx, dy, bx, by)
+            crossed |= (o1 * o2 <= 0) & (o3 * o4 <= 0) & ~((o1 == 0) & (o2 == 0))
+            inside_a &= o3 >= 0
+            inside_b &= o4 >= 0
+            best = np.minimum(best, _np_point_segment(np.float64(cx), np.float64(cy), ax, ay, bx, by))
+            best = np.minimum(best, _np_point_segment(ax, ay, cx, cy, dx, dy))
+            best = np.minimum(best, _np_point_segment(bx, by, cx, cy, dx, dy))
+        out[:, j] = np.where(crossed | inside_a | inside_b, 0.0, best)
+    return out
+
+
+def test_the_one_pass_distances_are_the_loop_over_obstacles_bit_for_bit() -> None:
+    import numpy as np
+
+    from reflexc.robots.rover import RoverSim
+    from reflexc.robots.rover.planner import segments_distances
+
+    sim = RoverSim(SPEC)
+    rng = random.Random(5)
+    for seed in range(12):
+        obstacles = sim.new_problem(seed).obstacles
+        a = np.array([(rng.uniform(0, 3), rng.uniform(0, 3)) for _ in range(200)])
+        b = np.array([(rng.uniform(0, 3), rng.uniform(0, 3)) for _ in range(200)])
+        b[:20] = a[:20]  # points: the segments of points_distances
+        for pick in (obstacles, obstacles[:1], obstacles[-1:], ()):
+            want = _distances_by_obstacle(pick, a, b)
+            got = segments_distances(pick, a, b)
+            assert got.shape == want.shape
+            assert got.tobytes() == want.tobytes()
+
+
+@pytest.mark.parametrize("fault", [None, "dead_touch", "slow_motors"])
+def test_the_lazy_stop_test_answers_as_the_full_readings(
+    fault: str | None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from reflexc.robots.rover import RoverSim
+
+    lazy = RoverSim._changed
+    asked = Counter()
+
+    def both(self: RoverSim, pose: tuple[float, float, float], start: tuple[object, ...]) -> bool:
+        memo = self._reach_memo
+        full = self._watch(self._readings(pose)) != start
+        self._reach_memo = memo  # the full readings' only effect: undo it before the lazy test
+        got = lazy(self, pose, start)
+        assert got == full
+        asked[got] += 1
+        return got
+
+    monkeypatch.setattr(RoverSim, "_changed", both)
+    list(collect(SPEC, 300, 11, fault=fault))
+    assert asked[True] > 50 and asked[False] > 500
+
+
+def _clear_as_first_written(obstacles, a, b, clearance, slack=0.0):  # type: ignore[no-untyped-def]
+    """segment_clear before its helpers were written out into it."""
+    from reflexc.robots.rover.planner import _AWAY_TOL
+
+    ax, ay = a
+    dx, dy = b[0] - ax, b[1] - ay
+    n2 = dx * dx + dy * dy
+    for obs in obstacles:
+        cx, cy = obs.centre
+        t = 0.0 if n2 == 0 else max(0.0, min(1.0, ((cx - ax) * dx + (cy - ay) * dy) / n2))
+        if math.hypot(cx - (ax + t * dx), cy - (ay + t * dy)) > obs.bound + clearance:
+            continue
+        d_seg = obs.segment_distance(a, b)
+        if d_seg > clearance - slack:
+            continue
+        d_start = obs.point_distance(a)
+        if d_start <= clearance and d_seg >= d_start - slack - _AWAY_TOL:
+            continue
+        d_end = obs.point_distance(b)
+        if d_end <= clearance and d_seg >= d_end - slack - _AWAY_TOL:
+            continue
+        return False
+    return True
+
+
+def test_the_written_out_clearance_test_answers_as_the_first() -> None:
+    from reflexc.robots.rover import RoverSim
+    from reflexc.robots.rover.planner import Obstacle, segment_clear
+
+    sim = RoverSim(SPEC)
+    rng = random.Random(6)
+    answers = Counter()
+    for seed in range(20):
+        problem = sim.new_problem(seed)
+        # Touch marks: small circles beside the obstacles, as WO writes them.
+        marks = tuple(Obstacle.circle(o.centre[0] + o.bound, o.centre[1], 0.1) for o in problem.obstacles)
+        obstacles = problem.obstacles + marks
+        for _ in range(300):
+            o = rng.choice(obstacles)
+            # Starts and ends near an obstacle, where the exceptions for moving away decide.
+            a = (o.centre[0] + rng.uniform(-0.6, 0.6), o.centre[1] + rng.uniform(-0.6, 0.6))
+            b = a if rng.random() < 0.05 else (rng.uniform(0, 3), rng.uniform(0, 3))
+            for clearance, slack in ((0.18, 0.0), (0.18, 0.05), (0.25, 0.0)):
+                want = _clear_as_first_written(obstacles, a, b, clearance, slack)
+                assert segment_clear(obstacles, a, b, clearance, slack) == want
+                answers[want] += 1
+    assert answers[True] > 1000 and answers[False] > 1000
+
+
+def test_contacts_and_rotate_free_answer_as_the_pymunk_queries(monkeypatch: pytest.MonkeyPatch) -> None:
+    from reflexc.robots.rover.world import Physics
+
+    near, bounded, free = Physics.nothing_near, Physics.contacts, Physics.rotate_free
+    found = Counter()
+
+    def queried(self: Physics) -> tuple[list, bool]:  # type: ignore[type-arg]
+        kept = self._open, self._near_at, self._free_at
+        self._open = (math.inf, math.inf, -math.inf, -math.inf)  # never nothing near: always query
+        self._near_at = self._free_at = (None, False)
+        full = bounded(self)
+        x, y, _ = self.pose
+        full_free = not self.space.point_query((x, y), self._turn_radius, self._own)  # pymunk alone
+        self._open, self._near_at, self._free_at = kept
+        return full, full_free
+
+    def checked_near(self: Physics) -> bool:
+        got = near(self)
+        if got:
+            full, full_free = queried(self)
+            assert full == [] and full_free
+            found["nothing near"] += 1
+        return got
+
+    def checked(self: Physics) -> list:  # type: ignore[type-arg]
+        got, got_free = bounded(self), free(self)
+        full, full_free = queried(self)
+        assert got == full and got_free == full_free
+        found[bool(full), full_free] += 1
+        return got
+
+    monkeypatch.setattr(Physics, "nothing_near", checked_near)
+    monkeypatch.setattr(Physics, "contacts", checked)
+    list(collect(SPEC, 300, 12, fault="big_obstacles"))
+    assert found[True, False] > 100 and found[False, False] > 100 and found[False, True] > 300
+    assert found["nothing near"] > 1000
+
+
+def test_the_written_out_polygon_distances_are_the_helpers_bit_for_bit() -> None:
+    from reflexc.robots.rover import RoverSim
+    from reflexc.robots.rover.planner import _inside_edges, _point_segment, _segments_cross
+
+    def point_distance(obs, p):  # type: ignore[no-untyped-def]
+        if _inside_edges(obs.edges, p):
+            return 0.0
+        return min(_point_segment(p, a, b) for a, b in obs.edges)
+
+    def segment_distance(obs, a, b):  # type: ignore[no-untyped-def]
+        if _inside_edges(obs.edges, a) or _inside_edges(obs.edges, b):
+            return 0.0
+        best = math.inf
+        for c, d in obs.edges:
+            if _segments_cross(a, b, c, d):
+                return 0.0
+            best = min(best, _point_segment(c, a, b), _point_segment(a, c, d), _point_segment(b, c, d))
+        return best
+
+    sim = RoverSim(SPEC)
+    rng = random.Random(8)
+    zeros = 0
+    for seed in range(30):
+        for obs in sim.new_problem(seed).obstacles:
+            if obs.kind == "circle":
+                continue
+            for _ in range(100):
+                a = (obs.centre[0] + rng.uniform(-0.5, 0.5), obs.centre[1] + rng.uniform(-0.5, 0.5))
+                b = a if rng.random() < 0.05 else (rng.uniform(0, 3), rng.uniform(0, 3))
+                assert obs.point_distance(a).hex() == point_distance(obs, a).hex()
+                got = obs.segment_distance(a, b)
+                assert got.hex() == segment_distance(obs, a, b).hex()
+                zeros += got == 0.0
+    assert zeros > 100
+
+
+def test_the_public_pymunk_calls_log_what_the_direct_ones_log(monkeypatch: pytest.MonkeyPatch) -> None:
+    from reflexc.robots.rover import world
+
+    monkeypatch.setattr(world, "_chipmunk", None)  # as with a pymunk that keeps its library elsewhere
+    assert _digest(list(collect(SPEC, 600, 7))) == GOLDEN[None]
+
+
+def test_the_stop_test_classifies_as_the_quantization() -> None:
+    from reflexc.ir import Quantization
+    from reflexc.robots.rover.rover import _classifier
+
+    rng = random.Random(9)
+    quantizations = [s.quantization for s in SPEC.sensors_ir() if s.quantization is not None] + [
+        Quantization("bins", thresholds=(0.15, 0.5, 1.0), labels=("0", "near", "mid", "far")),
+        Quantization("sign", deadband=0.05),
+    ]
+    for q in quantizations:
+        classify = _classifier(q)
+        edges = [*q.thresholds, q.deadband, -q.deadband]
+        values = (
+            [rng.uniform(-3, 3) for _ in range(2000)] + edges + [math.nextafter(e, math.inf) for e in edges]
+        )
+        values += [math.nextafter(e, -math.inf) for e in edges] + [0.0, -0.0, math.inf, -math.inf, math.nan]
+        assert [classify(x) for x in values] == [q.classify(x) for x in values]
+
+
+def test_a_graph_extended_by_marks_is_the_graph_built_afresh() -> None:
+    from reflexc.robots.rover import RoverSim
+    from reflexc.robots.rover.planner import Obstacle, build_graph
+
+    sim = RoverSim(SPEC)
+    rng = random.Random(10)
+    extended = 0
+    for seed in range(8):
+        obstacles = sim.new_problem(seed).known
+        settings = (sim.clearance, 0.05, (0.25, 0.25, 2.75, 2.75), 0.025)
+        base = build_graph(obstacles, *settings)
+        for _ in range(6):
+            marks = tuple(
+                Obstacle.circle(rng.uniform(0.3, 2.7), rng.uniform(0.3, 2.7), 0.1)
+                for _ in range(rng.randint(0, 2))
+            )
+            obstacles = obstacles + marks
+            got = build_graph(obstacles, *settings, base=base)
+            want = build_graph(obstacles, *settings)
+            assert got.nodes.tobytes() == want.nodes.tobytes()
+            # The same edges and weights in the same order (the search's ties follow it).
+            assert [(n, list(e.items())) for n, e in got.graph.adjacency()] == [
+                (n, list(e.items())) for n, e in want.graph.adjacency()
+            ]
+            assert got.pair_gap.tobytes() == want.pair_gap.tobytes()
+            extended += got.graph.number_of_edges() > 0
+            base = got
+    assert extended > 20
+
+
+def test_connected_says_whether_the_shortest_path_exists() -> None:
+    from reflexc.robots.rover import RoverSim
+    from reflexc.robots.rover.planner import Planner
+    from reflexc.robots.rover.world import HALF_DIAGONAL, rover_bounds
+
+    sim = RoverSim(SPEC)
+    rng = random.Random(11)
+    answers = Counter()
+    for seed in range(15):
+        problem = sim.new_problem(seed)
+        planner = Planner(problem.obstacles, HALF_DIAGONAL + 0.1, 0.05, rover_bounds(3.0, 0.1), 0.15)
+        for _ in range(20):
+            a, b = (
+                (rng.uniform(0.3, 2.7), rng.uniform(0.3, 2.7)),
+                (rng.uniform(0.3, 2.7), rng.uniform(0.3, 2.7)),
+            )
+            for least in (None, 0.0, 0.5):
+                want = planner.shortest_path(a, b, least) is not None
+                assert planner.connected(a, b, least) == want
+                answers[want] += 1
+    assert answers[True] > 100 and answers[False] > 20

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import networkx as nx
 import numpy as np
@@ -42,6 +42,11 @@ class Obstacle:
     centre: Point = field(init=False, compare=False, repr=False)
     bound: float = field(init=False, compare=False, repr=False)
     edges: tuple[tuple[Point, Point], ...] = field(init=False, compare=False, repr=False)  # a polygon's
+    # A polygon's edges c -> d as (cx, cy, dx, dy, dx - cx, dy - cy, |d - c|^2): what the distance
+    # helpers compute from an edge first, computed once (the same operations, so the same bits).
+    terms: tuple[tuple[float, float, float, float, float, float, float], ...] = field(
+        init=False, compare=False, repr=False
+    )
 
     def __post_init__(self) -> None:
         if self.kind == CIRCLE:
@@ -54,7 +59,13 @@ class Obstacle:
             raise ValueError(f"unknown obstacle kind {self.kind!r}")
         object.__setattr__(self, "centre", centre)
         object.__setattr__(self, "bound", bound)
-        object.__setattr__(self, "edges", tuple(_edges(self.points)) if self.kind == POLYGON else ())
+        edges = tuple(_edges(self.points)) if self.kind == POLYGON else ()
+        object.__setattr__(self, "edges", edges)
+        terms = []
+        for (cx, cy), (dx, dy) in edges:
+            ex, ey = dx - cx, dy - cy
+            terms.append((cx, cy, dx, dy, ex, ey, ex * ex + ey * ey))
+        object.__setattr__(self, "terms", tuple(terms))
 
     @staticmethod
     def circle(x: float, y: float, r: float) -> Obstacle:
@@ -78,22 +89,13 @@ class Obstacle:
         if self.kind == CIRCLE:
             c = self.points[0]
             return max(0.0, math.hypot(p[0] - c[0], p[1] - c[1]) - self.radius)
-        if _inside_edges(self.edges, p):
-            return 0.0
-        return min(_point_segment(p, a, b) for a, b in self.edges)
+        return _polygon_point_distance(self.terms, p)
 
     def segment_distance(self, a: Point, b: Point) -> float:
         """Distance from the segment ab to the shape; 0 when they meet."""
         if self.kind == CIRCLE:
             return max(0.0, _point_segment(self.points[0], a, b) - self.radius)
-        if _inside_edges(self.edges, a) or _inside_edges(self.edges, b):
-            return 0.0
-        best = math.inf
-        for c, d in self.edges:
-            if _segments_cross(a, b, c, d):
-                return 0.0
-            best = min(best, _point_segment(c, a, b), _point_segment(a, c, d), _point_segment(b, c, d))
-        return best
+        return _polygon_segment_distance(self.terms, a, b)
 
     def nearest_point(self, p: Point) -> Point:
         """The point of the shape's boundary nearest to p (p itself when p is inside a polygon)."""
@@ -124,6 +126,91 @@ def _inside_edges(edges: Sequence[tuple[Point, Point]], p: Point) -> bool:
         if (bx - ax) * (py - ay) - (by - ay) * (px - ax) < 0:
             return False
     return True
+
+
+# The polygon distances run every tick (target_reachable): _inside_edges, _point_segment and
+# _segments_cross written out on an edge's precomputed terms, the same operations in the same
+# order (min(1.0, v) is `v if v < 1.0 else 1.0` and max(0.0, v) `v if v > 0.0 else 0.0`).
+# test_speed.py holds them to the helpers bit for bit.
+
+_Terms = Sequence[tuple[float, float, float, float, float, float, float]]
+
+
+def _polygon_point_distance(terms: _Terms, p: Point) -> float:
+    """A polygon's point_distance: 0 inside, else the least _point_segment(p, c, d) over its edges."""
+    px, py = p
+    for cx, cy, _, _, ex, ey, _ in terms:
+        if ex * (py - cy) - ey * (px - cx) < 0:
+            break
+    else:
+        return 0.0
+    best = math.inf
+    hypot = math.hypot
+    for cx, cy, _, _, ex, ey, en2 in terms:
+        if en2 == 0:
+            t = 0.0
+        else:
+            t = ((px - cx) * ex + (py - cy) * ey) / en2
+            t = t if t < 1.0 else 1.0
+            t = t if t > 0.0 else 0.0
+        d = hypot(px - (cx + t * ex), py - (cy + t * ey))
+        if d < best:
+            best = d
+    return best
+
+
+def _polygon_segment_distance(terms: _Terms, a: Point, b: Point) -> float:
+    """A polygon's segment_distance: 0 when ab meets it, else the least of the edge-end distances."""
+    ax, ay = a
+    bx, by = b
+    for cx, cy, _, _, ex, ey, _ in terms:
+        if ex * (ay - cy) - ey * (ax - cx) < 0:
+            break
+    else:
+        return 0.0  # a inside
+    for cx, cy, _, _, ex, ey, _ in terms:
+        if ex * (by - cy) - ey * (bx - cx) < 0:
+            break
+    else:
+        return 0.0  # b inside
+    abx, aby = bx - ax, by - ay
+    ab2 = abx * abx + aby * aby
+    hypot = math.hypot
+    best = math.inf
+    for cx, cy, dx, dy, ex, ey, en2 in terms:
+        o1 = abx * (cy - ay) - aby * (cx - ax)
+        o2 = abx * (dy - ay) - aby * (dx - ax)
+        o3 = ex * (ay - cy) - ey * (ax - cx)
+        o4 = ex * (by - cy) - ey * (bx - cx)
+        if (o1 * o2 <= 0) and (o3 * o4 <= 0) and not (o1 == o2 == 0):
+            return 0.0
+        # _point_segment(c, a, b)
+        if ab2 == 0:
+            t = 0.0
+        else:
+            t = ((cx - ax) * abx + (cy - ay) * aby) / ab2
+            t = t if t < 1.0 else 1.0
+            t = t if t > 0.0 else 0.0
+        d = hypot(cx - (ax + t * abx), cy - (ay + t * aby))
+        if d < best:
+            best = d
+        # _point_segment(a, c, d) and _point_segment(b, c, d)
+        if en2 == 0:
+            t = u = 0.0
+        else:
+            t = ((ax - cx) * ex + (ay - cy) * ey) / en2
+            t = t if t < 1.0 else 1.0
+            t = t if t > 0.0 else 0.0
+            u = ((bx - cx) * ex + (by - cy) * ey) / en2
+            u = u if u < 1.0 else 1.0
+            u = u if u > 0.0 else 0.0
+        d = hypot(ax - (cx + t * ex), ay - (cy + t * ey))
+        if d < best:
+            best = d
+        d = hypot(bx - (cx + u * ex), by - (cy + u * ey))
+        if d < best:
+            best = d
+    return best
 
 
 def _project(p: Point, a: Point, b: Point) -> Point:
@@ -162,15 +249,40 @@ def segment_clear(
     reachable, since a real heading misses the exact segment by up to the angle dead band.
     """
     ax, ay = a
-    dx, dy = b[0] - ax, b[1] - ay
+    bx, by = b
+    dx, dy = bx - ax, by - ay
     n2 = dx * dx + dy * dy
+    hypot = math.hypot
+    # It runs every tick: the helpers' arithmetic is written out here, the same operations in
+    # the same order (min(1.0, v) is `v if v < 1.0 else 1.0`, max(0.0, v) `v if v > 0.0 else 0.0`).
     for obs in obstacles:
         cx, cy = obs.centre
-        # Cheap rejection by the bounding circle before the exact test: _point_segment((cx, cy),
-        # a, b) written out, the same arithmetic in the same order (it runs every tick).
-        t = 0.0 if n2 == 0 else max(0.0, min(1.0, ((cx - ax) * dx + (cy - ay) * dy) / n2))
-        if math.hypot(cx - (ax + t * dx), cy - (ay + t * dy)) > obs.bound + clearance:
+        # Cheap rejection by the bounding circle before the exact test: _point_segment((cx, cy), a, b).
+        if n2 == 0:
+            t = 0.0
+        else:
+            t = ((cx - ax) * dx + (cy - ay) * dy) / n2
+            t = t if t < 1.0 else 1.0
+            t = t if t > 0.0 else 0.0
+        h = hypot(cx - (ax + t * dx), cy - (ay + t * dy))
+        if h > obs.bound + clearance:
             continue
+        if obs.kind == CIRCLE:
+            # A circle's segment_distance is that same distance less the radius (its bound).
+            r = obs.radius
+            d_seg = h - r
+            d_seg = d_seg if d_seg > 0.0 else 0.0
+            if d_seg > clearance - slack:
+                continue
+            d_start = hypot(ax - cx, ay - cy) - r
+            d_start = d_start if d_start > 0.0 else 0.0
+            if d_start <= clearance and d_seg >= d_start - slack - _AWAY_TOL:
+                continue
+            d_end = hypot(bx - cx, by - cy) - r
+            d_end = d_end if d_end > 0.0 else 0.0
+            if d_end <= clearance and d_seg >= d_end - slack - _AWAY_TOL:
+                continue
+            return False
         d_seg = obs.segment_distance(a, b)
         if d_seg > clearance - slack:
             continue
@@ -196,42 +308,125 @@ def point_clearance(obstacles: Sequence[Obstacle], p: Point) -> float:
 def _np_point_segment(px: Any, py: Any, ax: Any, ay: Any, bx: Any, by: Any) -> np.ndarray:
     dx, dy = bx - ax, by - ay
     n2 = dx * dx + dy * dy
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = np.where(n2 > 0, ((px - ax) * dx + (py - ay) * dy) / np.where(n2 > 0, n2, 1.0), 0.0)
-    t = np.clip(t, 0.0, 1.0)
+    some = n2 > 0
+    # Nothing here divides by zero (a zero n2 divides 0 by 1), so no floating-point state to
+    # guard; maximum then minimum is clip(t, 0, 1) (up to the sign of a zero t, which t * dx
+    # added to ax cannot show).
+    t = np.where(some, ((px - ax) * dx + (py - ay) * dy) / np.where(some, n2, 1.0), 0.0)
+    t = np.minimum(np.maximum(t, 0.0), 1.0)
     return np.hypot(px - (ax + t * dx), py - (ay + t * dy))
+
+
+def _np_point_edge(px: Any, py: Any, cx: Any, cy: Any, ex: Any, ey: Any, en2: Any) -> np.ndarray:
+    """_np_point_segment(px, py, cx, cy, cx + ex, cy + ey) for edges of a length, their vector
+    and squared length given: the same operations on the same numbers, without the guards."""
+    t = ((px - cx) * ex + (py - cy) * ey) / en2
+    t = np.minimum(np.maximum(t, 0.0), 1.0)
+    return np.hypot(px - (cx + t * ex), py - (cy + t * ey))
 
 
 def _np_orient(px: Any, py: Any, qx: Any, qy: Any, rx: Any, ry: Any) -> Any:
     return (qx - px) * (ry - py) - (qy - py) * (rx - px)
 
 
+@dataclass(frozen=True)
+class _Geometry:
+    """A map's shapes as arrays (one row, a column per circle or polygon edge), built once per map."""
+
+    circles: np.ndarray  # column of each circle among the obstacles
+    cx: np.ndarray  # (1, C) centres and radii
+    cy: np.ndarray
+    r: np.ndarray
+    polygons: np.ndarray  # column of each polygon among the obstacles
+    starts: np.ndarray  # (P,) each polygon's first edge among the edge columns
+    ex0: np.ndarray  # (1, E) edge starts and ends, polygon after polygon
+    ey0: np.ndarray
+    ex1: np.ndarray
+    ey1: np.ndarray
+    # Each edge's vector and squared length (ex1 - ex0, ey1 - ey0, ...), which the distances
+    # from points to the edges start with; every edge has a length in a convex polygon.
+    ex: np.ndarray
+    ey: np.ndarray
+    en2: np.ndarray
+
+
+_GEOMETRY: dict[tuple[Obstacle, ...], _Geometry] = {}
+
+
+def _geometry(obstacles: tuple[Obstacle, ...]) -> _Geometry:
+    geo = _GEOMETRY.get(obstacles)
+    if geo is not None:
+        return geo
+    circles = [j for j, obs in enumerate(obstacles) if obs.kind == CIRCLE]
+    polygons = [j for j, obs in enumerate(obstacles) if obs.kind != CIRCLE]
+    edges = [e for j in polygons for e in _edges(obstacles[j].points)]
+    starts, n = [], 0
+    for j in polygons:
+        starts.append(n)
+        n += len(obstacles[j].points)
+
+    def row(values: list[float]) -> np.ndarray:
+        return np.array(values, dtype=float).reshape(1, -1)
+
+    x0, y0 = row([c[0] for c, _ in edges]), row([c[1] for c, _ in edges])
+    x1, y1 = row([d[0] for _, d in edges]), row([d[1] for _, d in edges])
+    ex, ey = x1 - x0, y1 - y0
+    geo = _Geometry(
+        np.array(circles, dtype=np.intp),
+        row([obstacles[j].points[0][0] for j in circles]),
+        row([obstacles[j].points[0][1] for j in circles]),
+        row([obstacles[j].radius for j in circles]),
+        np.array(polygons, dtype=np.intp),
+        np.array(starts, dtype=np.intp),
+        x0,
+        y0,
+        x1,
+        y1,
+        ex,
+        ey,
+        ex * ex + ey * ey,
+    )
+    if len(_GEOMETRY) >= 64:  # a collection goes through many maps; keep the recent ones
+        _GEOMETRY.clear()
+    _GEOMETRY[obstacles] = geo
+    return geo
+
+
 def segments_distances(obstacles: Sequence[Obstacle], a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance of each segment a[i]-b[i] (arrays of shape (K, 2)) to each obstacle: shape (K, M)."""
+    """Distance of each segment a[i]-b[i] (arrays of shape (K, 2)) to each obstacle: shape (K, M).
+
+    Every circle, and every polygon edge, is a column of one array operation: the arithmetic
+    of each element is what a loop over the obstacles and their edges would do, in its order.
+    """
     k = a.shape[0]
     out = np.empty((k, len(obstacles)))
-    ax, ay, bx, by = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
-    for j, obs in enumerate(obstacles):
-        if obs.kind == CIRCLE:
-            (cx, cy), r = obs.points[0], obs.radius
-            out[:, j] = np.maximum(0.0, _np_point_segment(np.float64(cx), np.float64(cy), ax, ay, bx, by) - r)
-            continue
-        best = np.full(k, np.inf)
-        crossed = np.zeros(k, dtype=bool)
-        inside_a = np.ones(k, dtype=bool)
-        inside_b = np.ones(k, dtype=bool)
-        for (cx, cy), (dx, dy) in _edges(obs.points):
-            o1 = _np_orient(ax, ay, bx, by, cx, cy)
-            o2 = _np_orient(ax, ay, bx, by, dx, dy)
-            o3 = _np_orient(cx, cy, dx, dy, ax, ay)
-            o4 = _np_orient(cx, cy, dx, dy, bx, by)
-            crossed |= (o1 * o2 <= 0) & (o3 * o4 <= 0) & ~((o1 == 0) & (o2 == 0))
-            inside_a &= o3 >= 0
-            inside_b &= o4 >= 0
-            best = np.minimum(best, _np_point_segment(np.float64(cx), np.float64(cy), ax, ay, bx, by))
-            best = np.minimum(best, _np_point_segment(ax, ay, cx, cy, dx, dy))
-            best = np.minimum(best, _np_point_segment(bx, by, cx, cy, dx, dy))
-        out[:, j] = np.where(crossed | inside_a | inside_b, 0.0, best)
+    geo = _geometry(tuple(obstacles))
+    ax, ay, bx, by = a[:, 0:1], a[:, 1:2], b[:, 0:1], b[:, 1:2]
+    if len(geo.circles):
+        d = _np_point_segment(geo.cx, geo.cy, ax, ay, bx, by)
+        out[:, geo.circles] = np.maximum(0.0, d - geo.r)
+    if len(geo.polygons):
+        cx, cy, dx, dy = geo.ex0, geo.ey0, geo.ex1, geo.ey1
+        ex, ey = geo.ex, geo.ey
+        o1 = _np_orient(ax, ay, bx, by, cx, cy)
+        o2 = _np_orient(ax, ay, bx, by, dx, dy)
+        o3 = ex * (ay - cy) - ey * (ax - cx)  # _np_orient(cx, cy, dx, dy, ax, ay)
+        o4 = ex * (by - cy) - ey * (bx - cx)
+        crossed = (o1 * o2 <= 0) & (o3 * o4 <= 0) & ~((o1 == 0) & (o2 == 0))
+        if (geo.en2 > 0).all():
+            to_a = _np_point_edge(ax, ay, cx, cy, ex, ey, geo.en2)
+            to_b = _np_point_edge(bx, by, cx, cy, ex, ey, geo.en2)
+        else:  # a polygon given a repeated vertex
+            to_a = _np_point_segment(ax, ay, cx, cy, dx, dy)
+            to_b = _np_point_segment(bx, by, cx, cy, dx, dy)
+        best = np.minimum(np.minimum(_np_point_segment(cx, cy, ax, ay, bx, by), to_a), to_b)
+        starts = geo.starts
+        touch = (
+            np.logical_or.reduceat(crossed, starts, axis=1)
+            | np.logical_and.reduceat(o3 >= 0, starts, axis=1)
+            | np.logical_and.reduceat(o4 >= 0, starts, axis=1)
+        )
+        out[:, geo.polygons] = np.where(touch, 0.0, np.minimum.reduceat(best, starts, axis=1))
     return out
 
 
@@ -283,6 +478,27 @@ class TangentGraph:
 
     nodes: np.ndarray  # (N, 2) vertex positions
     graph: nx.Graph
+    # The same positions as float pairs, for the search's Python arithmetic (same values).
+    points: list[Point] = field(init=False, repr=False)
+    # What a graph of the same map with obstacles added reuses (build_graph's `base`): the
+    # obstacles and settings it was built for, the candidate vertices inside the bounds, each
+    # one's least distance to the obstacles, which candidate each node is, and the least
+    # distance of the segment between nodes i < j to the obstacles (row i, column j).
+    built_for: tuple[tuple[Obstacle, ...], tuple[float, ...]] = field(default=((), ()), repr=False)
+    candidates: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
+    candidate_gap: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    kept: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp), repr=False)
+    pair_gap: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
+
+    def __post_init__(self) -> None:
+        self.points = [(x, y) for x, y in self.nodes.tolist()]
+
+
+def _least(obstacles: Sequence[Obstacle], a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Each segment's least distance to the obstacles (inf where there are none)."""
+    if not obstacles or not len(a):
+        return np.full(len(a), np.inf)
+    return segments_distances(obstacles, a, b).min(axis=1)
 
 
 def build_graph(
@@ -291,27 +507,63 @@ def build_graph(
     margin: float,
     bounds: tuple[float, float, float, float],
     edge_room: float = 0.0,
+    base: TangentGraph | None = None,
 ) -> TangentGraph:
     """Graph nodes: obstacle vertices inflated by clearance + margin, free and inside bounds; edges: clear
-    sight that keeps clearance + edge_room from every obstacle."""
-    cand = [v for obs in obstacles for v in inflated_vertices(obs, clearance + margin)]
+    sight that keeps clearance + edge_room from every obstacle.
+
+    With `base`, the graph of the same settings on the first of these obstacles (the map before
+    WO wrote marks), its distances to those obstacles are taken from it: each distance is the
+    same number whichever call computes it, and the least of them the same in any order.
+    """
+    obstacles = tuple(obstacles)
+    settings = (clearance, margin, *bounds, edge_room)
+    n_old = len(base.built_for[0]) if base is not None else 0
+    if base is None or base.built_for != (obstacles[:n_old], settings):
+        base, n_old = None, 0
+    added = obstacles[n_old:]
+    cand = [v for obs in added for v in inflated_vertices(obs, clearance + margin)]
     x0, y0, x1, y1 = bounds
     cand = [v for v in cand if x0 <= v[0] <= x1 and y0 <= v[1] <= y1]
-    nodes = np.array(cand, dtype=float).reshape(-1, 2)
-    if len(nodes) and obstacles:
-        free = points_distances(obstacles, nodes).min(axis=1) > clearance + _EDGE_SLACK
-        nodes = nodes[free]
+    fresh = np.array(cand, dtype=float).reshape(-1, 2)
+    if base is not None:
+        candidates = np.concatenate([base.candidates, fresh])
+        old = len(base.candidates)
+        gap = np.concatenate(
+            [
+                np.minimum(base.candidate_gap, _least(added, base.candidates, base.candidates)),
+                _least(obstacles, fresh, fresh),
+            ]
+        )
+    else:
+        candidates, old = fresh, 0
+        gap = _least(obstacles, fresh, fresh)
+    kept = np.flatnonzero(gap > clearance + _EDGE_SLACK) if obstacles else np.arange(len(candidates))
+    nodes = candidates[kept]
     g: nx.Graph = nx.Graph()
     g.add_nodes_from(range(len(nodes)))
+    pair_gap = np.zeros((len(nodes), len(nodes)))
     if len(nodes) > 1:
         ii, jj = np.triu_indices(len(nodes), k=1)
         a, b = nodes[ii], nodes[jj]
-        ok = np.ones(len(ii), dtype=bool)
-        if obstacles:
-            ok = segments_distances(obstacles, a, b).min(axis=1) > clearance + edge_room + _EDGE_SLACK
+        if base is not None:
+            # A pair of nodes both among the old candidates was a pair of the old graph's nodes
+            # (a candidate free of more obstacles was free of fewer).
+            both = (kept[ii] < old) & (kept[jj] < old)
+            oi = np.searchsorted(base.kept, kept[ii[both]])
+            oj = np.searchsorted(base.kept, kept[jj[both]])
+            pair = np.empty(len(ii))
+            pair[both] = np.minimum(base.pair_gap[oi, oj], _least(added, a[both], b[both]))
+            rest = ~both
+            pair[rest] = _least(obstacles, a[rest], b[rest])
+        else:
+            pair = _least(obstacles, a, b)
+        pair_gap[ii, jj] = pair
+        ok = pair > clearance + edge_room + _EDGE_SLACK
         lengths = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
-        g.add_weighted_edges_from((int(i), int(j), float(w)) for i, j, w in zip(ii[ok], jj[ok], lengths[ok]))
-    return TangentGraph(nodes, g)
+        # tolist() gives the same ints and floats as int() and float() of each element.
+        g.add_weighted_edges_from(zip(ii[ok].tolist(), jj[ok].tolist(), lengths[ok].tolist()))
+    return TangentGraph(nodes, g, (obstacles, settings), candidates, gap, kept, pair_gap)
 
 
 def _visible_from(
@@ -322,11 +574,14 @@ def _visible_from(
         return np.zeros(0, dtype=bool)
     if not obstacles:
         return np.ones(len(nodes), dtype=bool)
-    start = np.repeat(np.array([p], dtype=float), len(nodes), axis=0)
-    d_seg = segments_distances(obstacles, start, nodes)
+    # One more segment, from p to p, gives p's own distances (points_distances(p)) in the same call.
+    start = np.repeat(np.array([p], dtype=float), len(nodes) + relaxed, axis=0)
+    ends = np.concatenate([nodes, start[:1]]) if relaxed else nodes
+    d_all = segments_distances(obstacles, start, ends)
+    d_seg = d_all[: len(nodes)]
     ok = d_seg > clearance + _EDGE_SLACK
     if relaxed:
-        d_start = points_distances(obstacles, start[:1])[0]
+        d_start = d_all[len(nodes)]
         ok |= (d_start <= clearance) & (d_seg >= d_start - _AWAY_TOL_GRAPH)
     return np.asarray(ok.all(axis=1))
 
@@ -353,17 +608,36 @@ class Planner:
     # set out from (up to the arrival radius short of it, or aside by its heading miss).
     edge_room: float = 0.0
     _graph: TangentGraph | None = field(default=None, repr=False)
+    # The graph of an earlier version of this map, to extend rather than build afresh (build_graph).
+    base: TangentGraph | None = field(default=None, repr=False, compare=False)
+    # clear()'s last arguments and answer: target_reachable asks it every tick, and a turn in
+    # place asks the same question again (the test is a pure function of them and the map).
+    _last_clear: tuple[Point, Point, float, bool] | None = field(default=None, repr=False)
+    # The graph nodes seen from a point (relaxed), by point: one PP call asks for the rover's
+    # and the target's up to three times, and the next PP call on this map for the target's again.
+    _seen: dict[Point, np.ndarray] = field(default_factory=dict, repr=False)
 
     @property
     def graph(self) -> TangentGraph:
         if self._graph is None:
             self._graph = build_graph(
-                self.obstacles, self.clearance, self.margin, self.bounds, self.edge_room
+                self.obstacles, self.clearance, self.margin, self.bounds, self.edge_room, self.base
             )
+            self.base = None
+        return self._graph
+
+    @property
+    def built_graph(self) -> TangentGraph | None:
+        """The graph if it has been built, else None (without building it)."""
         return self._graph
 
     def clear(self, a: Point, b: Point, slack: float = 0.0) -> bool:
-        return segment_clear(self.obstacles, a, b, self.clearance, slack)
+        last = self._last_clear
+        if last is not None and last[0] == a and last[1] == b and last[2] == slack:
+            return last[3]
+        clear = segment_clear(self.obstacles, a, b, self.clearance, slack)
+        self._last_clear = (a, b, slack, clear)
+        return clear
 
     def _inside(self, p: Point) -> bool:
         x0, y0, x1, y1 = self.bounds
@@ -379,40 +653,94 @@ class Planner:
         """
         if self.clear(start, target):
             return [start, target]
-        tg = self.graph
-        nodes = tg.nodes
-        from_start = _visible_from(self.obstacles, nodes, start, self.clearance, relaxed=True)
-        if len(nodes):
-            least = self.arrival if first_at_least is None else first_at_least
-            far = np.hypot(nodes[:, 0] - start[0], nodes[:, 1] - start[1]) >= least
-            from_start &= far
-        # Relaxed at the target too: a leg toward a target nearer than the clearance to an
-        # obstacle may come as near as the target is (segment_clear's rule for ends).
-        to_target = _visible_from(self.obstacles, nodes, target, self.clearance, relaxed=True)
-        g = tg.graph
-        s, t = -1, -2
-        g.add_node(s)
-        g.add_node(t)
-        try:
-            for i in np.flatnonzero(from_start):
-                g.add_edge(s, int(i), weight=math.dist(start, nodes[i]))
-            for i in np.flatnonzero(to_target):
-                g.add_edge(t, int(i), weight=math.dist(target, nodes[i]))
+
+        def search(g: nx.Graph, s: int, t: int) -> list[int] | None:
             try:
-                ids = nx.astar_path(
+                ids: list[int] = nx.astar_path(
                     g, s, t, heuristic=lambda u, v: self._heuristic(u, v, start, target), weight="weight"
                 )
             except nx.NetworkXNoPath:
                 return None
+            return ids
+
+        ids = self._with_ends(start, target, first_at_least, search)
+        if ids is None:
+            return None
+        points = self.graph.points
+        return [start] + [points[i] for i in ids[1:-1]] + [target]
+
+    def connected(self, start: Point, target: Point, first_at_least: float | None = None) -> bool:
+        """Whether shortest_path(start, target, first_at_least) finds a path, without finding the
+        shortest (a breadth-first search; A* finds a path exactly when there is one)."""
+        if self.clear(start, target):
+            return True
+        # A path start -> vertices -> target exists when a vertex the start reaches leads, along
+        # graph edges, to one that sees the target: a breadth-first walk from the start's vertices.
+        from_start, to_target = self._ends(start, target, first_at_least)
+        adjacency = self.graph.graph.adj
+        frontier = np.flatnonzero(from_start).tolist()
+        seen = set(frontier)
+        sees_target = to_target.tolist()
+        while frontier:
+            nearer = []
+            for u in frontier:
+                if sees_target[u]:
+                    return True
+                for v in adjacency[u]:
+                    if v not in seen:
+                        seen.add(v)
+                        nearer.append(v)
+            frontier = nearer
+        return False
+
+    def _ends(
+        self, start: Point, target: Point, first_at_least: float | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Masks of the graph vertices a path may leave start for (straight-line reachable,
+        `first_at_least` from it) and may reach target from."""
+        nodes = self.graph.nodes
+        from_start = self._visible(start)
+        if len(nodes):
+            least = self.arrival if first_at_least is None else first_at_least
+            far = np.hypot(nodes[:, 0] - start[0], nodes[:, 1] - start[1]) >= least
+            from_start = from_start & far
+        # Relaxed at the target too: a leg toward a target nearer than the clearance to an
+        # obstacle may come as near as the target is (segment_clear's rule for ends).
+        return from_start, self._visible(target)
+
+    def _with_ends(
+        self,
+        start: Point,
+        target: Point,
+        first_at_least: float | None,
+        search: Callable[[nx.Graph, int, int], Any],
+    ) -> Any:
+        """search(graph, -1, -2) on the tangent graph with start (-1) and target (-2) joined to the
+        vertices they see (the first vertex `first_at_least` from start), then the graph as it was."""
+        tg = self.graph
+        from_start, to_target = self._ends(start, target, first_at_least)
+        g = tg.graph
+        s, t = -1, -2
+        g.add_node(s)
+        g.add_node(t)
+        points = tg.points
+        try:
+            dist = math.dist
+            g.add_weighted_edges_from(
+                (s, i, dist(start, points[i])) for i in np.flatnonzero(from_start).tolist()
+            )
+            g.add_weighted_edges_from(
+                (t, i, dist(target, points[i])) for i in np.flatnonzero(to_target).tolist()
+            )
+            return search(g, s, t)
         finally:
             g.remove_node(s)
             g.remove_node(t)
-        return [start] + [(float(nodes[i][0]), float(nodes[i][1])) for i in ids[1:-1]] + [target]
 
     def _heuristic(self, u: int, v: int, start: Point, target: Point) -> float:
-        nodes = self.graph.nodes
-        pu = start if u == -1 else target if u == -2 else (float(nodes[u][0]), float(nodes[u][1]))
-        pv = start if v == -1 else target if v == -2 else (float(nodes[v][0]), float(nodes[v][1]))
+        points = self.graph.points
+        pu = start if u == -1 else target if u == -2 else points[u]
+        pv = start if v == -1 else target if v == -2 else points[v]
         return math.dist(pu, pv)
 
     def potential_step(self, p: Point, target: Point, step: float) -> Point | None:
@@ -499,7 +827,7 @@ class Planner:
         """
         if self.clear(p, target):
             return Plan(target, (p, target), "direct")
-        if self.shortest_path(p, target, first_at_least=0.0) is None and self._sees_a_vertex(p):
+        if not self.connected(p, target, first_at_least=0.0) and self._sees_a_vertex(p):
             return Plan(None, (), "none")  # no path on the map at all: PP changes nothing
         near = point_clearance(self.obstacles, p) <= self.clearance + self.margin
         if near:
@@ -520,5 +848,15 @@ class Planner:
         return Plan(None, tuple(path or ()), "none")
 
     def _sees_a_vertex(self, p: Point) -> bool:
-        nodes = self.graph.nodes
-        return bool(_visible_from(self.obstacles, nodes, p, self.clearance, relaxed=True).any())
+        return bool(self._visible(p).any())
+
+    def _visible(self, p: Point) -> np.ndarray:
+        """_visible_from(p, relaxed) on this map's graph, read-only, computed once per point."""
+        seen = self._seen.get(p)
+        if seen is None:
+            seen = _visible_from(self.obstacles, self.graph.nodes, p, self.clearance, relaxed=True)
+            seen.flags.writeable = False
+            if len(self._seen) >= 32:
+                self._seen.clear()
+            self._seen[p] = seen
+        return seen

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass
 from typing import Callable, Mapping
 
@@ -10,7 +11,7 @@ from reflexc.errors import SimulatorError
 from reflexc.ir import Quantization
 from reflexc.logs.jsonl import Quantizer
 from reflexc.robots.interface import CHANGED, GOAL, TIME, Movement, Setting
-from reflexc.robots.rover.planner import Obstacle, Plan, Planner, Point
+from reflexc.robots.rover.planner import Obstacle, Plan, Planner, Point, TangentGraph
 from reflexc.robots.rover.world import (
     HALF_DIAGONAL,
     HALF_WIDTH,
@@ -80,6 +81,17 @@ SENSOR_VALUES: Mapping[str, tuple[int, ...] | None] = {
 LOW_LEVEL = ("TL", "TR", "MF", "MB")
 ACTIONS = LOW_LEVEL + ("WO", "PP", "PB")
 _MOVE_CODE = {"TL": 1, "TR": 2, "MF": 3, "MB": 4}
+# The order in which the per-tick stop test reads the sensors: the cheap ones first.
+_STOP_ORDER = (
+    "tactile",
+    "map_updated",
+    "ball_carried",
+    "at_goal",
+    "target_distance",
+    "target_angle",
+    "rotate_free",
+    "target_reachable",
+)
 
 # A movement stalls when over `stall_ticks` it makes less than this share of the commanded progress,
 # and a stall ends with the first tick that makes at least _UNSTALL of it.
@@ -141,6 +153,15 @@ def _zero_radius(q: Quantization | None) -> float:
     if q is not None and q.kind == "sign":
         return q.deadband
     raise SimulatorError("sensor 'target_distance' needs a quantization whose lowest class is '0'")
+
+
+def _classifier(q: Quantization) -> Callable[[float], str]:
+    """`q.classify`, giving the same class for every reading: bins by bisection (the label after
+    the thresholds not above x, which is the first threshold above it), when they are in order."""
+    thresholds, labels = q.thresholds, q.labels
+    if q.kind == "bins" and len(labels) == len(thresholds) + 1 and list(thresholds) == sorted(thresholds):
+        return lambda x: labels[bisect_right(thresholds, x)]
+    return q.classify
 
 
 def _heading_miss(q: Quantization | None) -> float:
@@ -234,7 +255,14 @@ class RoverSim:
         self._names = spec.sensor_names
         # prev_move (history=True) changes the moment an action starts, so it never ends one.
         self._watched = tuple(i for i, s in enumerate(self._sensors) if not s.history)
-        self._quantize = Quantizer(self._sensors).readings  # the stop test runs it every tick
+        self._quantize = Quantizer(self._sensors).readings
+        # The stop test's view of the watched state: for each sensor it reads, in the order it
+        # reads them, its place in the watched tuple (None: not watched); and the classifiers.
+        place = {self._sensors[i].name: k for k, i in enumerate(self._watched)}
+        self._stop_places = tuple(place.get(name) for name in _STOP_ORDER)
+        quantized = {s.name: s.quantization for s in self._sensors if s.quantization is not None}
+        self._classify_distance = _classifier(quantized["target_distance"])
+        self._classify_angle = _classifier(quantized["target_angle"])
         self._dist_q = spec.sensor("target_distance").quantization
         self.arrival = _zero_radius(self._dist_q)
         # What a straight move planned by PP keeps from map obstacles: the rover drives with its
@@ -323,6 +351,7 @@ class RoverSim:
         self._mark_shapes: list[Obstacle] = []
         self._planner: Planner | None = None
         self._tight_planner: Planner | None = None
+        self._bases: tuple[TangentGraph | None, ...] = (None, None)  # of planner, tight_planner
         # The target PP could reach only with the tight planner, and the map it did so on: until
         # either changes, target_reachable judges it with the tight clearance too.
         self._tight: tuple[Point, int] | None = None
@@ -333,6 +362,8 @@ class RoverSim:
         self.trajectory: list[tuple[float, float, float]] = [self._physics.pose]
         self.marks: list[MapMark] = []
         self.last_plan: Plan | None = None
+        # The readings after the last action, and their watched state.
+        self._after: tuple[dict[str, float], tuple[object, ...]] | None = None
         self._update_contacts(collide=False)
         return self.readings()
 
@@ -365,6 +396,7 @@ class RoverSim:
                 rover_bounds(self.problem.field, room - HALF_DIAGONAL),
                 self.arrival,
                 edge_room=self._margin / 2,  # as potential-field subgoals keep
+                base=self._bases[0],
             )
         return self._planner
 
@@ -378,6 +410,7 @@ class RoverSim:
                 self._margin,
                 rover_bounds(self.problem.field),
                 self.arrival,
+                base=self._bases[1],
             )
         return self._tight_planner
 
@@ -409,7 +442,7 @@ class RoverSim:
 
     def _arrived(self, p: Point, q: Point) -> bool:
         d = math.dist(p, q)
-        return self._dist_q.classify(d) == "0" if self._dist_q is not None else d < self.arrival
+        return self._classify_distance(d) == "0" if self._dist_q is not None else d < self.arrival
 
     def readings(self) -> dict[str, float]:
         """Raw readings now: ints for discrete sensors, floats (metres) for continuous ones."""
@@ -464,10 +497,16 @@ class RoverSim:
         """Run one action and report it (see docs/guides/simulator.md for what each action does)."""
         if action not in ACTIONS:
             raise SimulatorError(f"unknown action {action!r}; the rover simulator has {', '.join(ACTIONS)}")
-        before = self.readings()
+        # Only execute() and load() change what the readings read: after the last action they
+        # are what it reported (reading again would give the same, hysteresis memo included).
+        if self._after is not None:
+            before, start = dict(self._after[0]), self._after[1]
+        else:
+            before = self.readings()
+            start = self._watch(before)
         ticks, collided = 0, False
         if action in LOW_LEVEL:
-            ticks, collided = self._move(action, before)
+            ticks, collided = self._move(action, start)
         elif action == "WO":
             self._write_obstacles()
         elif action == "PP":
@@ -475,9 +514,11 @@ class RoverSim:
         else:
             self._pick_ball()
         after = self.readings()
+        end = self._watch(after)
+        self._after = (dict(after), end)
         if self.solved:
             ended = GOAL
-        elif self._watch(before) != self._watch(after):
+        elif start != end:
             ended = CHANGED
         else:
             ended = TIME  # the tick cap, a stall, or a high-level action that changed nothing
@@ -487,8 +528,9 @@ class RoverSim:
         state = self._quantize(readings)
         return tuple([state[i] for i in self._watched])
 
-    def _move(self, action: str, before: Mapping[str, float]) -> tuple[int, bool]:
-        """Tick until a quantized state (other than prev_move) changes, a subgoal is reached, or the cap."""
+    def _move(self, action: str, start: tuple[object, ...]) -> tuple[int, bool]:
+        """Tick until a quantized state (other than prev_move) changes from `start` (the watched
+        state before), a subgoal is reached, or the cap."""
         speed = {"MF": self._speed, "MB": -self._speed}.get(action, 0.0)
         turn = {"TL": self._turn, "TR": -self._turn}.get(action, 0.0)
         if self.fault == "swap_turns":
@@ -498,54 +540,126 @@ class RoverSim:
         commanded = abs(speed) * self._dt if speed else abs(turn) * self._dt
         direction = 1.0 if (speed > 0 or turn > 0) else -1.0
         self._prev_move = _MOVE_CODE[action]
-        start = self._watch(before)
-        window: list[float] = []
+        self._goal, self._final = self.problem.goal, self.final_target  # for _changed
+        # What the position readings of the last tick that read as at the start read (position,
+        # target, touches), and its target distance: see _changed.
+        self._steady: tuple[tuple[float, ...], float] | None = None
+        window: list[float] = []  # the stall detector's last `stall_ticks` progress figures
+        n, unstall, stall = self._stall_ticks, _UNSTALL * commanded, _STALL * commanded * self._stall_ticks
         collided = False
         physics = self._physics
+        step, dt, changed, classify = physics.step, self._dt, self._changed, self._classify_distance
+        pi, tau, dist = math.pi, 2 * math.pi, math.dist
         ticks = 0
         x1, y1, h1 = physics.pose  # nothing but physics.step() moves the rover within the loop
         while ticks < self._tick_cap:
             ticks += 1
             x0, y0, h0 = x1, y1, h1
-            physics.step(speed, turn, self._dt)
-            x1, y1, h1 = physics.pose
+            x1, y1, h1 = step(speed, turn, dt)
             if speed:
                 done = ((x1 - x0) * math.cos(h0) + (y1 - y0) * math.sin(h0)) * direction
             else:
-                done = _wrap(h1 - h0) * direction
-            stalled = self._track_progress(window, done, commanded)
-            collided |= self._update_contacts(collide=True)
+                done = ((h1 - h0 + pi) % tau - pi) * direction  # _wrap(h1 - h0)
+            # The stall detector: a movement that makes less than _STALL of the commanded progress
+            # over `stall_ticks` ticks has stalled; a stall ends with a tick that makes _UNSTALL of it.
+            if self._stuck and done >= unstall:
+                self._stuck = False
+            window.append(done)
+            if len(window) > n:
+                window.pop(0)
+            stalled = len(window) == n and sum(window) < stall
+            if stalled:
+                self._stuck = True
+            if physics.nothing_near():  # no touch: what _update_contacts makes of no contacts
+                self._code = 0
+            else:
+                collided |= self._update_contacts(collide=True)
             handed_over = False
-            if self._subgoal is not None and self._arrived((x1, y1), self._subgoal):
+            # self._arrived((x1, y1), self._subgoal), written out
+            if self._subgoal is not None and classify(dist((x1, y1), self._subgoal)) == "0":
                 # Reaching a subgoal hands the target back to the final target; that is an event
                 # the record must show, so it ends the action even if no class changed.
                 self._subgoal = None
                 handed_over = True
-            if handed_over or stalled or self._watch(self._readings((x1, y1, h1))) != start:
+            if handed_over or stalled or changed((x1, y1, h1), start):
                 break
         physics.stop()
         self.trajectory.append(physics.pose)
         return ticks, collided
 
-    def _track_progress(self, window: list[float], done: float, commanded: float) -> bool:
-        """Update the stall detector; True when this movement has stalled (it cannot be made)."""
-        if self._stuck and done >= _UNSTALL * commanded:
-            self._stuck = False
-        window.append(done)
-        if len(window) > self._stall_ticks:
-            window.pop(0)
-        if len(window) == self._stall_ticks and sum(window) < _STALL * commanded * self._stall_ticks:
-            self._stuck = True
+    def _changed(self, pose: tuple[float, float, float], start: tuple[object, ...]) -> bool:
+        """`self._watch(self._readings(pose)) != start`, the cheap readings first.
+
+        Each reading is what `_readings` gives, by the same arithmetic; the first watched one
+        whose class differs from `start` decides, so the costly ones (rotate_free, then
+        target_reachable's map test) run only on a tick that changes no cheaper one. Skipping
+        target_reachable on the tick that ends the movement leaves the same record: its only
+        effect is the hysteresis memo, and `execute` reads the same pose again right after, with
+        the memo as it stood (the test is monotone in its slack, so the answer is the same).
+        """
+        kt, km, kb, kg, kd, ka, kf, kr = self._stop_places
+        tactile = -1 if self._stuck else self._code
+        if kt is not None and tactile != start[kt]:
             return True
+        pending = 1 if self._pending else 0
+        if km is not None and pending != start[km]:
+            return True
+        if kb is not None and (0 if self._carried else 1) != start[kb]:
+            return True
+        x, y, h = pose
+        p = (x, y)
+        # current_target, read without its properties (the ball or goal is fixed within a movement).
+        tx, ty = self._subgoal if self._subgoal is not None else self._final
+        # The readings of the position alone (at_goal, target_distance, rotate_free and
+        # target_reachable, which also reads the touches) are those of the last tick that read
+        # them all as at the start, when all they read is the same: a turn in place.
+        key = (x, y, tx, ty, pending, tactile)
+        steady = self._steady
+        again = steady is not None and steady[0] == key
+        if again:
+            d = steady[1]  # type: ignore[index]
+        else:
+            classify = self._classify_distance
+            if kg is not None and (0 if classify(math.dist(p, self._goal)) == "0" else 1) != start[kg]:
+                return True
+            d = math.hypot(tx - x, ty - y)
+            if d != d:  # NaN: the full quantizer says what it makes of it
+                return self._watch(self._readings(pose)) != start
+            if kd is not None and classify(d) != start[kd]:
+                return True
+        if ka is not None:
+            # _wrap(atan2(...) - h), written out
+            theta = (math.atan2(ty - y, tx - x) - h + math.pi) % (2 * math.pi) - math.pi if d > 0 else 0.0
+            angle = d * math.sin(theta) if abs(theta) < math.pi / 2 else math.copysign(d, theta)
+            if angle != angle:
+                return self._watch(self._readings(pose)) != start
+            if self._classify_angle(angle) != start[ka]:
+                return True
+        if again:
+            return False
+        if kf is not None and (0 if self._physics.rotate_free() else 1) != start[kf]:
+            return True
+        if pending or tactile != 0:
+            reachable, self._reach_memo = 1, None
+        else:
+            # Asked again at the same position, target and memo, the map test answers the same
+            # and leaves the memo as it is; so a turn in place need not ask it again.
+            reachable = 0 if self._clear_to((tx, ty), p) else 1
+        if kr is not None and reachable != start[kr]:
+            return True
+        self._steady = (key, d)
         return False
 
     def _update_contacts(self, collide: bool) -> bool:
         """Read the touch sensors; note touches of unmapped things. True when a new one was noted."""
         contacts = self._physics.contacts()
+        if not contacts:  # most ticks
+            self._code = 0
+            return False
         body = self._physics.rover
         codes: list[int] = []
         new_touch = False
-        h = body.angle
+        h = self._physics.pose[2]
         cos_h, sin_h = math.cos(h), math.sin(h)
         for c in contacts:
             local = body.world_to_local(c.point)
@@ -570,10 +684,14 @@ class RoverSim:
 
     def _on_map(self, c: Contact) -> bool:
         """A touch point within one mark radius of a written or pending touch point is already noted."""
-        r = self._mark_radius
-        if any(math.dist(c.point, q) < r for q in self._written):
-            return True
-        return any(math.dist(c.point, q) < r for q, _ in self._pending)
+        r, point, dist = self._mark_radius, c.point, math.dist
+        for q in self._written:
+            if dist(point, q) < r:
+                return True
+        for q, _ in self._pending:
+            if dist(point, q) < r:
+                return True
+        return False
 
     def _write_obstacles(self) -> None:
         """WO: a circular mark for each touch not yet on the map; the map changes (new planner)."""
@@ -588,6 +706,11 @@ class RoverSim:
             self._written.append((qx, qy))
             self.marks.append(MapMark("touch", centre, r, touch=(qx, qy)))
         self._pending.clear()
+        # The graphs of the map before these marks: the next planners extend them.
+        self._bases = tuple(
+            (p.built_graph if p is not None else None) or base
+            for p, base in zip((self._planner, self._tight_planner), self._bases)
+        )
         self._planner = None
         self._tight_planner = None
         self._map_version += 1

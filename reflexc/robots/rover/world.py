@@ -19,6 +19,21 @@ HALF_LENGTH = ROVER_LENGTH / 2
 HALF_WIDTH = ROVER_WIDTH / 2
 HALF_DIAGONAL = math.hypot(HALF_LENGTH, HALF_WIDTH)  # what a straight move must keep clear on the map
 
+# The setters behind `body.velocity = v` and `body.angular_velocity = w`, called directly: a
+# pymunk Body routes every attribute assignment through a Python __setattr__ first, which cost
+# more than the step's contact solving when nothing touches.
+_SET_VELOCITY = pymunk.Body.velocity.fset  # type: ignore[attr-defined]
+_SET_ANGULAR_VELOCITY = pymunk.Body.angular_velocity.fset  # type: ignore[attr-defined]
+# And pymunk's C library, called as its Space.step and Body.position/angle call it, without the
+# Python around them (Space.step's bookkeeping of shapes added or removed during a step and of
+# post-step callbacks, of which this space has none; the Vec2d a position read builds). None
+# where this pymunk keeps it elsewhere: then the public calls are used.
+try:
+    from pymunk.space import lib as _chipmunk
+except ImportError:  # pragma: no cover - depends on the pymunk release
+    _chipmunk = None
+
+_ROUNDING = 1e-9  # how far pymunk's distances may differ from the map geometry's, with room to spare
 _ROVER_GROUP = 1  # pymunk filter group: the rover's own shapes never query each other
 _WALL_THICKNESS = 0.1
 
@@ -100,10 +115,7 @@ def solvable(problem: Problem, margin: float = 0.05, arrival: float = 0.15) -> b
     """True when a planner that sees every obstacle and the walls finds start -> ball -> goal."""
     planner = Planner(problem.obstacles, HALF_DIAGONAL, margin, rover_bounds(problem.field), arrival)
     start = (problem.start[0], problem.start[1])
-    return (
-        planner.shortest_path(start, problem.ball) is not None
-        and planner.shortest_path(problem.ball, problem.goal) is not None
-    )
+    return planner.connected(start, problem.ball) and planner.connected(problem.ball, problem.goal)
 
 
 def generate_problem(seed: int, params: GenerationParams = GenerationParams()) -> Problem:
@@ -297,24 +309,83 @@ class Physics:
         self._feeler.filter = pymunk.ShapeFilter(group=_ROVER_GROUP)
         self._own = pymunk.ShapeFilter(group=_ROVER_GROUP)
         self._turn_radius = HALF_DIAGONAL + rotate_margin
+        # Most ticks find nothing near: where no shape comes within `room` of the rover's centre
+        # (the feeler lies within HALF_DIAGONAL + touch_range of it; a centimetre to spare),
+        # contacts() and rotate_free() need no query. Each obstacle lies within its bound of its centre.
+        room = max(HALF_DIAGONAL + touch_range, self._turn_radius) + 0.01
+        self._open = (room, room, f - room, f - room)
+        self._near = tuple(
+            (obs.centre[0], obs.centre[1], (obs.bound + room) ** 2) for obs in problem.obstacles
+        )
+        self._near_at: tuple[tuple[float, float] | None, bool] = (None, False)
+        self._obstacles = problem.obstacles
+        self._field = f
+        self._c_space = self._c_body = None
+        if _chipmunk is not None and not space.threaded:
+            c_space, c_body = getattr(space, "_space", None), getattr(self.rover, "_body", None)
+            if c_space is not None and c_body is not None:
+                self._c_space, self._c_body = c_space, c_body
+        # rotate_free's answer at the last position it was asked about: the space's other shapes
+        # are static, so the same position gives the same answer (a turn in place keeps it).
+        self._free_at: tuple[tuple[float, float] | None, bool] = (None, False)
+        # The pose as the last step left it, read from pymunk once: a tick asks for it from the
+        # stop test, the touch sensors and rotate_free. Only step() moves the rover.
+        self._pose = self._read_pose()
+
+    def _read_pose(self) -> tuple[float, float, float]:
+        if self._c_body is not None:
+            p = _chipmunk.cpBodyGetPosition(self._c_body)
+            return (float(p.x), float(p.y), float(_chipmunk.cpBodyGetAngle(self._c_body)))
+        q = self.rover.position
+        return (float(q.x), float(q.y), float(self.rover.angle))
 
     @property
     def pose(self) -> tuple[float, float, float]:
-        p = self.rover.position
-        return (float(p.x), float(p.y), float(self.rover.angle))
+        return self._pose
 
-    def step(self, speed: float, turn: float, dt: float) -> None:
-        """One tick with the tracks commanded to `speed` (m/s, forward +) and `turn` (rad/s, left +)."""
-        h = self.rover.angle
-        self.rover.velocity = (speed * math.cos(h), speed * math.sin(h))
-        self.rover.angular_velocity = turn
-        self.space.step(dt)
+    def step(self, speed: float, turn: float, dt: float) -> tuple[float, float, float]:
+        """One tick with the tracks commanded to `speed` (m/s, forward +) and `turn` (rad/s, left +);
+        the pose it leaves."""
+        h = self._pose[2]
+        velocity = (speed * math.cos(h), speed * math.sin(h))
+        body = self._c_body
+        if body is not None:  # what the Body setters, Space.step and the Body getters call
+            _chipmunk.cpBodySetVelocity(body, velocity)
+            _chipmunk.cpBodySetAngularVelocity(body, turn)
+            _chipmunk.cpSpaceStep(self._c_space, dt)
+            p = _chipmunk.cpBodyGetPosition(body)
+            pose = (float(p.x), float(p.y), float(_chipmunk.cpBodyGetAngle(body)))
+        else:
+            _SET_VELOCITY(self.rover, velocity)
+            _SET_ANGULAR_VELOCITY(self.rover, turn)
+            self.space.step(dt)
+            pose = self._read_pose()
+        self._pose = pose
+        return pose
 
     def stop(self) -> None:
         self.rover.velocity = (0.0, 0.0)
         self.rover.angular_velocity = 0.0
 
+    def nothing_near(self) -> bool:
+        """Whether no shape comes within `room` of the rover's centre (a turn in place keeps the answer)."""
+        x, y, _ = self._pose
+        at, alone = self._near_at
+        if at is None or x != at[0] or y != at[1]:
+            x0, y0, x1, y1 = self._open
+            alone = x0 < x < x1 and y0 < y < y1
+            if alone:
+                for cx, cy, reach2 in self._near:
+                    dx, dy = x - cx, y - cy
+                    if dx * dx + dy * dy <= reach2:
+                        alone = False
+                        break
+            self._near_at = ((x, y), alone)
+        return alone
+
     def contacts(self) -> list[Contact]:
+        if self.nothing_near():
+            return []
         out = []
         for info in self.space.shape_query(self._feeler):
             what, index = self._what[info.shape]
@@ -329,4 +400,40 @@ class Physics:
 
     def rotate_free(self) -> bool:
         """No obstacle or wall within the rover's half-diagonal (plus margin) of its centre."""
-        return not self.space.point_query(self.rover.position, self._turn_radius, self._own)
+        x, y, _ = self._pose
+        at, free = self._free_at
+        if at is None or x != at[0] or y != at[1]:
+            if self.nothing_near():
+                free = True
+            else:
+                decided = self._free_by_geometry(x, y)
+                if decided is None:
+                    decided = not self.space.point_query((x, y), self._turn_radius, self._own)
+                free = decided
+            self._free_at = ((x, y), free)
+        return free
+
+    def _free_by_geometry(self, x: float, y: float) -> bool | None:
+        """rotate_free from the shapes' own geometry where it decides with room for rounding, else None.
+
+        pymunk counts a shape within the turn radius when its distance is less than that; the
+        shapes are the problem's obstacles and the walls just outside the field. A distance
+        within `_ROUNDING` of the radius is left to pymunk's own arithmetic.
+        """
+        lo, hi = self._turn_radius - _ROUNDING, self._turn_radius + _ROUNDING
+        f = self._field
+        ambiguous = False
+        for d in (x, y, f - x, f - y):  # the walls (inside a wall the distance is negative)
+            if d < lo:
+                return False
+            ambiguous |= d <= hi
+        p = (x, y)
+        for obs in self._obstacles:
+            cx, cy = obs.centre
+            if math.hypot(x - cx, y - cy) - obs.bound > hi:
+                continue
+            d = obs.point_distance(p)
+            if d < lo:
+                return False
+            ambiguous |= d <= hi
+        return None if ambiguous else True
