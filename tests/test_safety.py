@@ -86,12 +86,6 @@ def _counted(free_turns: int, cramped_turns: int, cramped_bumps: int) -> list[Re
     return out
 
 
-def test_the_evidence_needed_shrinks_as_the_difference_grows() -> None:
-    # 0 bumps in 13 turns with room against 10 in 25 without: the 95% intervals are apart
-    # (a fixed count of 20 tries each way would have waited).
-    assert _pre(_spec(), _counted(13, 25, 10)) == ["bump=0", "cramped=0"]
-
-
 def test_one_bump_in_two_cramped_turns_is_not_enough() -> None:
     assert _pre(_spec(), _counted(13, 2, 1)) == ["bump=0"]
 

@@ -324,7 +324,7 @@ def _safety_literals(
     angle, but it also bumps into what is beside the rover and so loses "no contact". A
     literal whose absence makes the movement lose one of its conditions (or a known event's
     precondition, such as "no contact", which every movement needs to keep) `safety_ratio`
-    times as often, and beyond doubt, is added, and reported as a safety condition.
+    times as often is added, and reported as a safety condition.
     """
     names = spec.sensor_names
     ratio = spec.settings.safety_ratio
@@ -367,13 +367,7 @@ def _safety_literals(
                 continue  # (a rate needs at least one try, whatever safety_min_tries allows)
             loss_with = lost_with / n_with
             loss_without = lost_without / n_without
-            # The loss without it must be higher beyond doubt (the 95% Wilson intervals of the
-            # two rates apart), so the evidence needed shrinks as the difference grows instead of
-            # waiting for a fixed count of tries: 0 of 13 against 10 of 25 is enough, 0 of 2
-            # against 2 of 2 is not.
-            upper_with = 1.0 - wilson_lower(n_with - lost_with, n_with)
-            apart = wilson_lower(lost_without, n_without) > upper_with
-            if apart and loss_without >= min_loss and loss_without >= ratio * max(loss_with, 1e-9):
+            if loss_without >= min_loss and loss_without >= ratio * max(loss_with, 1e-9):
                 lit = Literal(sj.name, EQ, (u,))
                 out.append(lit)
                 cands.append(

@@ -208,11 +208,7 @@ class Settings:
         3.0, "a safety condition must cut the loss of a movement's own conditions this many times", RATIO
     )
     safety_min_loss: float = _setting(0.1, "...from a loss rate of at least this", SHARE)
-    safety_min_tries: int = _setting(
-        1,
-        "...seen on at least this many tries each way, and higher beyond doubt (95% intervals apart)",
-        COUNT,
-    )
+    safety_min_tries: int = _setting(20, "...seen on at least this many tries each way", COUNT)
     tree_max_depth: int = _setting(6, "deepest decision tree", Limits(low=0, high=64))
     tree_min_samples: int = _setting(15, "fewest rows a tree node needs before it is split", POSITIVE_COUNT)
     tree_min_gain: float = _setting(0.01, "least information gain (bits) a split must bring", Limits(low=0))
