@@ -137,3 +137,26 @@ def test_a_condition_its_own_movement_restores_is_judged_without_the_skews_dropp
     assert [str(c) for c in top.condition.literals] == []
     dropped = [p for p in chain.problems if p.startswith("dropped") and "its own movement restores it" in p]
     assert [p.split(" from ")[0] for p in dropped] == ["dropped late=0", "dropped free=0"]
+
+
+def test_a_need_ignored_to_break_a_cycle_leaves_the_condition_too() -> None:
+    # drive needs facing=0; turn (facing=0) needs mapped=0; plan (mapped=0) needs facing=0 back.
+    # No order achieves facing=0 before plan, so plan's layer does not wait for it (kept, it
+    # would stop that layer wherever the robot is not facing the target already).
+    sensors = tuple(Sensor(n, BOOL, (0, 1), goal=n == "done") for n in ("done", "facing", "mapped"))
+    spec = Spec(
+        name="loop",
+        description="two subgoals that need each other",
+        sensors=sensors,
+        actions=(Action("drive", LOW), Action("turn", LOW), Action("plan", LOW)),
+        events=(),
+        goal=Pattern((Literal("done", EQ, (0,)),)),
+    )
+    drive = _op("drive", _lit("done", 0), (_lit("facing", 0),), (), "known")
+    turn = _op("turn", _lit("facing", 0), (_lit("mapped", 0),), (), "known")
+    plan = _op("plan", _lit("mapped", 0), (_lit("facing", 0),), (), "known")
+    chain = backward_chain(spec, [drive, turn, plan])
+    conditions = {str(step.literal): [str(c) for c in step.condition.literals] for step in chain.steps}
+    assert conditions["mapped=0"] == []
+    assert conditions["facing=0"] == ["mapped=0"]
+    assert "cycle: mapped=0 needs facing=0, which needs it back; the need was ignored" in chain.problems

@@ -280,6 +280,13 @@ def _order(
             break
         back = max(cycle, key=lambda edge: steps[edge[1]].discovered)
         graph.remove_edge(back[0], back[1])
+        # The need is dropped from the condition too: no order achieves it before the layer
+        # that needs it, so kept, it would stop that layer (and, regressed, every layer below
+        # it) wherever it does not hold already: "not yet at the goal" learned for turning
+        # left the rover unable to do anything but finish.
+        step = steps[back[1]]
+        kept = tuple(c for c in step.condition.literals if str(c) != back[0])
+        steps[back[1]] = replace(step, condition=Pattern(kept))
         problems.append(f"cycle: {back[1]} needs {back[0]}, which needs it back; the need was ignored")
     learned_or_known = [k for k, st in steps.items() if st.operator.source != "given"]
     for i, a in enumerate(learned_or_known):
