@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from reflexc.ir import EQ, Literal
 from reflexc.learn.generalize import generalize
-from reflexc.learn.trees import Row, decide_tree, learn_tree
+from reflexc.learn.trees import Row, learn_tree
 from reflexc.pipeline import compile_records
 from reflexc.plan.backward import backward_chain
 from reflexc.plan.executor import Executor
@@ -126,17 +126,3 @@ def test_knowledge_round_trips_through_json():
     net = load_network(knowledge_to_json(k))
     assert net == k.network
     assert Literal("distance", EQ, ("0",)) in net.goal.literals
-
-
-def test_where_no_action_ever_made_the_change_the_leaf_takes_the_one_that_moves_on():
-    # A stalled robot (bump -1) never gets to bump 0 in one movement: it goes through a contact
-    # first. Driving on after a forward stall stays stalled; backing off moves on. Elsewhere MF
-    # makes the change, so inherited from the root the stalled leaf would say MF, forever.
-    rows = [Row((3, -1, "+", "+"), "MF", False, False)] * 20 + [
-        Row((3, -1, "+", "+"), "MB", False, True)
-    ] * 20
-    rows += [Row((0, 1, "+", "+"), "MF", True, True)] * 40 + [Row((0, 1, "+", "+"), "MB", False, False)] * 10
-    features = [(0, "prev"), (1, "bump"), (2, "angle"), (3, "distance")]
-    tree = learn_tree("bump=0", features, rows, max_depth=4, min_samples=5)
-    assert decide_tree(tree, (3, -1, "+", "+"), features) == "MB"
-    assert decide_tree(tree, (0, 1, "+", "+"), features) == "MF"

@@ -26,7 +26,6 @@ class Row:
     state: tuple[Value, ...]
     action: str
     success: bool
-    moved: bool = False  # whether the try changed the pattern's sensor at all (to any value)
 
 
 def entropy(counts: Mapping[Any, float]) -> float:
@@ -60,15 +59,7 @@ def _best_weighted(
         if r.success:
             wins[r.action] += n
     if not wins:
-        # No action ever made the change from here: repeating one that leaves the state as it
-        # is can only circle, so the one that most often moved the sensor at all is the way on.
-        moved: Counter[str] = Counter()
-        for r, n in rows:
-            if r.moved:
-                moved[r.action] += n
-        if not moved:
-            return fallback, 0
-        return min(tries, key=lambda a: (-(moved[a] + 1.0) / (tries[a] + 2.0), a)), 0
+        return fallback, 0
     prior = sum(wins.values()) / sum(tries.values())
     best = min(
         tries, key=lambda a: (-(wins[a] + prior_tries * prior) / (tries[a] + prior_tries), -wins[a], a)

@@ -51,7 +51,7 @@ def _layer_rows(spec: Spec, records: Sequence[Record], step: ChainStep) -> list[
         if step.literal.holds(before[k]) or not step.condition.holds(names, before):
             continue
         success = step.literal.holds(after[k]) and event_explains(spec, Record(before, action, after)) is None
-        row = Row(before, action, success, after[k] != before[k])
+        row = Row(before, action, success)
         rows[row] = rows.get(row, 0) + n
     return list(rows.items())
 
