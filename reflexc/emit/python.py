@@ -824,11 +824,15 @@ class Controller:
         """step(readings, ended), but out of limit cycles: once the same (state, action) sequence of
         period at most CYCLE_PERIOD has repeated CYCLE_REPEATS times, CYCLE_ESCAPE is issued for
         the next CYCLE_ESCAPE_MOVES calls instead (and checked as the movement made)."""
-        self._record = False  # step() keeps its trace record for act() to finish
-        try:
+        record = None
+        if self.trace is None:
             action = self.step(readings, ended)
-        finally:
-            record, self._record = self._record, None
+        else:
+            self._record = False  # step() keeps its trace record for act() to finish
+            try:
+                action = self.step(readings, ended)
+            finally:
+                record, self._record = self._record, None
         issued = self._guard.issue(self._state, action)
         self._action = issued  # the movement under way is the one issued (step() set the one decided)
         if issued != action:

@@ -94,13 +94,10 @@ def learn_tree(
     # Equal rows split and count alike, so the tree grows over the distinct rows, each with how
     # many times it occurs (in the order each first occurs, so every count, sum and tie is met
     # in the order the rows give it): its cost follows the distinct states, not the log's length.
-    weights: dict[Row, int] = {}
-    for r in rows:
-        weights[r] = weights.get(r, 0) + 1
     return learn_counted_tree(
         pattern,
         features,
-        list(weights.items()),
+        list(Counter(rows).items()),
         max_depth,
         min_samples,
         default_action,

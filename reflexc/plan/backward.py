@@ -263,7 +263,8 @@ def _order(
     spec: Spec, steps: dict[str, ChainStep], records: Sequence[Record], problems: list[str]
 ) -> list[str]:
     """The subgoals in layer order, nearest the goal first: each achieved after what it needs
-    (cycles broken at the latest-discovered need); of two siblings, the one whose operator
+    (cycles broken at the latest-discovered need, which leaves that step's condition in `steps`
+    too); of two siblings, the one whose operator
     undoes the other's literal first (threat ordering, from known posts and learned
     one-value consequences); then by measured disturbance; then by discovery order."""
     # Achievement order: an edge b -> a means "b is achieved before a".
