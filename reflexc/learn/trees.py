@@ -122,42 +122,54 @@ def learn_counted_tree(
     in the order each first occurs."""
     overall, _ = _best_weighted(distinct, default_action, prior_tries)
 
-    def label(r: Row) -> str:
-        return f"{r.action}:{int(r.success)}"
+    # Each row with its label (action, outcome), made once: the splits count labels over and
+    # over. Every count is kept in a plain dict filled in the rows' order, as the entropies'
+    # sums must meet the labels in the same order on every run.
+    Labelled = tuple[Row, int, str]
 
     def grow(
-        subset: Sequence[tuple[Row, int]], depth: int, node_id: str, used: frozenset[int], parent: str | None
+        subset: Sequence[Labelled], depth: int, node_id: str, used: frozenset[int], parent: str | None
     ) -> Node:
-        action, wins = _best_weighted(subset, parent, prior_tries)
-        size = sum(n for _, n in subset)
+        action, wins = _best_weighted([(r, n) for r, n, _ in subset], parent, prior_tries)
+        size = sum(n for _, n, _ in subset)
         leaf = Leaf(node_id, action, size, wins)
         if depth >= max_depth or size < 2 * min_samples:
             return leaf
-        labels: Counter[str] = Counter()
-        for r, n in subset:
-            labels[label(r)] += n
+        labels: dict[str, int] = {}
+        for _, n, lab in subset:
+            labels[lab] = labels.get(lab, 0) + n
         base = entropy(labels)
         best: tuple[float, int, str] | None = None
         for index, name in features:
             if index in used:
                 continue
-            groups: dict[Value, Counter[str]] = {}
-            for r, n in subset:
-                groups.setdefault(r.state[index], Counter())[label(r)] += n
-            if sum(1 for c in groups.values() if sum(c.values()) >= min_samples) < 2:
+            groups: dict[Value, dict[str, int]] = {}
+            totals: dict[Value, int] = {}
+            for r, n, lab in subset:
+                value = r.state[index]
+                counts = groups.get(value)
+                if counts is None:
+                    counts = groups[value] = {}
+                    totals[value] = 0
+                counts[lab] = counts.get(lab, 0) + n
+                totals[value] += n
+            if sum(1 for t in totals.values() if t >= min_samples) < 2:
                 continue
-            remainder = sum(sum(c.values()) / size * entropy(c) for c in groups.values())
+            remainder = sum(totals[v] / size * entropy(c) for v, c in groups.items())
             gain = base - remainder
             if gain >= min_gain and (best is None or gain > best[0] + 1e-12):
                 best = (gain, index, name)
         if best is None:
             return leaf
         _, index, name = best
-        values = sorted({r.state[index] for r, _ in subset}, key=lambda x: (isinstance(x, str), str(x)))
+        parts: dict[Value, list[Labelled]] = {}
+        for item in subset:
+            parts.setdefault(item[0].state[index], []).append(item)
+        values = sorted(parts, key=lambda x: (isinstance(x, str), str(x)))
         branches: list[tuple[Value, Node]] = []
         for i, value in enumerate(values, start=1):
-            part = [(r, n) for r, n in subset if r.state[index] == value]
-            if sum(n for _, n in part) < min_samples:
+            part = parts[value]
+            if sum(n for _, n, _ in part) < min_samples:
                 continue
             branches.append((value, grow(part, depth + 1, f"{node_id}.{i}", used | {index}, action)))
         if all(isinstance(child, Leaf) and child.action == action for _, child in branches):
@@ -165,7 +177,8 @@ def learn_counted_tree(
         default = Leaf(f"{node_id}.0", action, size, wins)
         return Split(node_id, name, tuple(branches), default, size)
 
-    root = grow(distinct, 0, "1", frozenset(), overall)
+    labelled = [(r, n, f"{r.action}:{int(r.success)}") for r, n in distinct]
+    root = grow(labelled, 0, "1", frozenset(), overall)
     table, _ = tree_tables(root, {name: i for i, name in features})
     correct = sum(n for r, n in distinct if r.success and _walk(table, r.state)[0] == r.action)
     positives = sum(n for r, n in distinct if r.success)
