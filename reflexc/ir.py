@@ -10,7 +10,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence, Union
+from typing import Any, Callable, Hashable, Iterable, Mapping, Sequence, TypeVar, Union
 
 # A symbolic sensor value: an int for discrete and boolean sensors, a class label
 # ("-", "0", "+", or a bin name) for quantized continuous sensors.
@@ -249,6 +249,79 @@ class Record:
     episode: int = 0
     step: int = 0
     line: int = 0  # line in the log it came from (0: not from a file)
+
+
+# A movement as the learner counts it: (state before, action, state after).
+Move = tuple[State, str, State]
+_T = TypeVar("_T")
+
+
+class Tally:
+    """Records as every learning stage counts them: each distinct movement with how many times
+    it was made, in the order each first occurs, and how many records there are in all.
+
+    Each figure the stages take from the data is a count of movements, and each tie is met in
+    the order the movements first occur, so a tally gives what its records one by one give.
+    `reflexc learn` keeps one up to date as it moves (`add`), and the stages' running
+    aggregates on it (`fold`) take in only the records added since they last looked, so that
+    re-learning every round does not count every record made so far again.
+    """
+
+    __slots__ = ("moves", "records", "_log", "_folds")
+
+    def __init__(self, records: Iterable[Record] = (), growing: bool = False) -> None:
+        """`growing`: records will be added after the folds are taken, so each record's
+        movement is kept for the folds to catch up with (otherwise a fold that finds records
+        added since starts again)."""
+        self.moves: dict[Move, int] = {}
+        self.records = 0
+        self._log: list[Move] | None = [] if growing else None
+        # Per fold's key: (its owner, the records folded in, the aggregate).
+        self._folds: dict[Hashable, tuple[object, int, Any]] = {}
+        for record in records:
+            self.add(record)
+
+    def add(self, record: Record) -> None:
+        key = (record.before, record.action, record.after)
+        self.moves[key] = self.moves.get(key, 0) + 1
+        self.records += 1
+        if self._log is not None:
+            self._log.append(key)
+
+    def fold(
+        self, owner: object, key: Hashable, start: Callable[[], _T], step: Callable[[_T, Move, int], None]
+    ) -> _T:
+        """The aggregate `start()` with every record folded in by `step(aggregate, movement,
+        times)`: each distinct movement once with its count, in the order each first occurs,
+        which gives what folding the records one by one gives as long as `step` only adds up
+        counts. Kept under `key`, which must name everything `step` depends on besides the
+        records and `owner` (the spec, say; a fold is reused only for the same object), and
+        brought up to date with the records added since. The aggregate is the tally's: read it,
+        never change it."""
+        held = self._folds.get(key)
+        if held is not None and held[0] is owner:
+            _, folded, aggregate = held
+            if folded == self.records:
+                return aggregate  # type: ignore[no-any-return]
+            if self._log is not None:
+                for move in self._log[folded:]:
+                    step(aggregate, move, 1)
+                self._folds[key] = (owner, self.records, aggregate)
+                return aggregate  # type: ignore[no-any-return]
+        aggregate = start()
+        for move, n in self.moves.items():
+            step(aggregate, move, n)
+        self._folds[key] = (owner, self.records, aggregate)
+        return aggregate
+
+
+# What a learning stage takes: the records, or their tally.
+Records = Union[Sequence[Record], Tally]
+
+
+def tally_of(records: Records) -> Tally:
+    """The tally of `records` (itself, when it is one)."""
+    return records if isinstance(records, Tally) else Tally(records)
 
 
 def tree_size(node: Node) -> int:

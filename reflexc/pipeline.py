@@ -31,8 +31,8 @@ from reflexc.emit.python import emit_python
 from reflexc.emit.report import report_markdown
 from reflexc.errors import ReflexcError
 from reflexc.files import updating_folder, write_bytes_atomic, write_text_atomic
-from reflexc.ir import Network, Record
-from reflexc.learn.generalize import generalize
+from reflexc.ir import Network, Record, Records, tally_of
+from reflexc.learn.generalize import Generalization, generalize
 from reflexc.learn.model import OutcomeModel
 from reflexc.logs.jsonl import Quantizer, RawTransition, ReadStats, load_records
 from reflexc.plan.backward import Chain, backward_chain, conflicts
@@ -76,9 +76,10 @@ class _Clock:
 
 def run_compile(
     spec: Spec,
-    records: Sequence[Record],
-    operators_from: Sequence[Record] | None = None,
+    records: Records,
+    operators_from: Records | None = None,
     clock: _Clock | None = None,
+    generalization: Generalization | None = None,
 ) -> Compiled:
     """Generalize, chain back from the goal, learn one tree per learned layer, build the network.
 
@@ -86,9 +87,15 @@ def run_compile(
     chosen at random), while the chain's ordering tests, the trees and the outcome table use
     all `records`: movements chosen by the knowledge or by try counts visit states far from
     uniformly, and the contrast tests read that as conditions (docs/guides/learning.md).
+    `generalization`: what generalizing `operators_from` (or `records`) gives, when the
+    caller has it already (the learning loop, whose random movements stop growing).
+    The records may be given as their Tally; they are counted into one otherwise, once.
     """
     clock = clock or _Clock()
-    gen = generalize(spec, records if operators_from is None else operators_from)
+    records = tally_of(records)
+    gen = generalization
+    if gen is None:
+        gen = generalize(spec, records if operators_from is None else operators_from)
     clock.lap("generalize", len(gen.operators), "operators")
     chain = backward_chain(spec, gen.operators, records)
     clock.lap("chain", len(chain.steps), "steps")
@@ -103,15 +110,18 @@ def run_compile(
     complete = None if policy is None else policy.visited_solved > 0
     network = assemble_network(spec, records, chain, layers, complete)
     clock.lap("network", len(network.layers), "layers")
-    knowledge = Knowledge(spec.name, spec.source_sha256, len(records), gen, chain, network, notes, policy)
+    knowledge = Knowledge(spec.name, spec.source_sha256, records.records, gen, chain, network, notes, policy)
     return Compiled(knowledge, tuple(clock.stages))
 
 
 def compile_records(
-    spec: Spec, records: Sequence[Record], operators_from: Sequence[Record] | None = None
+    spec: Spec,
+    records: Records,
+    operators_from: Records | None = None,
+    generalization: Generalization | None = None,
 ) -> Knowledge:
     """run_compile's knowledge alone."""
-    return run_compile(spec, records, operators_from).knowledge
+    return run_compile(spec, records, operators_from, generalization=generalization).knowledge
 
 
 def compile_raw(

@@ -15,10 +15,7 @@ which action escapes, each leaf the action with the best smoothed escape rate th
 
 from __future__ import annotations
 
-from collections import Counter
-from collections.abc import Sequence
-
-from reflexc.ir import Record, Tree
+from reflexc.ir import Move, Records, Tree, tally_of
 from reflexc.learn.trees import Row, learn_counted_tree
 from reflexc.spec.model import Spec
 
@@ -35,23 +32,25 @@ def progress_sensors(spec: Spec) -> tuple[int, ...]:
     return tuple(i for i, s in enumerate(spec.sensors) if s.name in named)
 
 
-def escape_rows(spec: Spec, records: Sequence[Record]) -> list[tuple[Row, int]]:
+def escape_rows(spec: Spec, records: Records) -> list[tuple[Row, int]]:
     """Every logged movement as a try at escaping, each distinct one with how many times it was
     made, in the order each first occurs: it succeeds when it changed a sensor that is not a
     history sensor and no sensor of `progress_sensors`."""
     kept = progress_sensors(spec)
     moving = [i for i, s in enumerate(spec.sensors) if not s.history and i not in kept]
-    moves = Counter((r.before, r.action, r.after) for r in records)
-    rows: dict[Row, int] = {}
-    for (before, action, after), n in moves.items():
+
+    def count(rows: dict[Row, int], move: Move, n: int) -> None:
+        before, action, after = move
         moved = any(before[i] != after[i] for i in moving)
         undone = any(before[i] != after[i] for i in kept)
         row = Row(before, action, moved and not undone)
         rows[row] = rows.get(row, 0) + n
+
+    rows: dict[Row, int] = tally_of(records).fold(spec, ("escape rows",), dict, count)
     return list(rows.items())
 
 
-def learn_escape(spec: Spec, records: Sequence[Record]) -> Tree | None:
+def learn_escape(spec: Spec, records: Records) -> Tree | None:
     """The escape tree over `records` (None: no movement escaped, or no records)."""
     rows = escape_rows(spec, records)
     if not any(row.success for row, _ in rows):

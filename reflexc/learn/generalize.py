@@ -7,7 +7,21 @@ from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from reflexc.ir import ANY, EQ, NE, UNCHANGED, Literal, Operator, Pattern, Record, State, Value, sensor_index
+from reflexc.ir import (
+    ANY,
+    EQ,
+    NE,
+    UNCHANGED,
+    Literal,
+    Operator,
+    Pattern,
+    Record,
+    Records,
+    State,
+    Value,
+    sensor_index,
+    tally_of,
+)
 from reflexc.spec.model import HIGH, LOW, Spec
 
 # Thresholds are spec parameters (reflexc.spec.model.PARAMETERS, docs/reference/spec-language.md).
@@ -132,21 +146,17 @@ Moves = Sequence[tuple[State, str, State, bool, int]]  # (before, action, after,
 Tries = Sequence[tuple[State, str, State, int, bool]]
 
 
-def _tally(spec: Spec, records: Sequence[Record]) -> tuple[list[tuple[State, str, State, bool, int]], int]:
+def _tally(spec: Spec, records: Records) -> tuple[list[tuple[State, str, State, bool, int]], int]:
     """The distinct low-level movements of `records` with their counts (Moves), and how many
     records were of high-level actions."""
     low = {a.name for a in spec.actions if a.level == LOW}
-    counts: dict[tuple[State, str, State], int] = {}
     high = 0
-    for r in records:
-        if r.action not in low:
-            high += 1
-            continue
-        key = (r.before, r.action, r.after)
-        counts[key] = counts.get(key, 0) + 1
     explains: dict[tuple[State, State], bool] = {}
     moves = []
-    for (before, action, after), n in counts.items():
+    for (before, action, after), n in tally_of(records).moves.items():
+        if action not in low:
+            high += n
+            continue
         ex = explains.get((before, after))
         if ex is None:
             ex = explains[(before, after)] = event_explains(spec, Record(before, action, after)) is not None
@@ -154,7 +164,7 @@ def _tally(spec: Spec, records: Sequence[Record]) -> tuple[list[tuple[State, str
     return moves, high
 
 
-def generalize(spec: Spec, records: Sequence[Record]) -> Generalization:
+def generalize(spec: Spec, records: Records) -> Generalization:
     """Group low-level movements by each change they made and generalize every group."""
     learnable, high = _tally(spec, records)
     n_explained = sum(n for _, _, _, ex, n in learnable if ex)

@@ -19,7 +19,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Union
 
-from reflexc.ir import ANY, EQ, UNCHANGED, Pattern, Record, State, Value
+from reflexc.ir import ANY, EQ, UNCHANGED, Pattern, Records, State, Value, tally_of
 from reflexc.learn.trees import entropy
 from reflexc.spec.model import HIGH, Given, KnownTransition, Spec
 
@@ -80,9 +80,12 @@ def _grow(
     for position in range(width):
         if position in used:
             continue
-        groups: dict[Value, Counter[Value]] = {}
+        groups: dict[Value, dict[Value, int]] = {}
         for (state, after), n in rows:
-            groups.setdefault(state[position], Counter())[after] += n
+            counts_here = groups.get(state[position])
+            if counts_here is None:
+                counts_here = groups[state[position]] = {}
+            counts_here[after] = counts_here.get(after, 0) + n
         if len(groups) < 2:
             continue
         remainder = sum(sum(c.values()) / size * entropy(c) for c in groups.values())
@@ -302,14 +305,14 @@ class OutcomeModel:
         return tuple(out)
 
 
-def learn_model(spec: Spec, records: Sequence[Record], history: bool = False) -> OutcomeModel:
+def learn_model(spec: Spec, records: Records, history: bool = False) -> OutcomeModel:
     """One tree per (action, modelled sensor) over the records of that action; with `history`,
     the history sensors are modelled too (verify runs the whole network, whose trees may test them)."""
     positions = tuple(i for i, s in enumerate(spec.sensors) if history or not s.history)
     domains = tuple(spec.sensors[i].domain for i in positions)
     # Each distinct movement once, with how many times it was made, in the order each first
     # occurs: every count below is the records' and every tie is met in their order.
-    moves = Counter((r.before, r.action, r.after) for r in records)
+    moves = tally_of(records).moves
     by_action: dict[str, list[tuple[State, State, int]]] = {}
     for (before, action, after), n in moves.items():
         by_action.setdefault(action, []).append((before, after, n))

@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 
 import networkx as nx
 
-from reflexc.ir import ANY, EQ, UNCHANGED, Literal, Operator, Pattern, Record, Value
+from reflexc.ir import ANY, EQ, UNCHANGED, Literal, Move, Operator, Pattern, Records, Tally, Value, tally_of
 from reflexc.learn.generalize import wilson_lower
 from reflexc.spec.model import Spec
 
@@ -84,23 +84,28 @@ def threatens(spec: Spec, op: Operator, lit: Literal) -> bool:
     return values is not None and any(not lit.holds(v) for v in values)
 
 
-def clobber_rate(spec: Spec, records: Sequence[Record], actor: ChainStep, victim: Literal) -> float:
+def clobber_rate(spec: Spec, records: Records, actor: ChainStep, victim: Literal) -> float:
     """How often pursuing `actor` (its operator's actions, from states where its subgoal does
     not hold yet) undoes `victim`, among the tries where `victim` held before."""
     names = spec.sensor_names
     k = names.index(actor.literal.sensor)
     j = names.index(victim.sensor)
     actions = set(actor.operator.actions)
-    held = lost = 0
-    for r in records:
-        if r.action not in actions or actor.literal.holds(r.before[k]) or not victim.holds(r.before[j]):
-            continue
-        held += 1
-        lost += not victim.holds(r.after[j])
+
+    def count(held_lost: list[int], move: Move, n: int) -> None:
+        before, action, after = move
+        if action not in actions or actor.literal.holds(before[k]) or not victim.holds(before[j]):
+            return
+        held_lost[0] += n
+        if not victim.holds(after[j]):
+            held_lost[1] += n
+
+    key = ("clobber_rate", actor.literal, actor.operator.actions, victim)
+    held, lost = tally_of(records).fold(spec, key, lambda: [0, 0], count)
     return lost / held if held else 0.0
 
 
-def restores_itself(spec: Spec, records: Sequence[Record], op: Operator, lit: Literal) -> tuple[bool, str]:
+def restores_itself(spec: Spec, records: Records, op: Operator, lit: Literal) -> tuple[bool, str]:
     """Whether the operator's own movement restores a lost two-valued precondition at least as
     often as any other action does, in the operator's context (docs/guides/learning.md, step 4):
     then pursuing it separately only undoes the operator's progress (e.g. backing off an
@@ -111,18 +116,27 @@ def restores_itself(spec: Spec, records: Sequence[Record], op: Operator, lit: Li
     j = names.index(lit.sensor)
     k = names.index(op.effect.sensor)
     others = Pattern(tuple(c for c in op.pre.literals if c.sensor != lit.sensor))
-    tries: dict[str, list[bool]] = {}
-    for r in records:
-        if lit.holds(r.before[j]) or op.effect.holds(r.before[k]) or not others.holds(names, r.before):
-            continue
-        tries.setdefault(r.action, []).append(lit.holds(r.after[j]))
+
+    def count(tries: dict[str, list[int]], move: Move, n: int) -> None:
+        before, action, after = move
+        if lit.holds(before[j]) or op.effect.holds(before[k]) or not others.holds(names, before):
+            return
+        counts = tries.get(action)
+        if counts is None:
+            counts = tries[action] = [0, 0]
+        if lit.holds(after[j]):
+            counts[0] += n
+        counts[1] += n
+
+    # Per action: the tries in context that restored it, and the tries.
+    tries = tally_of(records).fold(spec, ("restores_itself", lit, op.effect, others), dict, count)
     own = op.actions[0]
     # Where actions were tried too rarely in context, the comparison says nothing. The share
     # is below 1: the best other action is often the plain reverse of the movement that broke
     # the precondition, which restores it in one step and hands the parent the same state.
     min_tries = spec.settings.restore_min_tries
     share = spec.settings.restore_share
-    rates = {a: sum(t) / len(t) for a, t in tries.items() if len(t) >= min_tries}
+    rates = {a: restored / n for a, (restored, n) in tries.items() if n >= min_tries}
     if own not in rates or len(rates) < 2:
         return False, ""
     best_other = max((rate, a) for a, rate in rates.items() if a != own)
@@ -135,7 +149,7 @@ def restores_itself(spec: Spec, records: Sequence[Record], op: Operator, lit: Li
 
 
 def _drop_self_restored(
-    spec: Spec, records: Sequence[Record], op: Operator, kept: list[Literal], problems: list[str]
+    spec: Spec, records: Tally, op: Operator, kept: list[Literal], problems: list[str]
 ) -> list[Literal]:
     """`kept` without the learned preconditions the operator's own movement restores. Each is
     judged where the others still kept hold: a condition dropped (a skew such as "not yet at
@@ -160,25 +174,31 @@ def _drop_self_restored(
             return kept
 
 
-def shown_needed(spec: Spec, records: Sequence[Record], op: Operator, lit: Literal) -> str:
+def shown_needed(spec: Spec, records: Records, op: Operator, lit: Literal) -> str:
     """Why the data show the learned operator's change needs `lit` ("": they do not): among the
     tries of its movement from where the change has not happened and its other preconditions
     hold, the change is made less often without `lit` than with it, beyond doubt (the 95%
     Wilson intervals of the two rates do not overlap)."""
-    if not records or not op.actions:
+    tally = tally_of(records)
+    if not tally.records or not op.actions:
         return ""
     names = spec.sensor_names
     j = names.index(lit.sensor)
     k = names.index(op.effect.sensor)
     others = Pattern(tuple(c for c in op.pre.literals if c.sensor not in (lit.sensor, op.effect.sensor)))
-    with_lit = [0, 0]  # changes made, tries
-    without = [0, 0]
-    for r in records:
-        if r.action not in op.actions or op.effect.holds(r.before[k]) or not others.holds(names, r.before):
-            continue
-        counts = with_lit if lit.holds(r.before[j]) else without
-        counts[0] += op.effect.holds(r.after[k])
-        counts[1] += 1
+
+    def count(both: tuple[list[int], list[int]], move: Move, n: int) -> None:
+        before, action, after = move
+        if action not in op.actions or op.effect.holds(before[k]) or not others.holds(names, before):
+            return
+        counts = both[0] if lit.holds(before[j]) else both[1]
+        if op.effect.holds(after[k]):
+            counts[0] += n
+        counts[1] += n
+
+    # Changes made and tries, with `lit` and without it.
+    key = ("shown_needed", lit, op.actions, op.effect, others)
+    with_lit, without = tally.fold(spec, key, lambda: ([0, 0], [0, 0]), count)
     if not without[1] or not with_lit[1]:
         return ""
     upper_without = 1.0 - wilson_lower(without[1] - without[0], without[1])
@@ -190,7 +210,7 @@ def shown_needed(spec: Spec, records: Sequence[Record], op: Operator, lit: Liter
     )
 
 
-def backward_chain(spec: Spec, operators: Sequence[Operator], records: Sequence[Record] = ()) -> Chain:
+def backward_chain(spec: Spec, operators: Sequence[Operator], records: Records = ()) -> Chain:
     """Chain back from the goal, order the subgoals into one plan, and regress the goal
     through it, so each layer's condition holds exactly what the rest of the plan needs.
 
@@ -201,14 +221,15 @@ def backward_chain(spec: Spec, operators: Sequence[Operator], records: Sequence[
     condition is what its operator needs plus what the layers above it still need.
     """
     problems: list[str] = []
-    steps, missing = _discover(spec, operators, records, problems)
-    plan = _order(spec, steps, records, problems)
+    tally = tally_of(records)
+    steps, missing = _discover(spec, operators, tally, problems)
+    plan = _order(spec, steps, tally, problems)
     ordered = _regress(spec, steps, plan, problems)
     return Chain(tuple(ordered), tuple(missing), tuple(problems))
 
 
 def _discover(
-    spec: Spec, operators: Sequence[Operator], records: Sequence[Record], problems: list[str]
+    spec: Spec, operators: Sequence[Operator], records: Tally, problems: list[str]
 ) -> tuple[dict[str, ChainStep], list[tuple[Literal, str | None]]]:
     """Breadth first from the goal: each subgoal's operator and the literals it needs (its
     learned preconditions that nothing restores and the data do not show it needs, or that its
@@ -251,7 +272,7 @@ def _discover(
                     continue
                 problems.append(f"kept {c} for {op.name}: no operator restores it, and {shown}")
             kept.append(c)
-        if op.source == "learned" and records:
+        if op.source == "learned" and records.records:
             kept = _drop_self_restored(spec, records, op, kept, problems)
         needs = Pattern(tuple(kept))
         steps[key] = ChainStep(lit, op, needs, depth, parent, len(steps))
@@ -259,9 +280,7 @@ def _discover(
     return steps, missing
 
 
-def _order(
-    spec: Spec, steps: dict[str, ChainStep], records: Sequence[Record], problems: list[str]
-) -> list[str]:
+def _order(spec: Spec, steps: dict[str, ChainStep], records: Tally, problems: list[str]) -> list[str]:
     """The subgoals in layer order, nearest the goal first: each achieved after what it needs
     (cycles broken at the latest-discovered need, which leaves that step's condition in `steps`
     too); of two siblings, the one whose operator
@@ -301,7 +320,7 @@ def _order(
                 continue
             graph.add_edge(first, then)
             problems.append(f"order: {first} before {then} ({steps[first].operator.name} may undo {then})")
-    if records:
+    if records.records:
         pairs = []
         for i, a in enumerate(learned_or_known):
             for b in learned_or_known[i + 1 :]:

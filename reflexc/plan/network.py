@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 from reflexc import __version__
-from reflexc.ir import Layer, Leaf, Network, Operator, Record, State, Tree, Value
+from reflexc.ir import Layer, Leaf, Move, Network, Operator, Record, Records, Tree, Value, tally_of
 from reflexc.learn.escape import learn_escape
 from reflexc.learn.generalize import Generalization, event_explains
 from reflexc.learn.trees import Row, learn_counted_tree
@@ -38,25 +38,29 @@ class Knowledge:
         return self.chain.complete
 
 
-def _layer_rows(spec: Spec, records: Sequence[Record], step: ChainStep) -> list[tuple[Row, int]]:
+def _layer_rows(spec: Spec, records: Records, step: ChainStep) -> list[tuple[Row, int]]:
     """The tries of low-level actions from the states where the chain pursues this subgoal: each
     distinct one with how many times it was made, in the order each first occurs."""
     names = spec.sensor_names
     k = names.index(step.literal.sensor)
     low = {a.name for a in spec.actions if a.level == LOW}
+
     # A try's row follows from its states and action alone: each distinct movement is judged once.
-    moves = Counter((r.before, r.action, r.after) for r in records if r.action in low)
-    rows: dict[Row, int] = {}
-    for (before, action, after), n in moves.items():
-        if step.literal.holds(before[k]) or not step.condition.holds(names, before):
-            continue
+    def count(rows: dict[Row, int], move: Move, n: int) -> None:
+        before, action, after = move
+        if action not in low or step.literal.holds(before[k]) or not step.condition.holds(names, before):
+            return
         success = step.literal.holds(after[k]) and event_explains(spec, Record(before, action, after)) is None
         row = Row(before, action, success)
         rows[row] = rows.get(row, 0) + n
+
+    rows: dict[Row, int] = tally_of(records).fold(
+        spec, ("layer rows", step.literal, step.condition), dict, count
+    )
     return list(rows.items())
 
 
-def _tree_for(spec: Spec, records: Sequence[Record], step: ChainStep) -> tuple[Tree, str]:
+def _tree_for(spec: Spec, records: Records, step: ChainStep) -> tuple[Tree, str]:
     """The layer's tree, learned in the states where the chain pursues this subgoal (its
     condition holds). With too few successes there, the layer issues the movement its
     operator was learned from (its conditions are what the chain relies on); a tree learned
@@ -86,22 +90,29 @@ def _tree_for(spec: Spec, records: Sequence[Record], step: ChainStep) -> tuple[T
     return tree, f"learned from {tries} tries in the layer's context"
 
 
-def outcome_table(spec: Spec, records: Sequence[Record]) -> dict[str, list[Value]]:
+def outcome_table(spec: Spec, records: Records) -> dict[str, list[Value]]:
     """Per (low-level action, sensor, value before): the values seen after it.
 
     The emitted Controller checks each movement against this table; a value outside it is a
     contradicted movement (docs/decisions.md: such a table flagged a swapped-turn fault best).
     """
     low = {a.name for a in spec.actions if a.level == LOW}
-    # Counted per distinct movement first: a log repeats few of them many times.
-    moves: Counter[tuple[str, State, State]] = Counter(
-        (r.action, r.before, r.after) for r in records if r.action in low
-    )
+    # Counted per distinct movement: a log repeats few of them many times.
     modelled = [j for j, s in enumerate(spec.sensors) if not s.history]
-    counts: dict[tuple[str, int, Value], Counter[Value]] = {}
-    for (action, start, end), n in moves.items():
+
+    def count(counts: dict[tuple[str, int, Value], Counter[Value]], move: Move, n: int) -> None:
+        start, action, end = move
+        if action not in low:
+            return
         for j in modelled:
-            counts.setdefault((action, j, start[j]), Counter())[end[j]] += n
+            seen = counts.get((action, j, start[j]))
+            if seen is None:
+                seen = counts[(action, j, start[j])] = Counter()
+            seen[end[j]] += n
+
+    counts: dict[tuple[str, int, Value], Counter[Value]] = tally_of(records).fold(
+        spec, ("outcome table",), dict, count
+    )
     table: dict[str, list[Value]] = {}
     for (action, j, before), seen in sorted(
         counts.items(), key=lambda kv: (kv[0][0], kv[0][1], str(kv[0][2]))
@@ -116,7 +127,7 @@ def outcome_table(spec: Spec, records: Sequence[Record]) -> dict[str, list[Value
 
 
 def chain_layers(
-    spec: Spec, records: Sequence[Record], chain: Chain
+    spec: Spec, records: Records, chain: Chain
 ) -> tuple[tuple[Layer, ...], tuple[tuple[str, str], ...]]:
     """One layer per step of the chain, highest priority first, and a note per learned tree.
 
@@ -142,17 +153,18 @@ def chain_layers(
 
 
 def assemble_network(
-    spec: Spec, records: Sequence[Record], chain: Chain, layers: Sequence[Layer], complete: bool | None = None
+    spec: Spec, records: Records, chain: Chain, layers: Sequence[Layer], complete: bool | None = None
 ) -> Network:
     """The network of `layers` with what the emitted controller needs besides: the fallback,
     the outcome table it checks movements against, the limit-cycle escape learned from the
     data when the spec names none, and the metadata it carries."""
     settings = spec.settings
     fallback = settings.fallback or None
+    records = tally_of(records)  # counted once for the table and the escape
     metadata: dict[str, object] = {
         "spec": spec.name,
         "spec_sha256": spec.source_sha256,
-        "transitions": len(records),
+        "transitions": records.records,
         "reflexc_version": __version__,
         "parameters": dict(sorted(asdict(settings).items())),
         "complete_chain": chain.complete if complete is None else complete,

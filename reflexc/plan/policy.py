@@ -22,7 +22,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from reflexc.errors import ReflexcError
-from reflexc.ir import EQ, Layer, Leaf, Literal, Node, Pattern, Record, Split, Tree, Value
+from reflexc.ir import EQ, Layer, Leaf, Literal, Node, Pattern, Records, Split, Tree, Value, tally_of
 from reflexc.learn.model import ModelState, OutcomeModel, learn_model
 from reflexc.learn.trees import entropy
 from reflexc.spec.model import Spec
@@ -203,8 +203,9 @@ def _common(model: OutcomeModel, group: Sequence[ModelState]) -> Pattern:
     return Pattern(tuple(literals))
 
 
-def plan_policy(spec: Spec, records: Sequence[Record]) -> Policy:
+def plan_policy(spec: Spec, records: Records) -> Policy:
     """Learn the outcome model, plan on it and compile the policy into layers (see the module)."""
+    records = tally_of(records)
     model = learn_model(spec, records)
     states = _enumerate(model)
     value, best, options = _values(model, states, spec.goal)
@@ -242,7 +243,7 @@ def plan_policy(spec: Spec, records: Sequence[Record]) -> Policy:
             )
         )
         layers.append(Layer(len(layers), name, condition, subgoal, f"policy {subgoal}", tree=tree))
-    visited = {model.project(r.before) for r in records}
+    visited = {model.project(before) for before, _, _ in records.moves}
     visited_states = [i for i, s in enumerate(states) if s in visited and not is_goal[i]]
     solved_set = set(solved)
     return Policy(

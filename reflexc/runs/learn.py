@@ -24,7 +24,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 
 from reflexc.errors import stop_if_signalled
-from reflexc.ir import Layer, Network, Record, State, Value, quantize_readings
+from reflexc.ir import Layer, Network, Record, State, Tally, Value, quantize_readings
+from reflexc.learn.generalize import Generalization
 from reflexc.logs.jsonl import Quantizer, RawTransition
 from reflexc.pipeline import compile_records
 from reflexc.plan.executor import CycleGuard, Executor
@@ -200,12 +201,16 @@ class _Loop:
         self.directed = strategy == "directed"
         self.useful = useful_actions(spec) if self.directed else None
         self.sensors = spec.sensors_ir()
-        # The data kept, each transition quantized once as it is made: a round's compile, the
-        # check and the try counts read the records (docs/guides/learning.md).
+        # The data kept, each transition quantized once as it is made and counted into the
+        # tallies a round's compile reads; the check and the try counts read the records
+        # (docs/guides/learning.md).
         self.quantize = Quantizer(self.sensors).transition
         self.raw: list[RawTransition] = []
-        self.records: list[Record] = []  # self.raw quantized
-        self.basis: list[Record] = []  # the records of the random movements (directed)
+        self.records = Tally(growing=True)  # self.raw quantized, counted
+        self.basis = Tally()  # the records of the random movements (directed)
+        # The operators generalized from `basis`, and its size then: in a directed loop the
+        # random movements stop once knowledge moves, and so do the operators.
+        self.operators: tuple[int, Generalization] | None = None
         self.tried: Counter[tuple[State, str]] = Counter()  # (state before, action) of the records
         self.at_random: list[bool] = []  # per kept transition: made in a random phase
         self.rounds: list[Round] = []
@@ -254,19 +259,30 @@ class _Loop:
         """Keep a transition: quantized once, here, and counted."""
         record = self.quantize(t)
         self.raw.append(t)
-        self.records.append(record)
+        self.records.add(record)
         self.at_random.append(at_random)
         if at_random:
-            self.basis.append(record)
+            self.basis.add(record)
         self.tried[(record.before, t.action)] += 1
         return record
 
     def discard(self) -> None:
-        self.raw, self.records, self.basis, self.at_random = [], [], [], []
+        self.raw, self.records, self.basis, self.at_random = [], Tally(growing=True), Tally(), []
+        self.operators = None
         self.tried = Counter()
 
     def compile(self) -> Knowledge:
-        return compile_records(self.spec, self.records, self.basis if self.directed else None)
+        if not self.directed:
+            return compile_records(self.spec, self.records)
+        known = self.operators
+        knowledge = compile_records(
+            self.spec,
+            self.records,
+            self.basis,
+            known[1] if known is not None and known[0] == self.basis.records else None,
+        )
+        self.operators = (self.basis.records, knowledge.generalization)
+        return knowledge
 
     def pick(self, readings: Mapping[str, float]) -> str:
         return self.rng.choice(self.spec.action_names if self.useful is None else self.useful(readings))
