@@ -24,11 +24,11 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 
 from reflexc.errors import stop_if_signalled
-from reflexc.ir import Layer, Network, Record, State, Tally, Value, quantize_readings
+from reflexc.ir import Layer, Literal, Network, Pattern, Record, State, Tally, Value, quantize_readings
 from reflexc.learn.generalize import Generalization
 from reflexc.logs.jsonl import Quantizer, RawTransition
 from reflexc.pipeline import compile_records
-from reflexc.plan.executor import CycleGuard, Executor
+from reflexc.plan.executor import CycleGuard, Decision, Executor
 from reflexc.plan.network import Knowledge
 from reflexc.robots.collect import TRAIN_STREAM, CollectStats, collect, problem_seed
 from reflexc.robots.registry import CheckedRobot, open_robot
@@ -56,14 +56,16 @@ class Round:
     event: str = ""  # what happened: the fault applied, a restart and why
 
 
-def useful_actions(spec: Spec) -> Callable[[Mapping[str, float]], list[str]]:
+def useful_actions(spec: Spec) -> Callable[..., list[str]]:
     """The actions worth trying at these readings: every low-level one, and each high-level one
     whose known precondition holds (elsewhere its known transition says it does nothing)."""
     sensors = spec.sensors_ir()
     names = spec.sensor_names
 
-    def choices(readings: Mapping[str, float]) -> list[str]:
-        state = quantize_readings(sensors, readings)
+    def choices(readings: Mapping[str, float], state: State | None = None) -> list[str]:
+        """`state`: the readings quantized, when they are already."""
+        if state is None:
+            state = quantize_readings(sensors, readings)
         return [
             a.name
             for a in spec.actions
@@ -86,10 +88,16 @@ class TryCounts:
         self.low = [a.name for a in spec.actions if a.level == LOW]
         self.layers = [layer for layer in network.layers if layer.tree is not None]
         self.counts: Counter[tuple[int, Value, str]] = Counter()
+        self.counted = 0  # the tries counted (of every action)
         for (before, action), times in (tried or Counter()).items():
             self.add(before, action, times)
 
+    def contexts(self) -> list[tuple[int, Pattern, Literal]]:
+        """What the counts depend on besides the tries: each learned layer's place, condition and subgoal."""
+        return [(layer.index, layer.condition, layer.subgoal) for layer in self.layers]
+
     def add(self, before: State, action: str, times: int = 1) -> None:
+        self.counted += times
         if action not in self.low:
             return
         for layer in self.layers:
@@ -212,6 +220,7 @@ class _Loop:
         # random movements stop once knowledge moves, and so do the operators.
         self.operators: tuple[int, Generalization] | None = None
         self.tried: Counter[tuple[State, str]] = Counter()  # (state before, action) of the records
+        self.try_counts: TryCounts | None = None  # the last round's (directed)
         self.at_random: list[bool] = []  # per kept transition: made in a random phase
         self.rounds: list[Round] = []
         self.spent = 0  # transitions made in all, discarded ones included
@@ -270,6 +279,7 @@ class _Loop:
         self.raw, self.records, self.basis, self.at_random = [], Tally(growing=True), Tally(), []
         self.operators = None
         self.tried = Counter()
+        self.try_counts = None
 
     def compile(self) -> Knowledge:
         if not self.directed:
@@ -284,8 +294,21 @@ class _Loop:
         self.operators = (self.basis.records, knowledge.generalization)
         return knowledge
 
-    def pick(self, readings: Mapping[str, float]) -> str:
-        return self.rng.choice(self.spec.action_names if self.useful is None else self.useful(readings))
+    def pick(self, readings: Mapping[str, float], state: State | None = None) -> str:
+        """A random action; `state`: the readings quantized, when they are already."""
+        return self.rng.choice(
+            self.spec.action_names if self.useful is None else self.useful(readings, state)
+        )
+
+    def counts_for(self, network: Network) -> TryCounts:
+        """The try counts of `network`'s learned layers: the last round's, carried on while the
+        layers' contexts stand as they were (each record kept since was added to them), else
+        counted from `tried` again."""
+        counts = self.try_counts
+        fresh = TryCounts(self.spec, network)
+        if counts is None or counts.counted != self.records.records or counts.contexts() != fresh.contexts():
+            counts = self.try_counts = TryCounts(self.spec, network, self.tried)
+        return counts
 
     def random_round(self, size: int, event: str) -> None:
         stats = CollectStats()
@@ -333,16 +356,18 @@ class _Loop:
                 self.sim.new_problem(problem_seed(TRAIN_STREAM, self.seed, self.episode))
             )
             mover.guard.reset()
+            state: State | None = None  # the readings quantized, once they are
             for step in range(self.budget):
                 if done >= size:
                     break
                 stop_if_signalled()
-                action, chosen = mover.choose(readings)
+                action, chosen = mover.choose(readings, state)
                 result = self.sim.execute(action)
                 t = RawTransition(
                     self.episode, step, result.before, action, result.after, result.ticks, result.solved
                 )
                 record = self.keep(t, False)
+                state = record.after
                 mover.tried(record.before, action)
                 done += 1
                 self.spent += 1
@@ -398,27 +423,41 @@ class _Mover:
         self.loop = loop
         self.executor = Executor(knowledge.network)
         self.guard = CycleGuard(self.executor)
-        self.counts = TryCounts(loop.spec, knowledge.network, loop.tried if loop.directed else None)
-        self.by_name = {layer.name: layer for layer in knowledge.network.layers}
+        network = knowledge.network
+        self.counts = loop.counts_for(network) if loop.directed else TryCounts(loop.spec, network)
+        self.by_name = {layer.name: layer for layer in network.layers}
 
-    def choose(self, readings: Mapping[str, float]) -> tuple[str, str | None]:
-        """The action, and the knowledge's own choice when it is that (None: explored)."""
+    def choose(self, readings: Mapping[str, float], state: State | None = None) -> tuple[str, str | None]:
+        """The action, and the knowledge's own choice when it is that (None: explored).
+        `state`: the readings quantized, when they are already (the last record's state after).
+
+        The state is quantized and decided once: the limit-cycle guard is given the decision
+        (CycleGuard.__call__ on the readings would make it again)."""
         loop = self.loop
         untried: list[str] = []
         layer: Layer | None = None
+        decided: Decision | None = None
         if loop.directed:
-            state = self.executor.quantize(readings)
-            layer = self.by_name.get(self.executor.decide_state(state).layer or "")
+            if state is None:
+                state = self.executor.quantize(readings)
+            decided = self.executor.decide_state(state)
+            layer = self.by_name.get(decided.layer or "")
             if layer is not None and layer.tree is not None:
                 untried = self.counts.least_tried(layer, state, loop.spec.settings.explore_tries)
         if untried:
             return loop.rng.choice(untried), None
         if loop.directed and layer is None:
-            return loop.pick(readings), None  # beyond what the (partial) chain knows
+            return loop.pick(readings, state), None  # beyond what the (partial) chain knows
         # A known action's layer (a high-level action) is never explored.
         known = layer is not None and layer.tree is None
-        chosen = self.guard(readings) if known or loop.rng.random() >= loop.explore else None
-        return (chosen if chosen is not None else loop.pick(readings)), chosen
+        chosen: str | None = None
+        if known or loop.rng.random() >= loop.explore:
+            if state is None:
+                state = self.executor.quantize(readings)
+            if decided is None:
+                decided = self.executor.decide_state(state)
+            chosen = self.guard.issue(state, decided.action)
+        return (chosen if chosen is not None else loop.pick(readings, state)), chosen
 
     def tried(self, before: State, action: str) -> None:
         if self.loop.directed:
