@@ -128,8 +128,16 @@ def learn_counted_tree(
     Labelled = tuple[Row, int, str]
 
     def grow(
-        subset: Sequence[Labelled], depth: int, node_id: str, used: frozenset[int], parent: str | None
+        subset: Sequence[Labelled],
+        depth: int,
+        node_id: str,
+        live: Sequence[tuple[int, str]],
+        parent: str | None,
     ) -> Node:
+        """The node over `subset`; `live`: the features it may split on, which are those not
+        split on above it and not found above it with fewer than two values seen `min_samples`
+        times (a part of a subset has no more of them, so no split on such a feature is made
+        below: the test is made once)."""
         action, wins = _best_weighted([(r, n) for r, n, _ in subset], parent, prior_tries)
         size = sum(n for _, n, _ in subset)
         leaf = Leaf(node_id, action, size, wins)
@@ -140,9 +148,8 @@ def learn_counted_tree(
             labels[lab] = labels.get(lab, 0) + n
         base = entropy(labels)
         best: tuple[float, int, str] | None = None
-        for index, name in features:
-            if index in used:
-                continue
+        varied: list[tuple[int, str]] = []  # the live features that stay live below
+        for index, name in live:
             groups: dict[Value, dict[str, int]] = {}
             totals: dict[Value, int] = {}
             for r, n, lab in subset:
@@ -155,6 +162,7 @@ def learn_counted_tree(
                 totals[value] += n
             if sum(1 for t in totals.values() if t >= min_samples) < 2:
                 continue
+            varied.append((index, name))
             remainder = sum(totals[v] / size * entropy(c) for v, c in groups.items())
             gain = base - remainder
             if gain >= min_gain and (best is None or gain > best[0] + 1e-12):
@@ -162,6 +170,7 @@ def learn_counted_tree(
         if best is None:
             return leaf
         _, index, name = best
+        below = [f for f in varied if f[0] != index]
         parts: dict[Value, list[Labelled]] = {}
         for item in subset:
             parts.setdefault(item[0].state[index], []).append(item)
@@ -171,14 +180,14 @@ def learn_counted_tree(
             part = parts[value]
             if sum(n for _, n, _ in part) < min_samples:
                 continue
-            branches.append((value, grow(part, depth + 1, f"{node_id}.{i}", used | {index}, action)))
+            branches.append((value, grow(part, depth + 1, f"{node_id}.{i}", below, action)))
         if all(isinstance(child, Leaf) and child.action == action for _, child in branches):
             return leaf
         default = Leaf(f"{node_id}.0", action, size, wins)
         return Split(node_id, name, tuple(branches), default, size)
 
     labelled = [(r, n, f"{r.action}:{int(r.success)}") for r, n in distinct]
-    root = grow(labelled, 0, "1", frozenset(), overall)
+    root = grow(labelled, 0, "1", features, overall)
     table, _ = tree_tables(root, {name: i for i, name in features})
     correct = sum(n for r, n in distinct if r.success and _walk(table, r.state)[0] == r.action)
     positives = sum(n for r, n in distinct if r.success)
