@@ -113,27 +113,46 @@ class TryCounts:
         return [a for a in self.low if tries[a] == fewest] if fewest < wanted else []
 
 
+class OutcomeCheck:
+    """Whether a learned outcome table contradicts a movement: the emitted Controller's check
+    (reflexc.runtime.outcomes._contradicted), with the table's entries gathered per action
+    once, as the Controller holds them, rather than looked up movement by movement. The table
+    names values by their text, so the states are compared as text."""
+
+    def __init__(self, spec: Spec, predictions: Mapping[str, Sequence[object]]):
+        sensors = spec.sensors_ir()
+        self.quantize = Quantizer(sensors).transition
+        # Per action: (0, ((sensor position, {value before: the values allowed after}), ...)).
+        self.checks: dict[str, tuple[int, tuple[tuple[int, dict[str, tuple[str, ...]]], ...]]] = {}
+        for action in spec.action_names:
+            tests = []
+            for j, s in enumerate(sensors):
+                entries = {}
+                for value in s.domain:
+                    allowed = predictions.get(f"{action}|{s.name}|{value}")
+                    if allowed is not None:
+                        entries[str(value)] = tuple(str(v) for v in allowed)
+                if entries:
+                    tests.append((j, entries))
+            self.checks[action] = (0, tuple(tests))
+
+    def __call__(self, t: RawTransition, record: Record | None = None) -> bool | None:
+        """The verdict on `t` (None: the table predicts nothing of it); `record`: `t` quantized,
+        when it already is."""
+        if record is None:
+            record = self.quantize(t)
+        before = tuple(str(v) for v in record.before)
+        after = tuple(str(v) for v in record.after)
+        wrong = _contradicted(self.checks, t.action, before, after)
+        return None if wrong is None else bool(wrong)
+
+
 def contradicted(
     spec: Spec, predictions: dict[str, list[object]], t: RawTransition, record: Record | None = None
 ) -> bool | None:
-    """Whether the learned outcome table contradicts this movement (None: it predicts nothing).
-
-    The emitted Controller's check (reflexc.runtime.outcomes._contradicted), on the table's
-    entries for this movement's action and values before. The table names values by their
-    text, so the states are compared as text. `record`: `t` quantized, when it already is.
-    """
-    sensors = spec.sensors_ir()
-    if record is None:
-        record = Quantizer(sensors).transition(t)
-    before = tuple(str(v) for v in record.before)
-    after = tuple(str(v) for v in record.after)
-    tests = []
-    for j, s in enumerate(sensors):
-        allowed = predictions.get(f"{t.action}|{s.name}|{before[j]}")
-        if allowed is not None:
-            tests.append((j, {before[j]: tuple(str(v) for v in allowed)}))
-    wrong = _contradicted({t.action: (0, tuple(tests))}, t.action, before, after)
-    return None if wrong is None else bool(wrong)
+    """Whether the learned outcome table contradicts this movement (None: it predicts nothing);
+    OutcomeCheck's verdict, for one movement."""
+    return OutcomeCheck(spec, predictions)(t, record)
 
 
 def learn(
@@ -349,6 +368,7 @@ class _Loop:
             # Check against the first table learned from check_from transitions: the later
             # ones are learned from the movements being checked, and take a fault in.
             self.reference = predictions = self.reference if self.reference is not None else predictions
+        check = OutcomeCheck(self.spec, predictions)
         moves = solved = checked = bad = done = 0
         restart = ""
         while done < size and not restart:
@@ -374,7 +394,7 @@ class _Loop:
                 readings = result.after
                 if chosen is not None and checking:
                     moves += 1
-                    verdict = contradicted(self.spec, predictions, t, record)
+                    verdict = check(t, record)
                     if verdict is not None:
                         checked += 1
                         bad += verdict
@@ -484,6 +504,7 @@ def measure_contradictions(
     assert isinstance(table, dict)
     minimum = spec.settings.check_episode_min
     guard = CycleGuard(Executor(knowledge.network))
+    check = OutcomeCheck(spec, table)
     checked = wrong = 0
     shares: list[float] = []
     for problem in seeds:
@@ -495,7 +516,7 @@ def measure_contradictions(
             if action is None:
                 break
             result = sim.execute(action)
-            verdict = contradicted(spec, table, RawTransition(0, step, result.before, action, result.after))
+            verdict = check(RawTransition(0, step, result.before, action, result.after))
             if verdict is not None:
                 here += 1
                 bad += verdict
