@@ -4,8 +4,8 @@
     .venv/bin/python bench/learn_identical.py --ref main --specs rover --sizes 600 6000 --seeds 1
 
 For every bundled spec, size and seed, runs reflexc.runs.learn.learn the way bench/all.py's
-learn rows do (directed, 400 random first, rounds of 100; `--strategy`, `--random-first` and
-`--round-size` change that) with this checkout and with the other one (`--old`: a checkout;
+learn rows do (directed, 400 random first, rounds of 100; `--strategy`, `--random-first`,
+`--round-size` and `--fault`/`--fault-at` change that) with this checkout and with the other one (`--old`: a checkout;
 otherwise `git archive` of `--ref` into a temporary folder), each in its own process, and
 compares sha256 digests of: the final network's controller.py (emit_python), its
 knowledge.json (knowledge_to_json), the transitions made, and every round's controller.py in
@@ -37,7 +37,7 @@ from reflexc.plan.store import knowledge_to_json
 from reflexc.runs.learn import learn
 from reflexc.spec import load_spec
 
-spec_path, size, seed, strategy, random_first, round_size = sys.argv[1:]
+spec_path, size, seed, strategy, random_first, round_size, fault, fault_at = sys.argv[1:]
 rounds = hashlib.sha256()
 
 def on_knowledge(spent, knowledge):
@@ -47,6 +47,7 @@ def on_knowledge(spent, knowledge):
 raw, knowledge, _ = learn(
     load_spec(spec_path), int(size), int(seed), random_first=int(random_first),
     round_size=int(round_size), strategy=strategy, on_knowledge=on_knowledge,
+    fault=fault or None, fault_at=int(fault_at) if fault else None,
 )
 sha = lambda text: hashlib.sha256(text.encode()).hexdigest()
 print(json.dumps({
@@ -63,7 +64,7 @@ def digests(
 ) -> tuple[dict[str, str], float]:
     """The digests of one learn with `checkout`'s code, in a fresh process; and its wall time."""
     env = dict(os.environ, PYTHONPATH=str(checkout))
-    how = [args.strategy, str(args.random_first), str(args.round_size)]
+    how = [args.strategy, str(args.random_first), str(args.round_size), args.fault, str(args.fault_at)]
     start = time.perf_counter()
     done = subprocess.run(
         [sys.executable, "-c", CHILD, str(ROOT / f"specs/{spec}.rfx"), str(size), str(seed), *how],
@@ -87,6 +88,10 @@ def main() -> int:
     ap.add_argument("--strategy", default="directed")
     ap.add_argument("--random-first", type=int, default=400)
     ap.add_argument("--round-size", type=int, default=100)
+    ap.add_argument(
+        "--fault", default="", help="the robot's fault to apply (one of its FAULTS), as --fault-at says"
+    )
+    ap.add_argument("--fault-at", type=int, default=0, help="with --fault: after this many transitions")
     ap.add_argument("--cache", type=Path, help="keep --ref's digests in this JSON file and reuse them")
     args = ap.parse_args()
     cache: dict[str, dict[str, str]] = {}
@@ -110,9 +115,10 @@ def main() -> int:
         for spec in args.specs:
             for seed in args.seeds:
                 for size in args.sizes:
-                    key = (
-                        f"{commit} {spec} {size} {seed} {args.strategy} {args.random_first} {args.round_size}"
+                    how = (
+                        f"{args.strategy} {args.random_first} {args.round_size} {args.fault} {args.fault_at}"
                     )
+                    key = f"{commit} {spec} {size} {seed} {how}"
                     if commit and key in cache:
                         before, old_s = cache[key], float("nan")
                     else:
