@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from reflexc.errors import Position, ReflexcError, SimulatorError
+from reflexc.logs.jsonl import Quantizer
 from reflexc.robots.interface import ENDINGS, Movement, Policy, check_readings
 from reflexc.spec.model import Spec
 
@@ -190,6 +191,7 @@ class CheckedRobot:
         self.spec = spec
         self.name = str(getattr(robot, "NAME", type(robot).__name__))
         self._sensors = spec.sensors_ir()
+        self._fast = Quantizer(self._sensors).fast
         self._actions = set(spec.action_names)
         self._last: Movement | None = None
 
@@ -224,7 +226,13 @@ class CheckedRobot:
             ) from None
 
     def readings(self, raw: Any, call: str) -> dict[str, float]:
-        """The spec's sensors of `raw`, checked; the error names the robot, the call and the sensor."""
+        """The spec's sensors of `raw`, checked; the error names the robot, the call and the sensor.
+
+        Readings of exactly the spec's sensors, each a finite number of the type its sensor
+        needs and within its domain (Quantizer.fast), are what check_readings passes as they
+        are: they are copied after that one pass, and the rest are checked in full."""
+        if self._fast(raw, True) is not None:
+            return dict(raw)
         return check_readings(self.name, self._sensors, raw, call)
 
     def new_problem(self, seed: int) -> Any:
