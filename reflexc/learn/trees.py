@@ -52,19 +52,31 @@ def _best_weighted(
     rows: Sequence[tuple[Row, int]], fallback: str | None, prior_tries: float = PRIOR_TRIES
 ) -> tuple[str | None, int]:
     """_best_action of rows given as (row, how many times it occurs)."""
-    tries: Counter[str] = Counter()
-    wins: Counter[str] = Counter()
+    tries: dict[str, int] = {}
+    wins: dict[str, int] = {}
     for r, n in rows:
-        tries[r.action] += n
+        tries[r.action] = tries.get(r.action, 0) + n
         if r.success:
-            wins[r.action] += n
+            wins[r.action] = wins.get(r.action, 0) + n
+    return _best_of(tries, wins, fallback, prior_tries)
+
+
+def _best_of(
+    tries: Mapping[str, int], wins: Mapping[str, int], fallback: str | None, prior_tries: float
+) -> tuple[str | None, int]:
+    """_best_weighted of the tries and the successful tries counted per action."""
     if not wins:
         return fallback, 0
     prior = sum(wins.values()) / sum(tries.values())
     best = min(
-        tries, key=lambda a: (-(wins[a] + prior_tries * prior) / (tries[a] + prior_tries), -wins[a], a)
+        tries,
+        key=lambda a: (
+            -(wins.get(a, 0) + prior_tries * prior) / (tries[a] + prior_tries),
+            -wins.get(a, 0),
+            a,
+        ),
     )
-    return best, wins[best]
+    return best, wins.get(best, 0)
 
 
 # tree_min_gain: the information (bits) a split must gain to be made; smaller gains are what
@@ -138,14 +150,20 @@ def learn_counted_tree(
         split on above it and not found above it with fewer than two values seen `min_samples`
         times (a part of a subset has no more of them, so no split on such a feature is made
         below: the test is made once)."""
-        action, wins = _best_weighted([(r, n) for r, n, _ in subset], parent, prior_tries)
-        size = sum(n for _, n, _ in subset)
+        # One pass for the leaf's action and the labels: the tries and successes per action.
+        tries: dict[str, int] = {}
+        made: dict[str, int] = {}
+        labels: dict[str, int] = {}
+        for r, n, lab in subset:
+            tries[r.action] = tries.get(r.action, 0) + n
+            if r.success:
+                made[r.action] = made.get(r.action, 0) + n
+            labels[lab] = labels.get(lab, 0) + n
+        action, wins = _best_of(tries, made, parent, prior_tries)
+        size = sum(tries.values())
         leaf = Leaf(node_id, action, size, wins)
         if depth >= max_depth or size < 2 * min_samples:
             return leaf
-        labels: dict[str, int] = {}
-        for _, n, lab in subset:
-            labels[lab] = labels.get(lab, 0) + n
         base = entropy(labels)
         best: tuple[float, int, str] | None = None
         varied: list[tuple[int, str]] = []  # the live features that stay live below
