@@ -231,7 +231,9 @@ class _Loop:
         # The data kept, each transition quantized once as it is made and counted into the
         # tallies a round's compile reads; the check and the try counts read the records
         # (docs/guides/learning.md).
-        self.quantize = Quantizer(self.sensors).transition
+        quantizer = Quantizer(self.sensors)
+        self.quantize, self.quantize_readings = quantizer.transition, quantizer.readings
+        self.last: Record | None = None  # the record of the last transition kept
         self.raw: list[RawTransition] = []
         self.records = Tally(growing=True)  # self.raw quantized, counted
         self.basis = Tally()  # the records of the random movements (directed)
@@ -284,8 +286,15 @@ class _Loop:
         return k is not None and (k.complete or (self.directed and self.random_left == 0))
 
     def keep(self, t: RawTransition, at_random: bool) -> Record:
-        """Keep a transition: quantized once, here, and counted."""
-        record = self.quantize(t)
+        """Keep a transition: quantized once, here, and counted. A movement that starts from
+        the readings the last one ended at (the very readings: the robot's check hands them
+        on) starts from that record's state after."""
+        last = self.last
+        if last is not None and t.before is self.raw[-1].after:
+            record = Record(last.after, t.action, self.quantize_readings(t.after), t.episode, t.step, t.line)
+        else:
+            record = self.quantize(t)
+        self.last = record
         self.raw.append(t)
         self.records.add(record)
         self.at_random.append(at_random)
@@ -296,6 +305,7 @@ class _Loop:
 
     def discard(self) -> None:
         self.raw, self.records, self.basis, self.at_random = [], Tally(growing=True), Tally(), []
+        self.last = None
         self.operators = None
         self.tried = Counter()
         self.try_counts = None
@@ -498,29 +508,39 @@ def measure_contradictions(
     spec: Spec, knowledge: Knowledge, sim: CheckedRobot, seeds: Sequence[int]
 ) -> Calibration:
     """Drive `sim` by the knowledge alone (with the limit-cycle guard, as Controller.act) on the
-    problems of `seeds`, checking every low-level movement against its outcome table."""
+    problems of `seeds`, checking every low-level movement against its outcome table.
+
+    Each state is quantized once: the guard is given the state and its decision, and the state
+    after a movement is the next one's state before (CycleGuard.__call__ on the readings, and
+    the check on the movement, would quantize them again)."""
     budget = sim.step_budget
     table = knowledge.network.metadata.get("predictions", {})
     assert isinstance(table, dict)
     minimum = spec.settings.check_episode_min
-    guard = CycleGuard(Executor(knowledge.network))
+    executor = Executor(knowledge.network)
+    guard = CycleGuard(executor)
     check = OutcomeCheck(spec, table)
+    quantize = Quantizer(knowledge.network.sensors).readings
     checked = wrong = 0
     shares: list[float] = []
     for problem in seeds:
         readings = sim.reset(sim.new_problem(problem))
+        state = quantize(readings)
         guard.reset()
         here = bad = 0
         for step in range(budget):
-            action = guard(readings)
+            action: str | None = guard.issue(state, executor.decide_state(state).action)
             if action is None:
                 break
             result = sim.execute(action)
-            verdict = check(RawTransition(0, step, result.before, action, result.after))
+            before = state if result.before is readings else quantize(result.before)
+            after = quantize(result.after)
+            t = RawTransition(0, step, result.before, action, result.after)
+            verdict = check(t, Record(before, action, after, 0, step))
             if verdict is not None:
                 here += 1
                 bad += verdict
-            readings = result.after
+            readings, state = result.after, after
             if sim.solved:
                 break
         checked, wrong = checked + here, wrong + bad
