@@ -265,7 +265,7 @@ class Tally:
     `reflexc learn` keeps one up to date as it moves (`add`), and the stages' running
     aggregates on it (`fold`) take in only the records added since they last looked, so that
     re-learning every round does not count every record made so far again. Unlike the rest of
-    this module it is not frozen: it grows with the records, and only `add` changes it.
+    this module it is not frozen: it grows with the records, and only `add` changes what it counts.
     """
 
     __slots__ = ("moves", "records", "_log", "_folds")
