@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from reflexc.ir import EQ, Literal
 from reflexc.learn.generalize import generalize
-from reflexc.learn.trees import Row, learn_tree
+from reflexc.learn.trees import Row, decide_tree, learn_tree
 from reflexc.pipeline import compile_records
 from reflexc.plan.backward import backward_chain
 from reflexc.plan.executor import Executor
@@ -89,6 +89,29 @@ def test_tree_uses_previous_move_to_avoid_oscillation():
     features = [(0, "prev"), (1, "bump"), (2, "angle"), (3, "distance")]
     tree = learn_tree("angle=0", features, rows, max_depth=4, min_samples=5)
     assert tree.root.sensor == "prev"  # type: ignore[union-attr]
+
+
+def _stall_rows(forward_stays: bool) -> list[Row]:
+    # Driving forward makes the change where nothing is in the way (bump=0); where the drive is
+    # blocked (bump=-1) no try makes it, and backing up moves the robot without making it either.
+    rows = [Row((0, 0, "0", "+"), "MF", True)] * 20 + [Row((0, 0, "0", "+"), "MB", False)] * 20
+    rows += [Row((0, -1, "0", "+"), "MF", False, stayed=forward_stays)] * 20
+    rows += [Row((0, -1, "0", "+"), "MB", False)] * 20
+    return rows
+
+
+def test_a_leaf_with_no_success_moves_on_where_its_parents_action_goes_nowhere():
+    features = [(0, "prev"), (1, "bump"), (2, "angle"), (3, "distance")]
+    tree = learn_tree("distance=0", features, _stall_rows(forward_stays=True), max_depth=4, min_samples=5)
+    assert tree.root.sensor == "bump"  # type: ignore[union-attr]
+    assert decide_tree(tree, (0, 0, "0", "+"), features) == "MF"
+    assert decide_tree(tree, (0, -1, "0", "+"), features) == "MB"  # not MF, which stays stalled
+
+
+def test_a_leaf_with_no_success_keeps_its_parents_action_where_that_moves():
+    features = [(0, "prev"), (1, "bump"), (2, "angle"), (3, "distance")]
+    tree = learn_tree("distance=0", features, _stall_rows(forward_stays=False), max_depth=4, min_samples=5)
+    assert decide_tree(tree, (0, -1, "0", "+"), features) == "MF"
 
 
 def test_executor_solves_the_toy_robot_from_every_start():

@@ -21,11 +21,13 @@ from reflexc.spec.model import DEFAULTS
 
 @dataclass(frozen=True)
 class Row:
-    """One try: the quantized state before, the action, and whether it made the change."""
+    """One try: the quantized state before, the action, whether it made the change, and whether
+    it left every sensor that is not a history sensor as it was (a movement that could not be made)."""
 
     state: tuple[Value, ...]
     action: str
     success: bool
+    stayed: bool = False
 
 
 def entropy(counts: Mapping[Any, float]) -> float:
@@ -67,6 +69,24 @@ def _best_weighted(
     return best, wins[best]
 
 
+def _moving_instead(rows: Sequence[tuple[Row, int]], inherited: str | None) -> str | None:
+    """Where no try made the change, the action a leaf names instead of the one it inherits when
+    the data show the inherited one goes nowhere here: it left the state as it was in most of its
+    tries (driving on into a wall that stalls the robot). The action that most often moved the
+    robot at all is named then (ties: more tries, name), so that the layer gets somewhere from
+    which its change can be made; None: keep the inherited one."""
+    tries: Counter[str] = Counter()
+    stayed: Counter[str] = Counter()
+    for r, n in rows:
+        tries[r.action] += n
+        if r.stayed:
+            stayed[r.action] += n
+    if inherited is None or 2 * stayed[inherited] <= tries[inherited]:
+        return None
+    best = min(tries, key=lambda a: (stayed[a] / tries[a], -tries[a], a))
+    return best if stayed[best] / tries[best] < stayed[inherited] / tries[inherited] else None
+
+
 # tree_min_gain: the information (bits) a split must gain to be made; smaller gains are what
 # sampling noise alone produces on a few hundred rows.
 MIN_GAIN = DEFAULTS.tree_min_gain
@@ -89,7 +109,9 @@ def learn_tree(
     and failed tries count as much as successful ones. A value seen in fewer than
     `min_samples` rows gets no branch of its own (it takes the node's default); a split whose
     branches all name the parent's action is not kept. Each leaf names the action with the
-    best smoothed success rate among the tries that reach it.
+    best smoothed success rate among the tries that reach it; a leaf where none succeeded names
+    its parent's action, or, where that action left the state as it was in most of its tries
+    there, the action that most often moved the robot at all.
     """
     # Equal rows split and count alike, so the tree grows over the distinct rows, each with how
     # many times it occurs (in the order each first occurs, so every count, sum and tie is met
@@ -129,6 +151,8 @@ def learn_counted_tree(
         subset: Sequence[tuple[Row, int]], depth: int, node_id: str, used: frozenset[int], parent: str | None
     ) -> Node:
         action, wins = _best_weighted(subset, parent, prior_tries)
+        if wins == 0:
+            action = _moving_instead(subset, action) or action
         size = sum(n for _, n in subset)
         leaf = Leaf(node_id, action, size, wins)
         if depth >= max_depth or size < 2 * min_samples:

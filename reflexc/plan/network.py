@@ -46,12 +46,13 @@ def _layer_rows(spec: Spec, records: Sequence[Record], step: ChainStep) -> list[
     low = {a.name for a in spec.actions if a.level == LOW}
     # A try's row follows from its states and action alone: each distinct movement is judged once.
     moves = Counter((r.before, r.action, r.after) for r in records if r.action in low)
+    moving = [i for i, s in enumerate(spec.sensors) if not s.history]
     rows: dict[Row, int] = {}
     for (before, action, after), n in moves.items():
         if step.literal.holds(before[k]) or not step.condition.holds(names, before):
             continue
         success = step.literal.holds(after[k]) and event_explains(spec, Record(before, action, after)) is None
-        row = Row(before, action, success)
+        row = Row(before, action, success, all(before[i] == after[i] for i in moving))
         rows[row] = rows.get(row, 0) + n
     return list(rows.items())
 
