@@ -295,6 +295,8 @@ def _draw(
         )
     if network.escape is not None:  # no layer's stem: those all start "achieve"
         title = "the limit-cycle escape learned from the data (Controller.act)"
+        if network.metadata.get("cycle_escape"):
+            title = "the limit-cycle escape learned from the data, for a cycle noticed again (Controller.act)"
         jobs.append((tree_dot(network.escape, title), out / "trees" / "cycle_escape.svg"))
     written: list[Path] = []
     rendered = True

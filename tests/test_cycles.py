@@ -129,6 +129,42 @@ def test_a_cycle_of_period_eight_is_broken_as_soon_as_it_has_repeated() -> None:
     assert issued[24:26] == ["ESC", "ESC"]
 
 
+def test_a_cycle_noticed_again_at_once_gets_the_other_escape_in_turn() -> None:
+    guard = _CycleGuard(64, 3, "ESC", 1, again=lambda state: "AGAIN")
+    caught = [((1,), "A"), ((2,), "B")]  # the escape does not get the robot out: the same cycle
+    issued = [guard.issue(*caught[i % 2]) for i in range(25)]
+    assert guard.cycles == 4  # noticed after decisions 6, 12, 18 and 24
+    assert [issued[6], issued[12], issued[18], issued[24]] == ["ESC", "AGAIN", "ESC", "AGAIN"]
+    assert all(issued[i] == caught[i % 2][1] for i in range(25) if i not in (6, 12, 18, 24))
+
+
+def test_a_cycle_that_shares_no_pair_with_the_last_one_gets_the_named_escape() -> None:
+    guard = _CycleGuard(64, 3, "ESC", 1, again=lambda state: "AGAIN")
+    first = [((1,), "A"), ((2,), "B")]
+    other = [((3,), "A"), ((4,), "B")]
+    issued = [guard.issue(*first[i % 2]) for i in range(7)]
+    issued += [guard.issue(*other[i % 2]) for i in range(7)]
+    assert guard.cycles == 2 and issued[6] == issued[13] == "ESC"
+
+
+def test_a_named_escape_is_followed_by_the_learned_one_when_the_robot_stays_caught() -> None:
+    loop = [readings(1, 0.5), readings(0, 0.5)]
+    learned = network(escape="")
+    noticed = Executor(learned).quantize(loop[1])  # where the cycle of the loop is noticed
+    tree_says = module(learned)._escape(noticed)
+    named = next(a for a in learned.actions if a != tree_says)
+    net = network(escape=named)  # the spec's escape, and the escape tree learned beside it
+    mod = module(net)
+    assert mod.CYCLE_ESCAPE == named and mod.CYCLE_ESCAPE_AGAIN is mod._escape
+    guard, controller = CycleGuard(Executor(net)), mod.Controller()
+    issued = [guard(loop[i % 2]) for i in range(20)]
+    assert [controller.act(loop[i % 2]) for i in range(20)] == issued
+    assert guard.cycles == controller.cycles == 3  # noticed after decisions 6, 12 and 18
+    # The loop goes on as it was (the readings do not follow the escape): each cycle is the
+    # last one again, so the escapes take turns, the tree answering in the state noticed.
+    assert issued[6:8] == [named] * 2 and issued[12:14] == [tree_says] * 2 and issued[18:20] == [named] * 2
+
+
 def test_the_guard_finds_the_shortest_cycle_a_brute_force_search_finds() -> None:
     rng = random.Random(5)
     for _ in range(300):
@@ -172,6 +208,9 @@ def test_report_md_says_which_escape_the_controller_uses() -> None:
     )
     named = report_markdown(dataclasses.replace(knowledge, network=network))
     assert "the spec's `cycle_escape`: `TL`" in named and "learned from the data" not in named
+    both = dataclasses.replace(network, escape=knowledge.network.escape)
+    again = report_markdown(dataclasses.replace(knowledge, network=both))
+    assert "the spec's `cycle_escape`: `TL`" in again and "noticed again at once" in again
 
 
 def test_the_trace_shows_each_escape_move_act_issues() -> None:

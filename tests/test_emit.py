@@ -686,7 +686,7 @@ def test_hostile_names_cannot_change_the_code() -> None:
     assert top == {
         "__all__", "SENSORS", "ACTIONS", "METADATA", "GOAL", "LAYERS", "_SUBGOALS", "_OPERATORS", "FALLBACK",
         "PREDICTIONS", "RESTART_FRACTION", "MIN_CHECKS", "RELEARN_FRACTION", "EPISODE_WINDOW", "EPISODE_MIN_CHECKS",
-        "EPISODES_NEEDED", "CYCLE_PERIOD", "CYCLE_REPEATS", "CYCLE_ESCAPE", "CYCLE_ESCAPE_MOVES", "_KNOWN", "_DOMAIN_mode", "_FAST_mode", "_CHECKS",
+        "EPISODES_NEEDED", "CYCLE_PERIOD", "CYCLE_REPEATS", "CYCLE_ESCAPE", "CYCLE_ESCAPE_AGAIN", "CYCLE_ESCAPE_MOVES", "_KNOWN", "_DOMAIN_mode", "_FAST_mode", "_CHECKS",
         "ReadingError", "SensorNameError", "_check", "_float", "_outside", "_bad_readings", "_walk", "_path",
         "_contradicted", "_Relearning", "_CycleGuard", "_slow_quantize",
         "_quantize", "_LAYER_0_NODES", "_layer_0", "_choose", "decide", "_explain", "_NODES", "_finish", "explain",

@@ -469,7 +469,7 @@ def lower(network: Network) -> Program:
         checks=lowering.checks(sensors, predictions),
         cycle_escape=None if escape is None else str.__str__(escape),
         escape=None
-        if network.escape is None or escape is not None
+        if network.escape is None
         else lowering.tree(network.escape.pattern, network.escape.root, "the escape tree"),
         cycle_escape_moves=int(moves),  # type: ignore[call-overload]
         cycle_repeats=int(repeats),  # type: ignore[call-overload]

@@ -162,8 +162,8 @@ def _constants(program: Program) -> str:
         "__all__ = (",
         "    'SENSORS', 'ACTIONS', 'METADATA', 'GOAL', 'LAYERS', 'FALLBACK', 'PREDICTIONS', 'RESTART_FRACTION',",
         "    'MIN_CHECKS', 'RELEARN_FRACTION', 'EPISODE_WINDOW', 'EPISODE_MIN_CHECKS', 'EPISODES_NEEDED',",
-        "    'CYCLE_PERIOD', 'CYCLE_REPEATS', 'CYCLE_ESCAPE', 'CYCLE_ESCAPE_MOVES', 'ReadingError',",
-        "    'SensorNameError', 'decide', 'explain', 'Controller',",
+        "    'CYCLE_PERIOD', 'CYCLE_REPEATS', 'CYCLE_ESCAPE', 'CYCLE_ESCAPE_MOVES', 'CYCLE_ESCAPE_AGAIN',",
+        "    'ReadingError', 'SensorNameError', 'decide', 'explain', 'Controller',",
         ")",
         "",
         f"SENSORS = {_lit(tuple(s.name for s in program.sensors))}",
@@ -191,14 +191,12 @@ def _constants(program: Program) -> str:
         f"EPISODES_NEEDED = {_lit(program.episodes_needed)}",
         "# Controller.act: a limit cycle is the same (state, action) sequence of period at most",
         "# CYCLE_PERIOD repeated CYCLE_REPEATS times; CYCLE_ESCAPE (None: no escape) is then issued",
-        "# CYCLE_ESCAPE_MOVES times.",
+        "# CYCLE_ESCAPE_MOVES times. CYCLE_ESCAPE_AGAIN (None: CYCLE_ESCAPE) answers a cycle noticed",
+        "# again at once (it shares a state and action with the one the last escape was for); the",
+        "# two take turns while the robot stays caught.",
         f"CYCLE_PERIOD = {_lit(CYCLE_PERIOD)}",
         f"CYCLE_REPEATS = {_lit(program.cycle_repeats)}",
-        *(
-            [f"CYCLE_ESCAPE = {_lit(program.cycle_escape)}"]
-            if program.escape is None
-            else ["# CYCLE_ESCAPE is _escape, the escape tree learned from the data, defined below."]
-        ),
+        *_escape_constants(program),
         f"CYCLE_ESCAPE_MOVES = {_lit(program.cycle_escape_moves)}",
         "",
         "_KNOWN = frozenset(SENSORS)",
@@ -456,10 +454,25 @@ def _tree(program: Program, layer: LayerCode) -> str:
     return "\n".join(lines + _tree_lines(program, tree, label, 1, _position_leaf))
 
 
+def _escape_constants(program: Program) -> list[str]:
+    """CYCLE_ESCAPE and CYCLE_ESCAPE_AGAIN, or a comment for the one that is the escape tree."""
+    tree = "the escape tree learned from the data, defined below."
+    if program.cycle_escape is not None:
+        first = f"CYCLE_ESCAPE = {_lit(program.cycle_escape)}"
+        again = "CYCLE_ESCAPE_AGAIN = None" if program.escape is None else f"# CYCLE_ESCAPE_AGAIN is _escape, {tree}"
+        return [first, again]
+    if program.escape is None:
+        return ["CYCLE_ESCAPE = None", "CYCLE_ESCAPE_AGAIN = None"]
+    return [f"# CYCLE_ESCAPE is _escape, {tree}", "CYCLE_ESCAPE_AGAIN = None"]
+
+
 def _escape(program: Program, tree: TreeCode) -> str:
-    """Controller.act's escape tree as the function CYCLE_ESCAPE names (reflexc.learn.escape)."""
+    """Controller.act's escape tree as the function CYCLE_ESCAPE names (the spec names no
+    cycle_escape) or CYCLE_ESCAPE_AGAIN does (it names one; reflexc.learn.escape)."""
+    named = program.cycle_escape is not None
     lines = [
-        "# Controller.act's limit-cycle escape, learned from the data (the spec names no cycle_escape):",
+        "# Controller.act's limit-cycle escape, learned from the data"
+        + (" (for a cycle noticed again at once after the spec's cycle_escape):" if named else " (the spec names no cycle_escape):"),
         "# in each state, the action that most often moved the robot out of such a state without",
         "# changing a goal sensor (samples: movements there; successes: those that did).",
         "def _escape(state):",
@@ -468,7 +481,7 @@ def _escape(program: Program, tree: TreeCode) -> str:
         *_tree_lines(program, tree, "escape tree", 1, _action_leaf),
         "",
         "",
-        "CYCLE_ESCAPE = _escape",
+        "CYCLE_ESCAPE_AGAIN = _escape" if named else "CYCLE_ESCAPE = _escape",
     ]
     return "\n".join(lines)
 
@@ -795,7 +808,9 @@ class Controller:
         self._state = None  # the state of the last step
         self._decided = None  # the action step() decided in it
         self._held = None  # that state while step() may answer it at once, else None
-        self._guard = _CycleGuard(CYCLE_PERIOD, CYCLE_REPEATS, CYCLE_ESCAPE, CYCLE_ESCAPE_MOVES)  # act()
+        self._guard = _CycleGuard(
+            CYCLE_PERIOD, CYCLE_REPEATS, CYCLE_ESCAPE, CYCLE_ESCAPE_MOVES, CYCLE_ESCAPE_AGAIN
+        )  # act()
         self._record = None  # under act(), the step's trace record, sent once act() knows what it issues
 
     @property
@@ -823,7 +838,8 @@ class Controller:
     def act(self, readings, ended=False):
         """step(readings, ended), but out of limit cycles: once the same (state, action) sequence of
         period at most CYCLE_PERIOD has repeated CYCLE_REPEATS times, CYCLE_ESCAPE is issued for
-        the next CYCLE_ESCAPE_MOVES calls instead (and checked as the movement made)."""
+        the next CYCLE_ESCAPE_MOVES calls instead (and checked as the movement made); for a cycle
+        noticed again at once, CYCLE_ESCAPE_AGAIN, when there is one, in turn with it."""
         record = None
         if self.trace is None:
             action = self.step(readings, ended)

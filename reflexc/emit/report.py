@@ -84,6 +84,13 @@ def report_markdown(k: Knowledge, verification: Verification | None = None) -> s
     lines += ["", "## Limit-cycle escape (Controller.act)", ""]
     if named:
         lines.append(f"- the spec's `cycle_escape`: `{named}`")
+        if net.escape is not None:
+            lines.append(
+                f"- for a cycle noticed again at once (the escape did not get the robot out), in turn with it: "
+                f"a tree learned from the data, {tree_size(net.escape.root)} nodes over {net.escape.training_rows} "
+                "movements; in each state, the action that most often left such a state without changing a "
+                "goal sensor (`_escape` in controller.py)"
+            )
     elif net.escape is not None:
         lines.append(
             f"- learned from the data (the spec names none): a tree of {tree_size(net.escape.root)} nodes "

@@ -98,9 +98,12 @@ CYCLE_PERIOD = 64  # the longest period a limit cycle is looked for with (any pe
 class CycleGuard(_CycleGuard):
     """Each cycle's decision, out of limit cycles: once the same (state, action) sequence of
     period at most CYCLE_PERIOD has repeated `repeats` times, `escape` is issued for the next
-    `moves` cycles instead. The emitted Controller.act runs the same guard (docs/reference/semantics.md)."""
+    `moves` cycles instead; a cycle noticed again at once gets the escape tree's action in turn
+    with the spec's named escape. The emitted Controller.act runs the same guard
+    (docs/reference/semantics.md)."""
 
     escape: str | Callable[[State], str | None] | None  # the named action, or the escape tree's walk
+    again: Callable[[State], str | None] | None  # the escape tree's walk, when an action is named
     moves: int
     repeats: int
     cycles: int
@@ -111,17 +114,20 @@ class CycleGuard(_CycleGuard):
         named = meta.get("cycle_escape") or None
         moves = int(meta.get("cycle_escape_moves", DEFAULTS.cycle_escape_moves))  # type: ignore[call-overload]
         repeats = int(meta.get("cycle_repeats", DEFAULTS.cycle_repeats))  # type: ignore[call-overload]
-        escape: str | Callable[[State], str | None] | None = None if named is None else str(named)
         tree = executor.network.escape
-        if escape is None and tree is not None:
+        walk: Callable[[State], str | None] | None = None
+        if tree is not None:
             # The escape tree walked as the controller's _escape walks it, on the whole state.
             table, _ = tree_tables(tree.root, {name: i for i, name in enumerate(executor._names)})
 
-            def escape(state: State) -> str | None:
+            def walk(state: State) -> str | None:
                 action: str | None = _walk(table, state)[0]
                 return action
 
-        super().__init__(CYCLE_PERIOD, repeats, escape, moves)
+        if named is None:
+            super().__init__(CYCLE_PERIOD, repeats, walk, moves)
+        else:
+            super().__init__(CYCLE_PERIOD, repeats, str(named), moves, walk)
 
     def __call__(self, readings: Mapping[str, float]) -> str | None:
         state = self.executor.quantize(readings)

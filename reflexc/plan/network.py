@@ -147,7 +147,8 @@ def assemble_network(
 ) -> Network:
     """The network of `layers` with what the emitted controller needs besides: the fallback,
     the outcome table it checks movements against, the limit-cycle escape learned from the
-    data when the spec names none, and the metadata it carries."""
+    data (the escape when the spec names none, the escape for a cycle noticed again at once
+    when it names one), and the metadata it carries."""
     settings = spec.settings
     fallback = settings.fallback or None
     metadata: dict[str, object] = {
@@ -174,5 +175,5 @@ def assemble_network(
         layers=tuple(layers),
         fallback=fallback,
         metadata=metadata,
-        escape=None if settings.cycle_escape else learn_escape(spec, records),
+        escape=learn_escape(spec, records),
     )

@@ -266,7 +266,8 @@ class Settings:
     )
     cycle_escape: str = _setting(
         "",
-        "action Controller.act issues to break a limit cycle ('' = the escape tree learned from the data)",
+        "action Controller.act issues to break a limit cycle ('' = the escape tree learned from the data; "
+        "a named one takes turns with the tree when the same cycle comes back at once)",
         Limits(action=True),
     )
     cycle_escape_moves: int = _setting(
