@@ -21,11 +21,13 @@ from reflexc.spec.model import DEFAULTS
 
 @dataclass(frozen=True)
 class Row:
-    """One try: the quantized state before, the action, and whether it made the change."""
+    """One try: the quantized state before, the action, whether it made the change, and whether
+    it left every sensor that is not a history sensor as it was (a movement that could not be made)."""
 
     state: tuple[Value, ...]
     action: str
     success: bool
+    stayed: bool = False
 
 
 def entropy(counts: Mapping[Any, float]) -> float:
@@ -79,6 +81,20 @@ def _best_of(
     return best, wins.get(best, 0)
 
 
+def _moving_instead(tries: Mapping[str, int], stayed: Mapping[str, int], inherited: str | None) -> str | None:
+    """Where no try made the change, the action a leaf names instead of the one it inherits when
+    the data show the inherited one goes nowhere here: it left the state as it was in most of its
+    tries (driving on into a wall that stalls the robot). The action that most often moved the
+    robot at all is named then (ties: more tries, name), so that the layer gets somewhere from
+    which its change can be made; None: keep the inherited one. `tries` and `stayed` count the
+    tries per action, and those that left the state as it was."""
+    if inherited is None or 2 * stayed.get(inherited, 0) <= tries.get(inherited, 0):
+        return None
+    best = min(tries, key=lambda a: (stayed.get(a, 0) / tries[a], -tries[a], a))
+    still = stayed.get(best, 0) / tries[best]
+    return best if still < stayed[inherited] / tries[inherited] else None
+
+
 # tree_min_gain: the information (bits) a split must gain to be made; smaller gains are what
 # sampling noise alone produces on a few hundred rows.
 MIN_GAIN = DEFAULTS.tree_min_gain
@@ -101,7 +117,9 @@ def learn_tree(
     and failed tries count as much as successful ones. A value seen in fewer than
     `min_samples` rows gets no branch of its own (it takes the node's default); a split whose
     branches all name the parent's action is not kept. Each leaf names the action with the
-    best smoothed success rate among the tries that reach it.
+    best smoothed success rate among the tries that reach it; a leaf where none succeeded names
+    its parent's action, or, where that action left the state as it was in most of its tries
+    there, the action that most often moved the robot at all.
     """
     # Equal rows split and count alike, so the tree grows over the distinct rows, each with how
     # many times it occurs (in the order each first occurs, so every count, sum and tie is met
@@ -153,13 +171,18 @@ def learn_counted_tree(
         # One pass for the leaf's action and the labels: the tries and successes per action.
         tries: dict[str, int] = {}
         made: dict[str, int] = {}
+        stayed: dict[str, int] = {}
         labels: dict[str, int] = {}
         for r, n, lab in subset:
             tries[r.action] = tries.get(r.action, 0) + n
             if r.success:
                 made[r.action] = made.get(r.action, 0) + n
+            if r.stayed:
+                stayed[r.action] = stayed.get(r.action, 0) + n
             labels[lab] = labels.get(lab, 0) + n
         action, wins = _best_of(tries, made, parent, prior_tries)
+        if wins == 0:
+            action = _moving_instead(tries, stayed, action) or action
         size = sum(tries.values())
         leaf = Leaf(node_id, action, size, wins)
         if depth >= max_depth or size < 2 * min_samples:

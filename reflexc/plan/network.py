@@ -46,12 +46,14 @@ def _layer_rows(spec: Spec, records: Records, step: ChainStep) -> list[tuple[Row
     low = {a.name for a in spec.actions if a.level == LOW}
 
     # A try's row follows from its states and action alone: each distinct movement is judged once.
+    moving = [i for i, s in enumerate(spec.sensors) if not s.history]
+
     def count(rows: dict[Row, int], move: Move, n: int) -> None:
         before, action, after = move
         if action not in low or step.literal.holds(before[k]) or not step.condition.holds(names, before):
             return
         success = step.literal.holds(after[k]) and event_explains(spec, Record(before, action, after)) is None
-        row = Row(before, action, success)
+        row = Row(before, action, success, all(before[i] == after[i] for i in moving))
         rows[row] = rows.get(row, 0) + n
 
     rows: dict[Row, int] = tally_of(records).fold(
@@ -157,7 +159,8 @@ def assemble_network(
 ) -> Network:
     """The network of `layers` with what the emitted controller needs besides: the fallback,
     the outcome table it checks movements against, the limit-cycle escape learned from the
-    data when the spec names none, and the metadata it carries."""
+    data (the escape when the spec names none, the escape for a cycle noticed again at once
+    when it names one), and the metadata it carries."""
     settings = spec.settings
     fallback = settings.fallback or None
     records = tally_of(records)  # counted once for the table and the escape
@@ -185,5 +188,5 @@ def assemble_network(
         layers=tuple(layers),
         fallback=fallback,
         metadata=metadata,
-        escape=None if settings.cycle_escape else learn_escape(spec, records),
+        escape=learn_escape(spec, records),
     )
