@@ -182,7 +182,7 @@ def test_the_guard_finds_the_shortest_cycle_a_brute_force_search_finds() -> None
                 history = []
 
 
-def test_the_learned_escape_is_drawn_beside_the_layer_trees_and_a_named_one_is_not(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_the_learned_escape_is_drawn_beside_the_layer_trees_and_nothing_without_one(tmp_path) -> None:  # type: ignore[no-untyped-def]
     from reflexc.pipeline import write_diagrams
 
     knowledge = compile_records(toy_spec(), toy_records(3000, seed=1))
