@@ -459,7 +459,11 @@ def _escape_constants(program: Program) -> list[str]:
     tree = "the escape tree learned from the data, defined below."
     if program.cycle_escape is not None:
         first = f"CYCLE_ESCAPE = {_lit(program.cycle_escape)}"
-        again = "CYCLE_ESCAPE_AGAIN = None" if program.escape is None else f"# CYCLE_ESCAPE_AGAIN is _escape, {tree}"
+        again = (
+            "CYCLE_ESCAPE_AGAIN = None"
+            if program.escape is None
+            else f"# CYCLE_ESCAPE_AGAIN is _escape, {tree}"
+        )
         return [first, again]
     if program.escape is None:
         return ["CYCLE_ESCAPE = None", "CYCLE_ESCAPE_AGAIN = None"]
@@ -472,7 +476,11 @@ def _escape(program: Program, tree: TreeCode) -> str:
     named = program.cycle_escape is not None
     lines = [
         "# Controller.act's limit-cycle escape, learned from the data"
-        + (" (for a cycle noticed again at once after the spec's cycle_escape):" if named else " (the spec names no cycle_escape):"),
+        + (
+            " (for a cycle noticed again at once after the spec's cycle_escape):"
+            if named
+            else " (the spec names no cycle_escape):"
+        ),
         "# in each state, the action that most often moved the robot out of such a state without",
         "# changing a goal sensor (samples: movements there; successes: those that did).",
         "def _escape(state):",
