@@ -1127,6 +1127,12 @@ def fault_ceiling(p: Page) -> None:
     worst_seed = min(seeds, key=lambda s: min(g[n, s] for n in sizes))
     kept = [runs[f]["success_after"] for f in ("slow_motors", "big_obstacles")]
     scratch = [solved_share(r) for r in rows if r["fault"] in ("slow_motors", "big_obstacles")]
+    healthy = [g[n, worst_seed] for n in sizes]
+    healthy_runs = (
+        f"The healthy robot's own runs vary as much (seed {worst_seed}: {pcts(healthy)})."
+        if max(healthy) - min(healthy) >= 0.05
+        else f"The healthy robot's own runs vary less (seed {worst_seed}, the one with the lowest run: {pcts(healthy)})."
+    )
     p.bullets(
         [
             f"**With a dead front-left touch sensor the rover learns to {pspan(dead)}, at best {pspan(best)} a "
@@ -1135,8 +1141,7 @@ def fault_ceiling(p: Page) -> None:
             "obstacle it cannot feel: the movement stalls (`tactile = -1`), nothing is written on the map, "
             "plan-path sends it the same way again, and the problem runs out of commands.",
             f"**Re-learning from scratch is itself uneven**: {pspan(swap)} with swapped turns, a fault that only "
-            f"renames two actions. The healthy robot's own runs vary as much (seed {worst_seed}: "
-            f"{pcts([g[n, worst_seed] for n in sizes])}). The slower motors and the larger obstacles, learned from "
+            f"renames two actions. {healthy_runs} The slower motors and the larger obstacles, learned from "
             f"scratch ({pspan(scratch)}), do worse than the healthy knowledge kept ({pspan(kept)} right after the "
             "fault above): discarding data is right only when the knowledge no longer works, as the loop's check "
             "decides.",
