@@ -1109,8 +1109,10 @@ def fault_ceiling(p: Page) -> None:
     )
     p.command("fault_ceiling.json")
     seeds = sorted({r["seed"] for r in rows})
-    sizes = sorted({r["transitions"] for r in rows})
     g = grid(directed)
+    # The checkpoints: a run that restarted is scored at its first compile past one.
+    sizes = sorted({r["transitions"] for r in rows} & {n for n, _ in g})
+    shifted = [r for r in rows if r["transitions"] not in sizes]
     body = [["none (the directed sweep above)", *(pcts([g[n, s] for n in sizes]) for s in seeds)]]
     for fault in ("dead_touch", "swap_turns", "slow_motors", "big_obstacles"):
         body.append(
@@ -1121,6 +1123,13 @@ def fault_ceiling(p: Page) -> None:
         "l" + "l" * len(seeds),
         body,
     )
+    if shifted:
+        p.para(
+            "A run that restarted (its check discarded the data) is scored at its first compile past the "
+            "checkpoint: "
+            + ", ".join(f"`{r['fault']}` seed {r['seed']} at {r['transitions']}" for r in shifted)
+            + "."
+        )
     dead = [solved_share(r) for r in rows if r["fault"] == "dead_touch"]
     best = [max(solved_share(r) for r in fault_rows("dead_touch", s, p)) for s in seeds]
     swap = [solved_share(r) for r in rows if r["fault"] == "swap_turns"]
@@ -1128,6 +1137,7 @@ def fault_ceiling(p: Page) -> None:
     kept = [runs[f]["success_after"] for f in ("slow_motors", "big_obstacles")]
     scratch = [solved_share(r) for r in rows if r["fault"] in ("slow_motors", "big_obstacles")]
     healthy = [g[n, worst_seed] for n in sizes]
+    reached = sum(1 for b in best if b >= 0.95)
     healthy_runs = (
         f"The healthy robot's own runs vary as much (seed {worst_seed}: {pcts(healthy)})."
         if max(healthy) - min(healthy) >= 0.05
@@ -1136,10 +1146,10 @@ def fault_ceiling(p: Page) -> None:
     p.bullets(
         [
             f"**With a dead front-left touch sensor the rover learns to {pspan(dead)}, at best {pspan(best)} a "
-            "seed**, at every size: 95% after the fault is out of reach for re-learning from scratch, however early "
-            "the fault is noticed. The failures traced (seed 1, 2000 transitions) are the rover pushing into an "
-            "obstacle it cannot feel: the movement stalls (`tactile = -1`), nothing is written on the map, "
-            "plan-path sends it the same way again, and the problem runs out of commands.",
+            f"seed**: {reached} of {len(seeds)} seeds reach 95% at some size from scratch. The failures traced "
+            "on seed 3 at 2000 transitions are the drive to the target taking away the room to turn, the layer "
+            "that gets room to turn backing up, and the drive again (an obstacle the rover cannot feel in front "
+            "of it; the escape does not break it).",
             f"**Re-learning from scratch is itself uneven**: {pspan(swap)} with swapped turns, a fault that only "
             f"renames two actions. {healthy_runs} The slower motors and the larger obstacles, learned from "
             f"scratch ({pspan(scratch)}), do worse than the healthy knowledge kept ({pspan(kept)} right after the "
