@@ -44,6 +44,15 @@ def reflexc(checkout: Path, *args: str) -> float:
     return time.perf_counter() - start
 
 
+def checkout_of(ref: str, into: Path) -> Path:
+    """The files of commit `ref` (`git archive`), unpacked into a new folder `into`/old."""
+    old = into / "old"
+    old.mkdir()
+    archive = subprocess.run(["git", "archive", ref], cwd=ROOT, check=True, capture_output=True)
+    subprocess.run(["tar", "-x", "-C", str(old)], input=archive.stdout, check=True)
+    return old
+
+
 def cut(log: Path, size: int, out: Path) -> None:
     """The header and the first `size` transitions of `log`."""
     with log.open(encoding="utf-8") as src, out.open("w", encoding="utf-8") as dst:
@@ -90,12 +99,7 @@ def main() -> int:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
-        old = args.old
-        if old is None:
-            old = tmp / "old"
-            old.mkdir()
-            archive = subprocess.run(["git", "archive", args.ref], cwd=ROOT, check=True, capture_output=True)
-            subprocess.run(["tar", "-x", "-C", str(old)], input=archive.stdout, check=True)
+        old = args.old if args.old is not None else checkout_of(args.ref, tmp)
         logs = args.logs or tmp / "logs"
         logs.mkdir(parents=True, exist_ok=True)
         cases: list[tuple[str, Path]] = []

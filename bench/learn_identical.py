@@ -25,6 +25,10 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
+
+from compile_identical import checkout_of  # noqa: E402  (bench/compile_identical.py's other checkout)
+
 SPECS = ("rover", "courier", "gripper", "thermostat")
 DIGESTS = ("controller", "knowledge", "transitions", "rounds")
 
@@ -104,12 +108,7 @@ def main() -> int:
         if args.cache.exists():
             cache = json.loads(args.cache.read_text(encoding="utf-8"))
     with tempfile.TemporaryDirectory() as tmp_name:
-        old = args.old
-        if old is None:
-            old = Path(tmp_name) / "old"
-            old.mkdir()
-            archive = subprocess.run(["git", "archive", args.ref], cwd=ROOT, check=True, capture_output=True)
-            subprocess.run(["tar", "-x", "-C", str(old)], input=archive.stdout, check=True)
+        old = args.old if args.old is not None else checkout_of(args.ref, Path(tmp_name))
         differ = runs = 0
         print(f"{'learn':<24} {'old s':>7} {'new s':>7} {'ratio':>6}  digests")
         for spec in args.specs:
