@@ -575,6 +575,85 @@ def robots(p: Page) -> None:
         p.heading(3, f"{robot} ({seeds_text(seeds)})")
         p.table(["controller", "success / movements per solved", "chains", "verified"], "lrrr", table)
     p.command(name)
+    robot_targets(p, {robot: entry for robot, entry in doc["robots"].items() if "(" not in robot})
+
+
+# The cross-robot targets: a learned controller within TARGET_POINTS of the scripted reference,
+# from at most TARGET_COMPILE random transitions and within TARGET_LEARN of `reflexc learn`; with
+# more random data no seed losing more than TARGET_LOSS points.
+TARGET_POINTS, TARGET_LOSS, TARGET_COMPILE, TARGET_LEARN = 1, 2, 3000, 600
+
+
+def target_cell(shares: dict[int, float], limit: int, need: float) -> tuple[str, bool]:
+    """The share at the largest size within `limit` (as a designer would collect it), and whether
+    it reaches `need`; bold when it does not."""
+    sizes = [n for n in shares if n <= limit]
+    if not sizes:
+        return "-", False
+    n = max(sizes)
+    ok = shares[n] >= need - 1e-9
+    text = f"{pct(shares[n])} at {n}"
+    return (text if ok else f"**{text}**"), ok
+
+
+def robot_targets(p: Page, entries: dict[str, dict[str, Any]]) -> None:
+    """Each robot and seed against the targets, from the rows of the table above."""
+    p.heading(3, "The targets, per robot and seed")
+    p.para(
+        f"Each robot with the planner and generalizer its spec chooses, seed by seed: the scripted "
+        f"reference's share of the problems; the controller compiled from the largest random collection of at "
+        f"most {TARGET_COMPILE} transitions and that of `learn` at the largest size of at most "
+        f"{TARGET_LEARN} (target: the scripted share minus {TARGET_POINTS} point); the most the success fell from a smaller "
+        f"random collection to a larger one (target: at most {TARGET_LOSS} points); and the cycles "
+        "`reflexc verify` found, over every network of the row (target: none). A cell that misses "
+        "its target is in bold."
+    )
+    body = []
+    met = {"compile": 0, "learn": 0, "loss": 0, "cycles": 0}
+    for robot, entry in sorted(entries.items()):
+        for r in entry["rows"]:
+            share = {
+                kind: {int(n): c["solved"] / c["problems"] for n, c in r[kind].items()}
+                for kind in ("compile", "learn")
+            }
+            scripted = r["scripted"]["solved"] / r["scripted"]["problems"]
+            need = scripted - TARGET_POINTS / 100
+            cells: list[object] = [robot, r["seed"], pct(scripted)]
+
+            for kind, limit in (("compile", TARGET_COMPILE), ("learn", TARGET_LEARN)):
+                text, ok = target_cell(share[kind], limit, need)
+                cells.append(text)
+                met[kind] += ok
+            sizes = sorted(share["compile"])
+            drops = [
+                (share["compile"][a] - share["compile"][b], a, b)
+                for i, a in enumerate(sizes)
+                for b in sizes[i + 1 :]
+            ]
+            drop, a, b = max(drops, default=(0.0, 0, 0))
+            ok = drop <= TARGET_LOSS / 100 + 1e-9
+            text = f"{num(100 * drop)} points ({a} to {b})" if drop > 0 else "none"
+            cells.append(text if ok else f"**{text}**")
+            met["loss"] += ok
+            cycles = sum(c.get("model_cycles", 0) for kind in ("compile", "learn") for c in r[kind].values())
+            cells.append(str(cycles) if cycles == 0 else f"**{cycles}**")
+            met["cycles"] += cycles == 0
+            body.append(cells)
+    head = [
+        "robot",
+        "seed",
+        "scripted",
+        f"compiled, at most {TARGET_COMPILE}",
+        f"`learn`, at most {TARGET_LEARN}",
+        "largest loss with more data",
+        "verify's cycles",
+    ]
+    p.table(head, "lrrrrrr", body)
+    p.para(
+        f"Met on {met['compile']} of {len(body)} (robot, seed) pairs compiled from random transitions, "
+        f"{met['learn']} with `learn`, {met['loss']} for the loss with more data and {met['cycles']} "
+        "for verify's cycles."
+    )
 
 
 def random_sweep(p: Page) -> None:

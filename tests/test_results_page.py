@@ -6,6 +6,7 @@ import re
 import subprocess
 import sys
 from pathlib import Path
+from types import ModuleType
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
@@ -32,3 +33,37 @@ def test_every_data_file_is_linked_from_the_results_page_or_decisions() -> None:
         linked |= set(re.findall(r"\]\(data/([^)#\s]+)\)", text))
     unused = sorted(p.name for p in (DOCS / "data").iterdir() if p.name not in linked)
     assert not unused, f"data files no page links to: {', '.join(unused)}"
+
+
+def _results_module() -> ModuleType:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("results_page", DOCS / "results.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _cell(solved: int, cycles: int = 0) -> dict[str, int]:
+    return {"solved": solved, "problems": 200, "model_cycles": cycles, "movements": 30}
+
+
+def test_the_targets_table_marks_each_miss_and_counts_what_is_met() -> None:
+    results = _results_module()
+    row = {
+        "seed": 7,
+        "scripted": _cell(200),
+        # 3000 misses (97.5% against 99%), though 1000 would have met it; 10000 is 5.5 points below 1000.
+        "compile": {"1000": _cell(200), "3000": _cell(195), "10000": _cell(189)},
+        "learn": {"600": _cell(198), "1000": _cell(170, cycles=2)},
+    }
+    page = results.Page()
+    results.robot_targets(page, {"robot": {"rows": [row]}})
+    line = next(text for text in page.lines if text.startswith("| robot | 7 |"))
+    assert "**97.5% at 3000**" in line  # the largest collection within 3,000, not the best one
+    assert "| 99% at 600 |" in line  # 198 of 200 is exactly the scripted 100% minus a point
+    assert "**5.5 points (1000 to 10000)**" in line  # the largest fall, not the last step
+    assert line.endswith("| **2** |")  # the cycles of every network of the row
+    summary = " ".join(page.lines[page.lines.index(line) + 1 :])
+    assert "Met on 0 of 1 (robot, seed) pairs compiled" in summary and "1 with `learn`" in summary
