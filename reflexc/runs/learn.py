@@ -75,6 +75,11 @@ def useful_actions(spec: Spec) -> Callable[..., list[str]]:
     return choices
 
 
+def learned_contexts(layers: Sequence[Layer]) -> list[tuple[int, Pattern, Literal]]:
+    """What try counts depend on besides the tries: each learned layer's place, condition and subgoal."""
+    return [(layer.index, layer.condition, layer.subgoal) for layer in layers if layer.tree is not None]
+
+
 class TryCounts:
     """How often each low-level action was tried in each learned layer's context, per value of
     the layer's subgoal sensor before the try (the value the layer's tree splits on first).
@@ -93,8 +98,8 @@ class TryCounts:
             self.add(before, action, times)
 
     def contexts(self) -> list[tuple[int, Pattern, Literal]]:
-        """What the counts depend on besides the tries: each learned layer's place, condition and subgoal."""
-        return [(layer.index, layer.condition, layer.subgoal) for layer in self.layers]
+        """What the counts depend on besides the tries (learned_contexts of their layers)."""
+        return learned_contexts(self.layers)
 
     def add(self, before: State, action: str, times: int = 1) -> None:
         self.counted += times
@@ -334,8 +339,11 @@ class _Loop:
         layers' contexts stand as they were (each record kept since was added to them), else
         counted from `tried` again."""
         counts = self.try_counts
-        fresh = TryCounts(self.spec, network)
-        if counts is None or counts.counted != self.records.records or counts.contexts() != fresh.contexts():
+        if (
+            counts is None
+            or counts.counted != self.records.records
+            or counts.contexts() != learned_contexts(network.layers)
+        ):
             counts = self.try_counts = TryCounts(self.spec, network, self.tried)
         return counts
 
