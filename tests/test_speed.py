@@ -9,6 +9,7 @@ import random
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from reflexc.ir import quantize_readings
@@ -16,6 +17,7 @@ from reflexc.logs.jsonl import Quantizer, RawTransition, quantize_transition, tr
 from reflexc.pipeline import compile_records
 from reflexc.robots.collect import collect
 from reflexc.robots.executors import Serial, make_executor
+from reflexc.robots.rover.planner import Obstacle
 from reflexc.runs.evaluate import _BASELINES, EmittedPolicy, RandomPolicy, evaluate
 from reflexc.runs.learn import TryCounts
 from reflexc.spec import load_spec
@@ -443,3 +445,106 @@ def test_connected_says_whether_the_shortest_path_exists() -> None:
                 assert planner.connected(a, b, least) == want
                 answers[want] += 1
     assert answers[True] > 100 and answers[False] > 20
+
+
+# The sha256 of the reprs of the problems of seeds 0..199 (0..39 for the dense set, where about a
+# third of the drafts are refused), joined by newlines: measured before the solvability test
+# searched the graph lazily and the spacing tests asked the bounding circles first. A draft judged
+# otherwise, or any other change in generation, changes them.
+PROBLEMS_GOLDEN = {
+    "default": (200, {}, "815791adab6297265e832390e257709e27b9fa9a0ea06c1a235fbd9a6b4dcea7"),
+    "dense": (
+        40,
+        {"known_obstacles": 3, "unknown_obstacles": 3, "obstacle_scale": 1.6},
+        "c0dbbfe6872b0b2866af0140242b6c70ffabf17a3fa53c4d86159fd9087e34e9",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(PROBLEMS_GOLDEN))
+def test_the_rover_generates_the_problems_it_generated_before(name: str) -> None:
+    from reflexc.robots.rover.world import GenerationParams, generate_problem
+
+    seeds, params, want = PROBLEMS_GOLDEN[name]
+    text = "\n".join(repr(generate_problem(seed, GenerationParams(**params))) for seed in range(seeds))
+    assert hashlib.sha256(text.encode()).hexdigest() == want
+
+
+def _pocket(x: float, y: float) -> tuple[Obstacle, ...]:
+    """Four squares around (x, y), corner to corner 0.07 m apart: the rover cannot pass between them."""
+    h = 0.2
+    return tuple(
+        Obstacle.polygon([(cx - h, cy - h), (cx + h, cy - h), (cx + h, cy + h), (cx - h, cy + h)])
+        for cx, cy in ((x - 0.45, y), (x + 0.45, y), (x, y - 0.45), (x, y + 0.45))
+    )
+
+
+def test_the_lazy_search_answers_as_the_whole_graph() -> None:
+    from reflexc.robots.rover.planner import Planner, _visible_from
+    from reflexc.robots.rover.world import HALF_DIAGONAL, GenerationParams, generate_problem, rover_bounds
+
+    rng = random.Random(12)
+    maps = [generate_problem(seed).obstacles for seed in range(6)]
+    dense = GenerationParams(known_obstacles=3, unknown_obstacles=3, obstacle_scale=1.6)
+    maps += [generate_problem(seed, dense).obstacles for seed in range(6)]
+    maps += [(), (Obstacle.circle(1.5, 1.5, 0.3),), _pocket(1.0, 1.0), _pocket(2.0, 2.0) + _pocket(1.0, 1.0)]
+    answers = Counter()
+    for k, obstacles in enumerate(maps):
+        # The solvability test's settings, and on every other map PP's (more clearance, edge room).
+        settings = (
+            (obstacles, HALF_DIAGONAL, 0.05, rover_bounds(3.0), 0.15)
+            if k % 2 == 0
+            else (obstacles, HALF_DIAGONAL + 0.02, 0.05, rover_bounds(3.0, 0.07), 0.15, 0.025)
+        )
+        whole = Planner(*settings)
+        lazy = Planner(*settings)  # asked again and again: its vertices and pairs are kept
+        points = [(rng.uniform(0.3, 2.7), rng.uniform(0.3, 2.7)) for _ in range(30)]
+        points += [(1.0, 1.0), (2.0, 2.0), (1.5, 1.5 + 0.3 + HALF_DIAGONAL)]  # in pockets, at the clearance
+        # Nearer an obstacle than the clearance (the relaxed ends), on it and inside it.
+        for obs in obstacles[:4]:
+            q = obs.nearest_point((1.5, 1.5))
+            points += [q, obs.centre, (q[0] + 0.05, q[1]), (q[0], q[1] + HALF_DIAGONAL)]
+        routes = [rng.sample(points, rng.choice((2, 2, 3))) for _ in range(25)]
+        routes += [[rng.choice(points), (1.0, 1.0)] for _ in range(5)]  # into a pocket, on its maps
+        for route in routes:
+            least = rng.choice((None, 0.0, 0.5))
+            want = all(whole.connected(a, b, least) for a, b in zip(route, route[1:]))
+            assert lazy.reaches(route, least) == want
+            assert Planner(*settings).reaches(route, least) == want  # a first search
+            answers[want] += 1
+        # Every pair the searches tested is tested as the graph tested it, and every mask is the graph's.
+        graph = whole.graph
+        assert lazy.built_graph is None
+        if lazy._vertices is not None:  # not on a map where every leg is a straight one
+            assert lazy._vertices.tobytes() == graph.nodes.tobytes()
+            answers["vertices"] += 1
+        if lazy._sight is not None:
+            i, j = np.nonzero(lazy._sight >= 0)
+            assert [bool(lazy._sight[a, b]) for a, b in zip(i, j)] == [
+                graph.graph.has_edge(a, b) for a, b in zip(i.tolist(), j.tolist())
+            ]
+            answers["pairs"] += len(i)
+        for p, seen in lazy._seen.items():
+            assert seen.tobytes() == _visible_from(obstacles, graph.nodes, p, settings[1], True).tobytes()
+    assert answers[True] > 300 and answers[False] > 60
+    assert answers["vertices"] >= 14 and answers["pairs"] > 8000
+
+
+def test_the_spacing_tests_answer_as_the_exact_distances() -> None:
+    from reflexc.robots.rover.world import _gap, _random_obstacle, _too_near, _within
+
+    rng = random.Random(13)
+    shapes = [_random_obstacle(rng, rng.uniform(0.5, 2.5), rng.uniform(0.5, 2.5)) for _ in range(60)]
+    near = Counter()
+    for a in shapes:
+        for d in (0.05, 0.25):
+            # Points around the shape, from inside it to beyond its bounding circle by d and more.
+            for _ in range(20):
+                angle, reach = rng.uniform(0, 2 * math.pi), a.bound + rng.uniform(-0.1, 1.5) * d
+                p = (a.centre[0] + reach * math.cos(angle), a.centre[1] + reach * math.sin(angle))
+                assert _within(a, p, d) == (a.point_distance(p) <= d)
+                near[_within(a, p, d)] += 1
+        for b in rng.sample(shapes, 10):
+            assert _too_near(a, b, 0.05) == (_gap(a, b) < 0.05)
+            near["pair", _too_near(a, b, 0.05)] += 1
+    assert min(near.values()) > 50

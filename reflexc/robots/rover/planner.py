@@ -501,6 +501,35 @@ def _least(obstacles: Sequence[Obstacle], a: np.ndarray, b: np.ndarray) -> np.nd
     return segments_distances(obstacles, a, b).min(axis=1)
 
 
+def _candidates(
+    obstacles: Sequence[Obstacle], offset: float, bounds: tuple[float, float, float, float]
+) -> np.ndarray:
+    """The obstacles' vertices inflated by `offset` that lie inside the bounds: shape (K, 2)."""
+    cand = [v for obs in obstacles for v in inflated_vertices(obs, offset)]
+    x0, y0, x1, y1 = bounds
+    cand = [v for v in cand if x0 <= v[0] <= x1 and y0 <= v[1] <= y1]
+    return np.array(cand, dtype=float).reshape(-1, 2)
+
+
+def _free(obstacles: Sequence[Obstacle], gap: np.ndarray, clearance: float) -> np.ndarray:
+    """Which candidates (their least distances to the obstacles given) are graph vertices."""
+    return np.flatnonzero(gap > clearance + _EDGE_SLACK) if obstacles else np.arange(len(gap))
+
+
+def _in_sight(pair_gap: np.ndarray, clearance: float, edge_room: float) -> np.ndarray:
+    """Which segments between vertices (their least distances to the obstacles given) are graph edges."""
+    return np.asarray(pair_gap > clearance + edge_room + _EDGE_SLACK)
+
+
+def graph_vertices(
+    obstacles: Sequence[Obstacle], clearance: float, margin: float, bounds: tuple[float, float, float, float]
+) -> np.ndarray:
+    """build_graph's nodes without its edges: the same candidates, distances and test."""
+    obstacles = tuple(obstacles)
+    candidates = _candidates(obstacles, clearance + margin, bounds)
+    return candidates[_free(obstacles, _least(obstacles, candidates, candidates), clearance)]
+
+
 def build_graph(
     obstacles: Sequence[Obstacle],
     clearance: float,
@@ -522,10 +551,7 @@ def build_graph(
     if base is None or base.built_for != (obstacles[:n_old], settings):
         base, n_old = None, 0
     added = obstacles[n_old:]
-    cand = [v for obs in added for v in inflated_vertices(obs, clearance + margin)]
-    x0, y0, x1, y1 = bounds
-    cand = [v for v in cand if x0 <= v[0] <= x1 and y0 <= v[1] <= y1]
-    fresh = np.array(cand, dtype=float).reshape(-1, 2)
+    fresh = _candidates(added, clearance + margin, bounds)
     if base is not None:
         candidates = np.concatenate([base.candidates, fresh])
         old = len(base.candidates)
@@ -538,7 +564,7 @@ def build_graph(
     else:
         candidates, old = fresh, 0
         gap = _least(obstacles, fresh, fresh)
-    kept = np.flatnonzero(gap > clearance + _EDGE_SLACK) if obstacles else np.arange(len(candidates))
+    kept = _free(obstacles, gap, clearance)
     nodes = candidates[kept]
     g: nx.Graph = nx.Graph()
     g.add_nodes_from(range(len(nodes)))
@@ -559,7 +585,7 @@ def build_graph(
         else:
             pair = _least(obstacles, a, b)
         pair_gap[ii, jj] = pair
-        ok = pair > clearance + edge_room + _EDGE_SLACK
+        ok = _in_sight(pair, clearance, edge_room)
         lengths = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
         # tolist() gives the same ints and floats as int() and float() of each element.
         g.add_weighted_edges_from(zip(ii[ok].tolist(), jj[ok].tolist(), lengths[ok].tolist()))
@@ -574,14 +600,26 @@ def _visible_from(
         return np.zeros(0, dtype=bool)
     if not obstacles:
         return np.ones(len(nodes), dtype=bool)
-    # One more segment, from p to p, gives p's own distances (points_distances(p)) in the same call.
-    start = np.repeat(np.array([p], dtype=float), len(nodes) + relaxed, axis=0)
-    ends = np.concatenate([nodes, start[:1]]) if relaxed else nodes
-    d_all = segments_distances(obstacles, start, ends)
-    d_seg = d_all[: len(nodes)]
+    d_all = segments_distances(obstacles, *_sight_segments(p, nodes, relaxed))
+    return _sight_of(d_all, nodes, clearance, relaxed)
+
+
+def _sight_segments(p: Point, ends: np.ndarray, relaxed: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The segments _visible_from measures: from p to each end, then (relaxed) one from p to p,
+    which gives p's own distances (points_distances(p)) in the same call."""
+    start = np.repeat(np.array([p], dtype=float), len(ends) + relaxed, axis=0)
+    return start, np.concatenate([ends, start[:1]]) if relaxed else ends
+
+
+def _sight_of(
+    d_all: np.ndarray, ends: np.ndarray, clearance: float, relaxed: bool, some: Any = slice(None)
+) -> np.ndarray:
+    """_visible_from's mask from the distances of _sight_segments(p, ends, relaxed) (of the ends
+    `some` picks)."""
+    d_seg = d_all[: len(ends)][some]
     ok = d_seg > clearance + _EDGE_SLACK
     if relaxed:
-        d_start = d_all[len(nodes)]
+        d_start = d_all[len(ends)]
         ok |= (d_start <= clearance) & (d_seg >= d_start - _AWAY_TOL_GRAPH)
     return np.asarray(ok.all(axis=1))
 
@@ -616,6 +654,10 @@ class Planner:
     # The graph nodes seen from a point (relaxed), by point: one PP call asks for the rover's
     # and the target's up to three times, and the next PP call on this map for the target's again.
     _seen: dict[Point, np.ndarray] = field(default_factory=dict, repr=False)
+    # For `reaches`, before the graph is built: its vertices, and which pairs of them see each
+    # other (1 an edge, 0 none, -1 not yet tested), filled in as its searches test them.
+    _vertices: np.ndarray | None = field(default=None, repr=False, compare=False)
+    _sight: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     @property
     def graph(self) -> TangentGraph:
@@ -625,6 +667,15 @@ class Planner:
             )
             self.base = None
         return self._graph
+
+    @property
+    def nodes(self) -> np.ndarray:
+        """The graph's vertices; computed alone (graph_vertices) while the graph is not built."""
+        if self._graph is not None or self.base is not None:
+            return self.graph.nodes
+        if self._vertices is None:
+            self._vertices = graph_vertices(self.obstacles, self.clearance, self.margin, self.bounds)
+        return self._vertices
 
     @property
     def built_graph(self) -> TangentGraph | None:
@@ -676,8 +727,8 @@ class Planner:
             return True
         # A path start -> vertices -> target exists when a vertex the start reaches leads, along
         # graph edges, to one that sees the target: a breadth-first walk from the start's vertices.
-        from_start, to_target = self._ends(start, target, first_at_least)
         adjacency = self.graph.graph.adj
+        from_start, to_target = self._ends(start, target, first_at_least)
         frontier = np.flatnonzero(from_start).tolist()
         seen = set(frontier)
         sees_target = to_target.tolist()
@@ -693,12 +744,79 @@ class Planner:
             frontier = nearer
         return False
 
+    def reaches(self, points: Sequence[Point], first_at_least: float | None = None) -> bool:
+        """Whether connected(a, b, first_at_least) holds for every leg a -> b of `points`, without
+        building the whole graph: sight between two vertices is tested only where a search needs
+        it, and kept for the next leg.
+
+        Each pair is tested as build_graph tests it (the segment from the lower-numbered vertex,
+        the same distances and threshold) and each leg is walked as connected walks it, so the
+        answers are connected's; the distances are computed together where they can be (the
+        vertices and what the points see, then every leg's first pairs). Once the graph is
+        built, this is connected.
+        """
+        legs = list(zip(points, points[1:]))
+        if self._graph is not None or self.base is not None:
+            return all(self.connected(a, b, first_at_least) for a, b in legs)
+        legs = [(a, b) for a, b in legs if not self.clear(a, b)]
+        if not legs:
+            return True
+        self.look_from(points)
+        ends = [self._ends(a, b, first_at_least) for a, b in legs]
+        ends = [(s, t) for s, t in ends if not (s & t).any()]
+        # A vertex the start reaches seeing one that sees the target is the commonest way round
+        # one obstacle: those pairs of every leg first, in one pass (the walks find them kept).
+        firsts = [np.meshgrid(np.flatnonzero(s), np.flatnonzero(t), indexing="ij") for s, t in ends]
+        sight = self._sees(
+            np.concatenate([i.ravel() for i, _ in firsts] + [np.zeros(0, dtype=np.intp)]),
+            np.concatenate([j.ravel() for _, j in firsts] + [np.zeros(0, dtype=np.intp)]),
+        )
+        cuts = np.cumsum([0] + [i.size for i, _ in firsts])
+        return all(sight[lo:hi].any() or self._walk(s, t) for (s, t), lo, hi in zip(ends, cuts, cuts[1:]))
+
+    def _walk(self, from_start: np.ndarray, to_target: np.ndarray) -> bool:
+        """Whether a vertex of `from_start` leads along graph edges to one of `to_target`: connected's
+        walk, from both sides in turn (the graph is undirected), a layer at a time.
+
+        The side with the smaller frontier takes the next layer, the vertices its frontier sees
+        that it has not reached. The sides meeting is a path; a side with no new vertex holds
+        every vertex joined to it, and none of the other side's, so there is none.
+        """
+        reached = [from_start.copy(), to_target.copy()]
+        if (from_start & to_target).any():
+            return True
+        frontier = [np.flatnonzero(from_start), np.flatnonzero(to_target)]
+        while len(frontier[0]) and len(frontier[1]):
+            side = 0 if len(frontier[0]) <= len(frontier[1]) else 1
+            mine, here = reached[side], frontier[side]
+            unseen = np.flatnonzero(~mine)
+            sees = self._sees(np.repeat(here, len(unseen)), np.tile(unseen, len(here)))
+            frontier[side] = unseen[sees.reshape(len(here), len(unseen)).any(axis=0)]
+            if reached[1 - side][frontier[side]].any():
+                return True
+            mine[frontier[side]] = True
+        return False
+
+    def _sees(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """Whether vertices i[k] and j[k] (two of them) are joined by a graph edge; each pair tested once."""
+        nodes = self.nodes
+        if self._sight is None:
+            self._sight = np.full((len(nodes), len(nodes)), -1, dtype=np.int8)
+        known = self._sight[i, j]
+        new = np.flatnonzero(known < 0)
+        if len(new):
+            lo, hi = np.minimum(i[new], j[new]), np.maximum(i[new], j[new])
+            sight = _in_sight(_least(self.obstacles, nodes[lo], nodes[hi]), self.clearance, self.edge_room)
+            self._sight[lo, hi] = self._sight[hi, lo] = sight
+            known[new] = sight
+        return known > 0
+
     def _ends(
         self, start: Point, target: Point, first_at_least: float | None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Masks of the graph vertices a path may leave start for (straight-line reachable,
         `first_at_least` from it) and may reach target from."""
-        nodes = self.graph.nodes
+        nodes = self.nodes
         from_start = self._visible(start)
         if len(nodes):
             least = self.arrival if first_at_least is None else first_at_least
@@ -854,9 +972,39 @@ class Planner:
         """_visible_from(p, relaxed) on this map's graph, read-only, computed once per point."""
         seen = self._seen.get(p)
         if seen is None:
-            seen = _visible_from(self.obstacles, self.graph.nodes, p, self.clearance, relaxed=True)
-            seen.flags.writeable = False
-            if len(self._seen) >= 32:
-                self._seen.clear()
-            self._seen[p] = seen
+            seen = _visible_from(self.obstacles, self.nodes, p, self.clearance, relaxed=True)
+            self._keep_seen(p, seen)
         return seen
+
+    def _keep_seen(self, p: Point, seen: np.ndarray) -> None:
+        seen.flags.writeable = False
+        if len(self._seen) >= 32:
+            self._seen.clear()
+        self._seen[p] = seen
+
+    def look_from(self, points: Sequence[Point]) -> None:
+        """Compute the graph's vertices and what each point sees of them (`_visible`) in one array
+        pass, while the graph is not built: the distances of the same segments, taken together.
+
+        The vertices are the candidates that keep their distance; each point's segments are
+        measured to every candidate and those to the vertices kept (every distance is the same
+        number in any call, elementwise). For a search that will ask about all of these points.
+        """
+        if self._graph is not None or self.base is not None or self._vertices is not None:
+            return
+        obstacles = self.obstacles
+        candidates = _candidates(obstacles, self.clearance + self.margin, self.bounds)
+        if not obstacles or not len(candidates):
+            return
+        k = len(candidates)
+        starts, ends = [candidates], [candidates]
+        for p in points:
+            a, b = _sight_segments(p, candidates, relaxed=True)
+            starts.append(a)
+            ends.append(b)
+        d = segments_distances(obstacles, np.concatenate(starts), np.concatenate(ends))
+        kept = _free(obstacles, d[:k].min(axis=1), self.clearance)  # _least of the candidates
+        self._vertices = candidates[kept]
+        for i, p in enumerate(points):
+            rows = d[k + i * (k + 1) : k + (i + 1) * (k + 1)]
+            self._keep_seen(p, _sight_of(rows, candidates, self.clearance, True, kept))

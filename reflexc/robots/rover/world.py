@@ -111,11 +111,33 @@ def _gap(a: Obstacle, b: Obstacle) -> float:
     return d
 
 
+# The spacing tests below ask a bounding circle first, and take its answer only when it clears
+# the threshold by this much: the shapes' computed distances differ from the distances the
+# circles bound by rounding alone (some 1e-15 m), so the answer is the exact test's.
+_SPACING_ROOM = 1e-9
+
+
+def _within(obs: Obstacle, p: Point, d: float) -> bool:
+    """obs.point_distance(p) <= d. The shape lies inside its bounding circle, so a point farther
+    than d beyond the circle is farther than d from the shape."""
+    if math.hypot(p[0] - obs.centre[0], p[1] - obs.centre[1]) - obs.bound > d + _SPACING_ROOM:
+        return False
+    return obs.point_distance(p) <= d
+
+
+def _too_near(a: Obstacle, b: Obstacle, d: float) -> bool:
+    """_gap(a, b) < d. Every distance _gap takes the least of is at least the gap between the
+    bounding circles, so circles farther than d apart answer no."""
+    if math.dist(a.centre, b.centre) - a.bound - b.bound > d + _SPACING_ROOM:
+        return False
+    return _gap(a, b) < d
+
+
 def solvable(problem: Problem, margin: float = 0.05, arrival: float = 0.15) -> bool:
     """True when a planner that sees every obstacle and the walls finds start -> ball -> goal."""
     planner = Planner(problem.obstacles, HALF_DIAGONAL, margin, rover_bounds(problem.field), arrival)
     start = (problem.start[0], problem.start[1])
-    return planner.connected(start, problem.ball) and planner.connected(problem.ball, problem.goal)
+    return planner.reaches((start, problem.ball, problem.goal))
 
 
 def generate_problem(seed: int, params: GenerationParams = GenerationParams()) -> Problem:
@@ -189,9 +211,9 @@ def _place(
         if obs.bound > min(cx, cy, f - cx, f - cy):
             continue  # stays inside the walls
         # Start, ball and goal keep room for the rover to turn there.
-        if any(obs.point_distance(p) <= HALF_DIAGONAL + params.plan_margin + 0.02 for p in keep_clear):
+        if any(_within(obs, p, HALF_DIAGONAL + params.plan_margin + 0.02) for p in keep_clear):
             continue
-        if any(_gap(obs, other) < 0.05 for other in placed):
+        if any(_too_near(obs, other, 0.05) for other in placed):
             continue
         return obs
     return None
