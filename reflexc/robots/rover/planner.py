@@ -798,7 +798,8 @@ class Planner:
         return False
 
     def _sees(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-        """Whether vertices i[k] and j[k] (two of them) are joined by a graph edge; each pair tested once."""
+        """Whether vertex i[k] and vertex j[k] (never the same) are joined by a graph edge; each
+        pair tested once."""
         nodes = self.nodes
         if self._sight is None:
             self._sight = np.full((len(nodes), len(nodes)), -1, dtype=np.int8)
