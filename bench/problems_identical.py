@@ -65,13 +65,9 @@ print(json.dumps({"digest": hashlib.sha256(text.encode()).hexdigest(), "drafts":
 
 def generated(checkout: Path, params: dict[str, Any], seeds: int) -> dict[str, Any]:
     """The digest, drafts judged, drafts refused and CPU ms per problem of one checkout, in a fresh process."""
-    done = subprocess.run(
-        [sys.executable, "-c", CHILD, json.dumps(params), str(seeds)],
-        env=dict(os.environ, PYTHONPATH=str(checkout)),
-        cwd=checkout,
-        capture_output=True,
-        text=True,
-    )
+    env = dict(os.environ, PYTHONPATH=str(checkout))
+    command = [sys.executable, "-c", CHILD, json.dumps(params), str(seeds)]
+    done = subprocess.run(command, env=env, cwd=checkout, capture_output=True, text=True)
     if done.returncode != 0:
         sys.exit(f"generating {params} in {checkout} failed:\n{done.stderr}")
     result: dict[str, Any] = json.loads(done.stdout.splitlines()[-1])
