@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import networkx as nx
 
-from reflexc.ir import Network, Record, State, Value
+from reflexc.ir import Network, Records, State, Value, tally_of
 from reflexc.learn.model import OutcomeModel, learn_model
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.spec.model import Spec
@@ -176,20 +176,22 @@ class Verification:
 
 def verify(
     network: Network,
-    records: Sequence[Record],
+    records: Records,
     spec: Spec | None = None,
     conflicts: Sequence[str] = (),
     model: OutcomeModel | None = None,
 ) -> Verification:
     """The network run over every state of `records` through the outcomes seen in them; with
-    the spec, also over the whole state space through the learned outcome model."""
+    the spec, also over the whole state space through the learned outcome model. The records
+    may be given as their Tally; they are counted into one otherwise, once."""
+    records = tally_of(records)
     executor = Executor(network)
     seen: dict[tuple[State, str], set[State]] = {}
     states: set[State] = set()
-    for r in records:
-        seen.setdefault((r.before, r.action), set()).add(r.after)
-        states.add(r.before)
-        states.add(r.after)
+    for before, action, after in records.moves:
+        seen.setdefault((before, action), set()).add(after)
+        states.add(before)
+        states.add(after)
     ordered = sorted(states, key=lambda s: tuple(map(str, s)))
     goal, active, chosen, dead = _decided(executor, ordered)
     graph: nx.DiGraph = nx.DiGraph()
@@ -300,19 +302,40 @@ def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[S
     index = {s: i for i, s in enumerate(states)}
     to_goal = [sum(p for after, p in moves[s] if after in goal) for s in states]
     edges = [[(index[after], p) for after, p in moves[s] if after in index] for s in states]
-    # Each state's successors and their chances apart: the sums below take the same products in
-    # the same order as sum(p * chance[j] for j, p in out), without a generator per state.
-    targets = [[j for j, _ in out] for out in edges]
-    weights = [[p for _, p in out] for out in edges]
-    chance = [0.0] * len(states)
+    # A round is chance[i] = to_goal[i] + sum(p * chance[j] for j, p in edges[i]) for every
+    # state. It runs over columns: the states in order of how many successors they have, and
+    # per such group, the k-th successor of each and its chance, so a round is a few maps over
+    # long lists. Each state still takes the same products and adds them in the same order
+    # (the first product alone is what 0 + it is), so every chance is the plain round's bit for bit.
+    order = sorted(range(len(states)), key=lambda i: len(edges[i]))
+    place = [0] * len(states)  # each state's position in `order`
+    for k, i in enumerate(order):
+        place[i] = k
+    groups = []
+    for degree, group in itertools.groupby(order, key=lambda i: len(edges[i])):
+        members = list(group)
+        columns = [
+            ([place[edges[i][k][0]] for i in members], [edges[i][k][1] for i in members]) for k in range(degree)
+        ]
+        groups.append(([to_goal[i] for i in members], columns))
+    chance: list[float] = [0.0] * len(states)
     for _ in range(HORIZON):
         get = chance.__getitem__
-        new = [g + sum(map(operator.mul, ps, map(get, js))) for g, js, ps in zip(to_goal, targets, weights)]
-        delta = max((a - b for a, b in zip(new, chance)), default=0.0)
+        new: list[float] = []
+        for base, columns in groups:
+            if not columns:
+                new += base
+                continue
+            (js, ps), *rest = columns
+            total = list(map(operator.mul, ps, map(get, js)))
+            for js, ps in rest:
+                total = list(map(operator.add, total, map(operator.mul, ps, map(get, js))))
+            new += map(operator.add, base, total)
+        delta = max(map(operator.sub, new, chance), default=0.0)
         chance = new
         if delta < 1e-6:
             break
-    return dict(zip(states, chance))
+    return {s: chance[place[i]] for i, s in enumerate(states)}
 
 
 def _escaped(
@@ -353,10 +376,11 @@ def _escaped(
 
 
 def check_model(
-    network: Network, records: Sequence[Record], spec: Spec, model: OutcomeModel | None = None
+    network: Network, records: Records, spec: Spec, model: OutcomeModel | None = None
 ) -> ModelCheck | None:
     """The network over every quantized state through the learned outcome model (None: the
     space has more than MAX_STATES states)."""
+    records = tally_of(records)
     model = model if model is not None else learn_model(spec, records)
     domains = [sensor.domain for sensor in network.sensors]
     size = 1
@@ -373,7 +397,7 @@ def check_model(
     history = [i for i, sensor in enumerate(network.sensors) if sensor.history]
     by_action: dict[str, Counter[tuple[Value, ...]]] = {}
     by_before: dict[tuple[str, tuple[Value, ...]], Counter[tuple[Value, ...]]] = {}
-    for (before, action, end), n in Counter((r.before, r.action, r.after) for r in records).items():
+    for (before, action, end), n in records.moves.items():
         was, now = tuple(before[i] for i in history), tuple(end[i] for i in history)
         by_action.setdefault(action, Counter())[now] += n
         by_before.setdefault((action, was), Counter())[now] += n
@@ -402,20 +426,27 @@ def check_model(
             state = made[(action, was, after)] = tuple(out)
         return state
 
+    # Many states project to one model state (they differ in history sensors alone): each
+    # projected state's kept outcomes once. _kept looks at the chances alone, so keeping before
+    # the history is put back gives what keeping after does.
+    kept: dict[tuple[str, tuple[Value, ...]], tuple[tuple[tuple[Value, ...], float], ...]] = {}
+
+    def outcomes(state: State, action: str) -> tuple[tuple[State, float], ...]:
+        projected = model.project(state)
+        these = kept.get((action, projected))
+        if these is None:
+            these = kept[(action, projected)] = _kept(model.outcomes(action, projected))
+        was = tuple(state[i] for i in history)
+        return tuple((full(action, was, after), p) for after, p in these)
+
     goal, active, chosen, dead = _decided(Executor(network), itertools.product(*domains))
     graph: nx.DiGraph = nx.DiGraph()
     graph.add_nodes_from(active)
-    moves: dict[State, tuple[tuple[State, float], ...]] = {}
-    for state, action in chosen.items():
-        was = tuple(state[i] for i in history)
-        moves[state] = _kept(
-            [(full(action, was, after), p) for after, p in model.outcomes(action, model.project(state))]
-        )
-        for after, _ in moves[state]:
-            graph.add_edge(state, after)
+    moves = {state: outcomes(state, action) for state, action in chosen.items()}
+    graph.add_edges_from((state, after) for state, out in moves.items() for after, _ in out)
     chance = _chances(moves, goal)
     reach = goal | {s for s, c in chance.items() if c >= REACH_CHANCE}
-    visited = {r.before for r in records} | {r.after for r in records}
+    visited = {s for before, _, after in records.moves for s in (before, after)}
     entered: set[State] = set()
     for s in visited:
         if s in graph and s not in entered:
@@ -425,12 +456,6 @@ def check_model(
     traps = _traps(graph, entered, reach, network, active, chosen)
     guard = CycleGuard(Executor(network))
     if guard.escape is not None and guard.moves > 0:
-
-        def outcomes(state: State, action: str) -> tuple[tuple[State, float], ...]:
-            was = tuple(state[i] for i in history)
-            after = model.outcomes(action, model.project(state))
-            return _kept([(full(action, was, a), p) for a, p in after])
-
         traps = [
             dataclasses.replace(trap, escape=_escaped(trap, guard, chosen, chance, goal, outcomes))
             for trap in traps
