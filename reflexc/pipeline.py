@@ -31,7 +31,7 @@ from reflexc.emit.python import emit_python
 from reflexc.emit.report import report_markdown
 from reflexc.errors import ReflexcError
 from reflexc.files import updating_folder, write_bytes_atomic, write_text_atomic
-from reflexc.ir import Network, Record, Records, tally_of
+from reflexc.ir import Network, Records, tally_of
 from reflexc.learn.generalize import Generalization, generalize
 from reflexc.learn.model import OutcomeModel
 from reflexc.logs.jsonl import Quantizer, RawTransition, ReadStats, load_records
@@ -142,18 +142,19 @@ def compile_logs(
     clock.lap("read", len(records), "transitions")
     if not records:
         raise ReflexcError(f"{', '.join(map(str, logs))}: no transitions to learn from")
-    compiled = run_compile(spec, records, clock=clock)
+    tally = tally_of(records)  # counted once for the compile and the verification
+    compiled = run_compile(spec, tally, clock=clock)
     # Verified here, once, not in run_compile: the learning loop compiles every round and
     # verifies only its final knowledge (verify_raw).
     # The policy planner's outcome model was learned from these very records: not learned twice.
     policy = compiled.knowledge.policy
-    checked = verify_knowledge(spec, compiled.knowledge, records, None if policy is None else policy.model)
+    checked = verify_knowledge(spec, compiled.knowledge, tally, None if policy is None else policy.model)
     clock.lap("verify", checked.states, "states")
     return Compiled(compiled.knowledge, tuple(clock.stages), read, checked)
 
 
 def verify_knowledge(
-    spec: Spec, knowledge: Knowledge, records: Sequence[Record], model: OutcomeModel | None = None
+    spec: Spec, knowledge: Knowledge, records: Records, model: OutcomeModel | None = None
 ) -> Verification:
     """verify() of the knowledge's network, over the whole state space too, with the chain's
     conflicts when the chain's layers are the network's; `model`: the outcome model of these

@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from operator import itemgetter
 from typing import Union
 
 from reflexc.ir import ANY, EQ, UNCHANGED, Pattern, Records, State, Value, tally_of
@@ -143,6 +144,10 @@ class OutcomeModel:
     _cache: dict[tuple[str, ModelState], tuple[tuple[ModelState, float], ...]] = field(
         init=False, repr=False, compare=False
     )
+    # Per model state, the invariants' state and the text it is ranked by: the same outcomes
+    # come up in prediction after prediction.
+    _held: dict[ModelState, ModelState] = field(init=False, repr=False, compare=False)
+    _texts: dict[ModelState, tuple[str, ...]] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         names = tuple(self.spec.sensors[p].name for p in self.positions)
@@ -171,6 +176,8 @@ class OutcomeModel:
         object.__setattr__(self, "_achieves", achieves)
         object.__setattr__(self, "_invariant_rules", invariants)
         object.__setattr__(self, "_cache", {})
+        object.__setattr__(self, "_held", {})
+        object.__setattr__(self, "_texts", {})
 
     def project(self, full: Sequence[Value]) -> ModelState:
         return tuple(full[p] for p in self.positions)
@@ -205,8 +212,20 @@ class OutcomeModel:
         for after, c in seen.items():
             after = self._designed(action, state, after)
             merged[after] = merged.get(after, 0.0) + c / (n + TREE_WEIGHT)
-        ranked = sorted(merged.items(), key=lambda kv: (-kv[1], tuple(map(str, kv[0]))))
-        return tuple(ranked)
+        return tuple(self._ranked(merged))
+
+    def _ranked(self, chances: Mapping[ModelState, float]) -> list[tuple[ModelState, float]]:
+        """The outcomes and their chances, the likeliest first, equal chances in the order of
+        their values' text."""
+        texts = self._texts
+
+        def key(kv: tuple[ModelState, float]) -> tuple[float, tuple[str, ...]]:
+            text = texts.get(kv[0])
+            if text is None:
+                text = texts[kv[0]] = tuple(map(str, kv[0]))
+            return -kv[1], text
+
+        return sorted(chances.items(), key=key)
 
     def _designed(self, action: str, state: ModelState, after: ModelState) -> ModelState:
         """A seen outcome as the designer's knowledge has it: forced values set, changes it
@@ -233,20 +252,20 @@ class OutcomeModel:
         joint: list[tuple[tuple[Value, ...], float]] = [((), 1.0)]
         for _, choices in spread:
             joint = [
-                (prefix + (v,), p * q) for prefix, p in joint for v, q in choices if p * q >= MIN_OUTCOME
+                (prefix + (v,), pq) for prefix, p in joint for v, q in choices if (pq := p * q) >= MIN_OUTCOME
             ]
-            joint.sort(key=lambda kv: -kv[1])
+            joint.sort(key=itemgetter(1), reverse=True)  # stable: equal chances keep their order
             del joint[MAX_OUTCOMES:]
+        where = [i for i, _ in spread]
         merged: dict[ModelState, float] = {}
         for values, p in joint:
             out = base[:]
-            for (i, _), v in zip(spread, values):
+            for i, v in zip(where, values):
                 out[i] = v
             after = self._invariants(tuple(out))
             merged[after] = merged.get(after, 0.0) + p
         total = sum(merged.values())
-        ranked = sorted(merged.items(), key=lambda kv: (-kv[1], tuple(map(str, kv[0]))))
-        return tuple((after, p / total) for after, p in ranked)
+        return tuple((after, p / total) for after, p in self._ranked(merged))
 
     def _sensor_outcome(self, action: str, state: ModelState, i: int) -> list[tuple[Value, float]]:
         before = state[i]
@@ -255,11 +274,14 @@ class OutcomeModel:
         if forced is not None:
             return [(forced, 1.0)]
         counts: dict[Value, float] = {before: STAY_PRIOR}
-        if (action, i) in self.trees:
-            for label, c in _counts(self.trees[(action, i)], state, i):
+        tree = self.trees.get((action, i))
+        if tree is not None:
+            for label, c in _counts(tree, state, i):
                 after = before if label == UNCHANGED else label
                 if self._allowed(action, state, name, before, after):
                     counts[after] = counts.get(after, 0.0) + c
+        if len(counts) == 1:  # nothing but staying: its count over itself
+            return [(before, 1.0)]
         total = sum(counts.values())
         chances = {v: c / total for v, c in counts.items()}
         return sorted(chances.items(), key=lambda kv: (-kv[1], str(kv[0])))
@@ -297,12 +319,15 @@ class OutcomeModel:
     def _invariants(self, state: ModelState) -> ModelState:
         if not self._invariant_rules:
             return state
-        out = list(state)
-        for given in self._invariant_rules:
-            assert given.effect is not None
-            if self.holds(given.condition, tuple(out)):
-                out[self._index[given.effect.sensor]] = given.effect.values[0]
-        return tuple(out)
+        held = self._held.get(state)
+        if held is None:
+            out = list(state)
+            for given in self._invariant_rules:
+                assert given.effect is not None
+                if self.holds(given.condition, tuple(out)):
+                    out[self._index[given.effect.sensor]] = given.effect.values[0]
+            held = self._held[state] = tuple(out)
+        return held
 
 
 def learn_model(spec: Spec, records: Records, history: bool = False) -> OutcomeModel:

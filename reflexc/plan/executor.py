@@ -49,12 +49,15 @@ class Executor:
     def _holds(self, literals: Sequence[Literal], state: State) -> bool:
         return all(lit.holds(state[self._index[lit.sensor]]) for lit in literals)
 
-    def _walk(self, tree: Tree, state: State) -> tuple[str | None, list[str]]:
-        """The action at the leaf `state` reaches, and the tests that led there (explain()'s path)."""
+    def _tables_of(self, tree: Tree) -> tuple[tuple[WalkRow, ...], tuple[NodeRow, ...]]:
         tables: tuple[tuple[WalkRow, ...], tuple[NodeRow, ...]] | None = self._tables.get(id(tree))
         if tables is None:  # a tree of another network
             tables = tree_tables(tree.root, self._index)
-        walk, nodes = tables
+        return tables
+
+    def _walk(self, tree: Tree, state: State) -> tuple[str | None, list[str]]:
+        """The action at the leaf `state` reaches, and the tests that led there (explain()'s path)."""
+        walk, nodes = self._tables_of(tree)
         action, leaf = _walk(walk, state)
         return action, _path(nodes, leaf, self._names, state)
 
@@ -65,6 +68,29 @@ class Executor:
             return None, []
         return self._walk(layer.tree, state)
 
+    def _matches(self, layer: Layer, state: State) -> bool:
+        """Whether the layer's condition holds in `state` and its subgoal does not."""
+        return self._holds(layer.condition.literals, state) and not layer.subgoal.holds(
+            state[self._index[layer.subgoal.sensor]]
+        )
+
+    def choose(self, state: State) -> tuple[bool, str | None, str | None]:
+        """decide_state()'s goal_reached, layer and action alone, without the tests that led
+        there or the layers suppressed (for a check that runs the network over every state)."""
+        net = self.network
+        if self._holds(net.goal.literals, state):
+            return True, None, None
+        for layer in net.layers:
+            if not self._matches(layer, state):
+                continue
+            if layer.action is not None:
+                return False, layer.name, layer.action
+            if layer.tree is not None:
+                action = _walk(self._tables_of(layer.tree)[0], state)[0]
+                if action is not None:  # "no action needed" leaf: the layer steps aside
+                    return False, layer.name, action
+        return False, None, net.fallback
+
     def decide_state(self, state: State) -> Decision:
         net = self.network
         if self._holds(net.goal.literals, state):
@@ -72,9 +98,7 @@ class Executor:
         active: tuple[Layer, str, list[str]] | None = None
         suppressed: list[str] = []
         for layer in net.layers:
-            if not self._holds(layer.condition.literals, state):
-                continue
-            if layer.subgoal.holds(state[self._index[layer.subgoal.sensor]]):
+            if not self._matches(layer, state):
                 continue
             if active is not None:
                 suppressed.append(layer.name)

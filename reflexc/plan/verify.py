@@ -188,10 +188,10 @@ def verify(
     executor = Executor(network)
     seen: dict[tuple[State, str], set[State]] = {}
     states: set[State] = set()
-    for before, action, after in records.moves:
-        seen.setdefault((before, action), set()).add(after)
-        states.add(before)
-        states.add(after)
+    for start, action, end in records.moves:
+        seen.setdefault((start, action), set()).add(end)
+        states.add(start)
+        states.add(end)
     ordered = sorted(states, key=lambda s: tuple(map(str, s)))
     goal, active, chosen, dead = _decided(executor, ordered)
     graph: nx.DiGraph = nx.DiGraph()
@@ -236,15 +236,15 @@ def _decided(
     chosen: dict[State, str] = {}
     dead = 0
     for state in states:
-        decision = executor.decide_state(state)
-        if decision.goal_reached:
+        reached, layer, action = executor.choose(state)
+        if reached:
             goal.add(state)
             continue
-        active[state] = decision.layer or "(none)"
-        if decision.action is None:
+        active[state] = layer or "(none)"
+        if action is None:
             dead += 1
             continue
-        chosen[state] = decision.action
+        chosen[state] = action
     return goal, active, chosen, dead
 
 
@@ -315,7 +315,8 @@ def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[S
     for degree, group in itertools.groupby(order, key=lambda i: len(edges[i])):
         members = list(group)
         columns = [
-            ([place[edges[i][k][0]] for i in members], [edges[i][k][1] for i in members]) for k in range(degree)
+            ([place[edges[i][k][0]] for i in members], [edges[i][k][1] for i in members])
+            for k in range(degree)
         ]
         groups.append(([to_goal[i] for i in members], columns))
     chance: list[float] = [0.0] * len(states)
