@@ -339,6 +339,18 @@ def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[S
     return {s: chance[place[i]] for i, s in enumerate(states)}
 
 
+def _entered(moves: Mapping[State, Sequence[tuple[State, float]]], starts: Iterable[State]) -> set[State]:
+    """The states `starts` and every state their `moves` lead to, directly or not."""
+    entered: set[State] = set()
+    todo = list(starts)
+    while todo:
+        state = todo.pop()
+        if state not in entered:
+            entered.add(state)
+            todo.extend(after for after, _ in moves.get(state, ()))
+    return entered
+
+
 def _escaped(
     trap: Trap,
     guard: CycleGuard,
@@ -440,22 +452,23 @@ def check_model(
         was = tuple(state[i] for i in history)
         return tuple((full(action, was, after), p) for after, p in these)
 
-    goal, active, chosen, dead = _decided(Executor(network), itertools.product(*domains))
-    graph: nx.DiGraph = nx.DiGraph()
-    graph.add_nodes_from(active)
+    executor = Executor(network)
+    goal, active, chosen, dead = _decided(executor, itertools.product(*domains))
     moves = {state: outcomes(state, action) for state, action in chosen.items()}
-    graph.add_edges_from((state, after) for state, out in moves.items() for after, _ in out)
     chance = _chances(moves, goal)
     reach = goal | {s for s, c in chance.items() if c >= REACH_CHANCE}
+    # The states decided in and those the model leads to, and the ones among them the robot can
+    # get into from the states the data visited; only their movements make a graph for the
+    # cycles (most states are never entered).
+    nodes = set(active).union(after for out in moves.values() for after, _ in out)
     visited = {s for before, _, after in records.moves for s in (before, after)}
-    entered: set[State] = set()
-    for s in visited:
-        if s in graph and s not in entered:
-            entered |= {s} | nx.descendants(graph, s)
-    entered -= goal
-    non_goal = [s for s in graph.nodes if s not in goal]
+    entered = _entered(moves, [s for s in visited if s in nodes]) - goal
+    graph: nx.DiGraph = nx.DiGraph()
+    graph.add_nodes_from(entered)
+    graph.add_edges_from((s, after) for s in entered for after, _ in moves.get(s, ()))
+    non_goal = [s for s in nodes if s not in goal]
     traps = _traps(graph, entered, reach, network, active, chosen)
-    guard = CycleGuard(Executor(network))
+    guard = CycleGuard(executor)
     if guard.escape is not None and guard.moves > 0:
         traps = [
             dataclasses.replace(trap, escape=_escaped(trap, guard, chosen, chance, goal, outcomes))
