@@ -119,7 +119,7 @@ def _counts(node: _Node, state: ModelState, own: int) -> tuple[tuple[Value, int]
         child = node.branches.get(state[node.position])
         if child is None:
             return node.default.counts
-        if node.position != own and any(v not in seen for v, seen in zip(state, child.support)):
+        if node.position != own and not all(map(frozenset.__contains__, child.support, state)):
             return node.default.counts
         node = child
     return node.counts

@@ -328,9 +328,9 @@ def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[S
                 new += base
                 continue
             (js, ps), *rest = columns
-            total = list(map(operator.mul, ps, map(get, js)))
-            for js, ps in rest:
-                total = list(map(operator.add, total, map(operator.mul, ps, map(get, js))))
+            total: Iterable[float] = map(operator.mul, ps, map(get, js))
+            for js, ps in rest:  # chained, not run: each state's sum is made when `new` takes it
+                total = map(operator.add, total, map(operator.mul, ps, map(get, js)))
             new += map(operator.add, base, total)
         delta = max(map(operator.sub, new, chance), default=0.0)
         chance = new
