@@ -573,6 +573,8 @@ def robots(p: Page) -> None:
         ):
             table.append([label, cell([r[key] for r in rows]), "", ""])
         p.heading(3, f"{robot} ({seeds_text(seeds)})")
+        if entry.get("note"):
+            p.para(entry["note"])
         p.table(["controller", "success / movements per solved", "chains", "verified"], "lrrr", table)
     p.command(name)
     robot_targets(p, {robot: entry for robot, entry in doc["robots"].items() if "(" not in robot})
