@@ -18,8 +18,9 @@ ratios, not the times. Rows:
   this machine's cores;
 - compile: seconds and peak memory on the log repeated to the larger sizes, and the growth
   exponent between sizes;
-- reflexc learn: its time against its simulation time alone (the robot's execute()), and the
-  share of the compile, at two sizes;
+- reflexc learn: its time against its simulation time alone (the robot's new_problem(),
+  reset() and execute(): what collecting as many transitions costs), and against its
+  movements alone (execute()), with the share of the compile, at two sizes;
 - evaluate: problems in one process against the local pool, and against a second run whose
   baselines (random, scripted) are reused.
 """
@@ -281,48 +282,52 @@ def compile_rows(spec: Spec, raw: Sequence[RawTransition], sizes: Sequence[int])
 
 
 def learn_rows(spec: Spec, sizes: Sequence[int]) -> list[Row]:
-    """reflexc learn (directed) against its simulation time alone, and its compile share."""
+    """reflexc learn (directed) against its simulation time alone, and its compile share.
+
+    The simulation alone is what the robot's own calls took: new problems, resets and
+    movements (what collecting as many transitions costs, learning aside); a second row gives
+    the movements alone (execute())."""
     import reflexc.runs.learn as learn_module
     from reflexc.robots.rover.rover import RoverSim as Sim
 
     out = []
-    spent = {"execute": 0.0, "compile": 0.0}
-    execute, compile_ = Sim.execute, learn_module.compile_records
+    spent = {"execute": 0.0, "problems": 0.0, "compile": 0.0}
+    originals = {"execute": Sim.execute, "new_problem": Sim.new_problem, "reset": Sim.reset}
+    compile_ = learn_module.compile_records
 
-    def timed_execute(self: Any, action: str) -> Any:
-        t = time.perf_counter()
-        try:
-            return execute(self, action)
-        finally:
-            spent["execute"] += time.perf_counter() - t
+    def timed(call: Callable[..., Any], what: str) -> Callable[..., Any]:
+        def run(*args: Any, **kwargs: Any) -> Any:
+            t = time.perf_counter()
+            try:
+                return call(*args, **kwargs)
+            finally:
+                spent[what] += time.perf_counter() - t
 
-    def timed_compile(*args: Any, **kwargs: Any) -> Any:
-        t = time.perf_counter()
-        try:
-            return compile_(*args, **kwargs)
-        finally:
-            spent["compile"] += time.perf_counter() - t
+        return run
 
     for size in sizes:
-        spent.update(execute=0.0, compile=0.0)
-        Sim.execute, learn_module.compile_records = timed_execute, timed_compile  # type: ignore[method-assign]
+        spent.update(execute=0.0, problems=0.0, compile=0.0)
+        Sim.execute = timed(originals["execute"], "execute")  # type: ignore[method-assign]
+        Sim.new_problem = timed(originals["new_problem"], "problems")  # type: ignore[method-assign]
+        Sim.reset = timed(originals["reset"], "problems")  # type: ignore[method-assign]
+        learn_module.compile_records = timed(compile_, "compile")
         try:
             start = time.perf_counter()
             learn_module.learn(spec, size, 1, random_first=400, round_size=100, strategy="directed")
             total = time.perf_counter() - start
         finally:
-            Sim.execute, learn_module.compile_records = execute, compile_  # type: ignore[method-assign]
-        out.append(
-            _row(
-                f"reflexc learn {size} (compile share {spent['compile'] / total:.0%})",
-                total,
-                "s",
-                "its simulation alone",
-                spent["execute"],
-                1.3 if size >= 6000 else None,
+            Sim.execute, Sim.new_problem, Sim.reset = (  # type: ignore[method-assign]
+                originals["execute"],
+                originals["new_problem"],
+                originals["reset"],
             )
-            | {"compile_share": round(spent["compile"] / total, 3)}
-        )
+            learn_module.compile_records = compile_
+        what = f"reflexc learn {size} (compile share {spent['compile'] / total:.0%})"
+        simulation = spent["execute"] + spent["problems"]
+        extra = {"compile_share": round(spent["compile"] / total, 3)}
+        target = 1.3 if size >= 6000 else None
+        out.append(_row(what, total, "s", "its simulation alone", simulation, target) | extra)
+        out.append(_row(what, total, "s", "its movements alone (execute)", spent["execute"], None) | extra)
     return out
 
 

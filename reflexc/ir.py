@@ -268,7 +268,7 @@ class Tally:
     this module it is not frozen: it grows with the records, and only `add` changes what it counts.
     """
 
-    __slots__ = ("moves", "records", "_log", "_folds")
+    __slots__ = ("moves", "records", "_log", "_folds", "_kept")
 
     def __init__(self, records: Iterable[Record] = (), growing: bool = False) -> None:
         """`growing`: records will be added after the folds are taken, so each record's
@@ -279,6 +279,7 @@ class Tally:
         self._log: list[Move] | None = [] if growing else None
         # Per fold's key: (its owner, the records folded in, the aggregate).
         self._folds: dict[Hashable, tuple[object, int, Any]] = {}
+        self._kept: dict[Hashable, tuple[object, Any]] = {}  # per key: (its owner, the object)
         for record in records:
             self.add(record)
 
@@ -314,6 +315,19 @@ class Tally:
             step(aggregate, move, n)
         self._folds[key] = (owner, self.records, aggregate)
         return aggregate
+
+    def kept(self, owner: object, key: Hashable, make: Callable[[], _T]) -> _T:
+        """An object kept with the tally under `key` for `owner` (made by `make()` the first
+        time): what a stage remembers of what it computed from this tally's folds, which
+        only grow (a row added, a count raised) while the tally lives, so that the next round
+        can reuse what the records added since left as it was. `key` must name everything that
+        memory depends on besides the records and `owner`, as for `fold`."""
+        held = self._kept.get(key)
+        if held is not None and held[0] is owner:
+            return held[1]  # type: ignore[no-any-return]
+        made = make()
+        self._kept[key] = (owner, made)
+        return made
 
 
 # What a learning stage takes: the records, or their tally.

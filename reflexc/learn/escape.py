@@ -16,7 +16,7 @@ which action escapes, each leaf the action with the best smoothed escape rate th
 from __future__ import annotations
 
 from reflexc.ir import Move, Records, Tree, tally_of
-from reflexc.learn.trees import Row, learn_counted_tree
+from reflexc.learn.trees import Row, TreeMemo, learn_counted_tree
 from reflexc.spec.model import Spec
 
 ESCAPE_PATTERN = "escape from a limit cycle"
@@ -52,6 +52,7 @@ def escape_rows(spec: Spec, records: Records) -> list[tuple[Row, int]]:
 
 def learn_escape(spec: Spec, records: Records) -> Tree | None:
     """The escape tree over `records` (None: no movement escaped, or no records)."""
+    records = tally_of(records)
     rows = escape_rows(spec, records)
     if not any(row.success for row, _ in rows):
         return None
@@ -66,4 +67,5 @@ def learn_escape(spec: Spec, records: Records) -> Tree | None:
         None,
         settings.tree_min_gain,
         settings.tree_prior_tries,
+        records.kept(spec, ("escape rows",), TreeMemo),
     )

@@ -8,11 +8,13 @@ CART is binary and numeric-only; the small ID3 implementations on PyPI are unmai
 
 from __future__ import annotations
 
+import itertools
 import math
+import operator
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Union
+from typing import Any, Hashable, Union
 
 from reflexc.ir import Leaf, Node, Split, Tree, Value
 from reflexc.runtime.trees import _walk
@@ -136,6 +138,113 @@ def learn_tree(
     )
 
 
+class TreeMemo:
+    """What growing a tree counted at each of its nodes, for growing it again over more rows.
+
+    `reflexc learn` grows each tree again every round over rows that have only grown since (a
+    row added at the end, a count raised: the rows are a fold of its tally). A node's rows are
+    the rows its path of tests selects; the memo keeps, per path, the rows it saw with their
+    counts and what it counted over them (the tries and labels, and per feature the labels per
+    value), so the next tree adds in only what changed. A count adds up the same integers in
+    the same order of first occurrence either way, so every entropy, gain and tie is what
+    counting afresh gives, bit for bit. Where the rows at a path are not the ones it saw plus
+    new ones at the end, that path is counted afresh. A node none of whose rows changed, with
+    the same position, features and inherited action, is the last tree's node again, and so are
+    the nodes it grew. Only the last tree's paths are kept. Kept with the tally under the key
+    of the fold the rows come from (Tally.kept): one memo per source of rows, features and
+    settings."""
+
+    def __init__(self) -> None:
+        self.paths: dict[tuple[tuple[int, Value], ...], _Counted] = {}
+
+
+class _Counted:
+    """TreeMemo's counts at one path: the rows seen there, in order, with their counts; the
+    tries, successes and immobile tries per action and the labels; per feature tested, the
+    labels per value and the tries per value; and the node grown there last, with what it was
+    grown for (its position, live features and inherited action) and the paths it grew."""
+
+    __slots__ = ("rows", "seen", "tries", "made", "stayed", "labels", "features", "node")
+
+    def __init__(self) -> None:
+        self.rows: list[Row] = []
+        self.seen: list[int] = []
+        self.tries: dict[str, int] = {}
+        self.made: dict[str, int] = {}
+        self.stayed: dict[str, int] = {}
+        self.labels: dict[str, int] = {}
+        self.features: dict[int, tuple[dict[Value, dict[str, int]], dict[Value, int]]] = {}
+        self.node: tuple[Hashable, Node, tuple[tuple[tuple[int, Value], ...], ...]] | None = None
+
+    def add(self, items: Sequence[tuple[Row, int, str]]) -> None:
+        """Count these tries, (row, how many more times, its label), into every count kept here."""
+        tries, made, stayed, labels = self.tries, self.made, self.stayed, self.labels
+        for r, n, lab in items:
+            tries[r.action] = tries.get(r.action, 0) + n
+            if r.success:
+                made[r.action] = made.get(r.action, 0) + n
+            if r.stayed:
+                stayed[r.action] = stayed.get(r.action, 0) + n
+            labels[lab] = labels.get(lab, 0) + n
+        for index, (groups, totals) in self.features.items():
+            _count_values(groups, totals, index, items)
+
+    def feature(
+        self, index: int, subset: Sequence[tuple[Row, int, str]]
+    ) -> tuple[dict[Value, dict[str, int]], dict[Value, int]]:
+        """The labels and tries per value of feature `index` over `subset` (the rows seen here)."""
+        held = self.features.get(index)
+        if held is None:
+            held = self.features[index] = ({}, {})
+            _count_values(held[0], held[1], index, subset)
+        return held
+
+
+def _count_values(
+    groups: dict[Value, dict[str, int]],
+    totals: dict[Value, int],
+    index: int,
+    items: Sequence[tuple[Row, int, str]],
+) -> None:
+    """Count the tries `items` into the labels and tries per value of feature `index`."""
+    for r, n, lab in items:
+        value = r.state[index]
+        counts = groups.get(value)
+        if counts is None:
+            counts = groups[value] = {}
+            totals[value] = 0
+        counts[lab] = counts.get(lab, 0) + n
+        totals[value] += n
+
+
+def _counted(held: _Counted | None, subset: Sequence[tuple[Row, int, str]]) -> tuple[_Counted, bool]:
+    """The counts over `subset`, brought up to date from `held` (the last tree's at this path),
+    and whether any changed. The rows seen must be the first of `subset`, each with a count no
+    greater than now; otherwise the path is counted afresh."""
+    counts = [n for _, n, _ in subset]
+    if held is not None and len(held.rows) <= len(subset):
+        rows, seen = held.rows, held.seen
+        old = len(rows)
+        if all(map(operator.is_, rows, [item[0] for item in subset[:old]])) and all(
+            map(operator.le, seen, counts)
+        ):
+            changed = [
+                (subset[j][0], counts[j] - seen[j], subset[j][2])
+                for j in itertools.compress(range(old), map(operator.ne, seen, counts))
+            ]
+            changed.extend(subset[old:])
+            if changed:
+                rows.extend(r for r, _, _ in subset[old:])
+                held.seen = counts
+                held.add(changed)
+            return held, bool(changed)
+    fresh = _Counted()
+    fresh.rows = [r for r, _, _ in subset]
+    fresh.seen = counts
+    fresh.add(subset)
+    return fresh, True
+
+
 # Long on purpose: ID3 is one recursive `grow` over the rows with its leaf rule beside it; split
 # apart, the stopping tests and the leaves they make would no longer read together.
 def learn_counted_tree(
@@ -147,88 +256,112 @@ def learn_counted_tree(
     default_action: str | None = None,
     min_gain: float = MIN_GAIN,
     prior_tries: float = PRIOR_TRIES,
+    memo: TreeMemo | None = None,
 ) -> Tree:
     """learn_tree of the rows given as (distinct row, how many times it occurs), each row once,
-    in the order each first occurs."""
+    in the order each first occurs.
+
+    `memo`: what the last tree grown with it counted, for rows that have only grown since, with
+    the same features and settings (TreeMemo); the tree is the same as without it."""
     overall, _ = _best_weighted(distinct, default_action, prior_tries)
+    last = memo.paths if memo is not None else {}
+    kept: dict[tuple[tuple[int, Value], ...], _Counted] = {}  # this tree's counts, per path
 
     # Each row with its label (action, outcome), made once: the splits count labels over and
     # over. Every count is kept in a plain dict filled in the rows' order, as the entropies'
     # sums must meet the labels in the same order on every run.
     Labelled = tuple[Row, int, str]
+    Path = tuple[tuple[int, Value], ...]
+
+    def carry(path: Path) -> None:
+        """Keep the counts of the last tree's node at `path`, and of the nodes it grew."""
+        work = [path]
+        while work:
+            at = work.pop()
+            held = last[at]
+            kept[at] = held
+            assert held.node is not None
+            work.extend(held.node[2])
 
     def grow(
         subset: Sequence[Labelled],
         depth: int,
         node_id: str,
-        live: Sequence[tuple[int, str]],
+        live: tuple[tuple[int, str], ...],
         parent: str | None,
+        path: Path,
     ) -> Node:
-        """The node over `subset`; `live`: the features it may split on, which are those not
-        split on above it and not found above it with fewer than two values seen `min_samples`
-        times (a part of a subset has no more of them, so no split on such a feature is made
-        below: the test is made once)."""
-        # One pass for the leaf's action and the labels: the tries and successes per action.
-        tries: dict[str, int] = {}
-        made: dict[str, int] = {}
-        stayed: dict[str, int] = {}
-        labels: dict[str, int] = {}
-        for r, n, lab in subset:
-            tries[r.action] = tries.get(r.action, 0) + n
-            if r.success:
-                made[r.action] = made.get(r.action, 0) + n
-            if r.stayed:
-                stayed[r.action] = stayed.get(r.action, 0) + n
-            labels[lab] = labels.get(lab, 0) + n
-        action, wins = _best_of(tries, made, parent, prior_tries)
+        """The node over `subset`, the rows that `path`'s (feature, value) tests select; `live`:
+        the features it may split on, which are those not split on above it and not found above
+        it with fewer than two values seen `min_samples` times (a part of a subset has no more
+        of them, so no split on such a feature is made below: the test is made once)."""
+        held = last.get(path)
+        c, changed = _counted(held, subset)
+        kept[path] = c
+        grown_for = (node_id, live, parent)
+        if not changed and c.node is not None and c.node[0] == grown_for:
+            for below_path in c.node[2]:
+                carry(below_path)
+            return c.node[1]
+        node, paths = _grow(c, subset, depth, node_id, live, parent, path)
+        c.node = (grown_for, node, paths)
+        return node
+
+    def _grow(
+        c: _Counted,
+        subset: Sequence[Labelled],
+        depth: int,
+        node_id: str,
+        live: tuple[tuple[int, str], ...],
+        parent: str | None,
+        path: Path,
+    ) -> tuple[Node, tuple[Path, ...]]:
+        """grow's node, made from the counts `c` over `subset`, and the paths of the nodes it grew."""
+        action, wins = _best_of(c.tries, c.made, parent, prior_tries)
         if wins == 0:
-            action = _moving_instead(tries, stayed, action) or action
-        size = sum(tries.values())
+            action = _moving_instead(c.tries, c.stayed, action) or action
+        size = sum(c.tries.values())
         leaf = Leaf(node_id, action, size, wins)
         if depth >= max_depth or size < 2 * min_samples:
-            return leaf
-        base = entropy(labels)
-        best: tuple[float, int, str] | None = None
+            return leaf, ()
+        base = entropy(c.labels)
+        best: tuple[float, int, str, dict[Value, int]] | None = None
         varied: list[tuple[int, str]] = []  # the live features that stay live below
         for index, name in live:
-            groups: dict[Value, dict[str, int]] = {}
-            totals: dict[Value, int] = {}
-            for r, n, lab in subset:
-                value = r.state[index]
-                counts = groups.get(value)
-                if counts is None:
-                    counts = groups[value] = {}
-                    totals[value] = 0
-                counts[lab] = counts.get(lab, 0) + n
-                totals[value] += n
+            groups, totals = c.feature(index, subset)
             if sum(1 for t in totals.values() if t >= min_samples) < 2:
                 continue
             varied.append((index, name))
-            remainder = sum(totals[v] / size * entropy(c) for v, c in groups.items())
+            remainder = sum(totals[v] / size * entropy(counts) for v, counts in groups.items())
             gain = base - remainder
             if gain >= min_gain and (best is None or gain > best[0] + 1e-12):
-                best = (gain, index, name)
+                best = (gain, index, name, totals)
         if best is None:
-            return leaf
-        _, index, name = best
-        below = [f for f in varied if f[0] != index]
+            return leaf, ()
+        _, index, name, sizes = best
+        below = tuple(f for f in varied if f[0] != index)
         parts: dict[Value, list[Labelled]] = {}
         for item in subset:
             parts.setdefault(item[0].state[index], []).append(item)
         values = sorted(parts, key=lambda x: (isinstance(x, str), str(x)))
         branches: list[tuple[Value, Node]] = []
+        paths: list[Path] = []
         for i, value in enumerate(values, start=1):
-            part = parts[value]
-            if sum(n for _, n, _ in part) < min_samples:
+            if sizes[value] < min_samples:  # the tries of the part
                 continue
-            branches.append((value, grow(part, depth + 1, f"{node_id}.{i}", below, action)))
+            below_path = path + ((index, value),)
+            child = grow(parts[value], depth + 1, f"{node_id}.{i}", below, action, below_path)
+            branches.append((value, child))
+            paths.append(below_path)
         if all(isinstance(child, Leaf) and child.action == action for _, child in branches):
-            return leaf
+            return leaf, tuple(paths)
         default = Leaf(f"{node_id}.0", action, size, wins)
-        return Split(node_id, name, tuple(branches), default, size)
+        return Split(node_id, name, tuple(branches), default, size), tuple(paths)
 
     labelled = [(r, n, f"{r.action}:{int(r.success)}") for r, n in distinct]
-    root = grow(labelled, 0, "1", features, overall)
+    root = grow(labelled, 0, "1", tuple(features), overall, ())
+    if memo is not None:
+        memo.paths = kept
     table, _ = tree_tables(root, {name: i for i, name in features})
     correct = sum(n for r, n in distinct if r.success and _walk(table, r.state)[0] == r.action)
     positives = sum(n for r, n in distinct if r.success)

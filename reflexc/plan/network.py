@@ -10,7 +10,7 @@ from reflexc import __version__
 from reflexc.ir import Layer, Leaf, Move, Network, Operator, Record, Records, Tree, Value, tally_of
 from reflexc.learn.escape import learn_escape
 from reflexc.learn.generalize import Generalization, event_explains
-from reflexc.learn.trees import Row, learn_counted_tree
+from reflexc.learn.trees import Row, TreeMemo, learn_counted_tree
 from reflexc.plan.backward import Chain, ChainStep
 from reflexc.plan.policy import Policy
 from reflexc.spec.model import LOW, Spec
@@ -70,6 +70,7 @@ def _tree_for(spec: Spec, records: Records, step: ChainStep) -> tuple[Tree, str]
     a target behind, when the layer had just faced the target ahead)."""
     min_samples = spec.settings.tree_min_samples
     features = [(i, s.name) for i, s in enumerate(spec.sensors)]
+    records = tally_of(records)
     rows = _layer_rows(spec, records, step)
     tries = sum(n for _, n in rows)
     default = step.operator.actions[0] if step.operator.actions else None
@@ -88,6 +89,7 @@ def _tree_for(spec: Spec, records: Records, step: ChainStep) -> tuple[Tree, str]
         default,
         spec.settings.tree_min_gain,
         spec.settings.tree_prior_tries,
+        records.kept(spec, ("layer rows", step.literal, step.condition), TreeMemo),
     )
     return tree, f"learned from {tries} tries in the layer's context"
 
@@ -136,6 +138,7 @@ def chain_layers(
     A known operator's layer issues its action; a learned one's issues what its tree learned
     in the layer's context; a given invariant has no layer (it holds through its condition's).
     """
+    records = tally_of(records)  # counted once for every layer's tree
     layers: list[Layer] = []
     notes: list[tuple[str, str]] = []
     for step in chain.steps:
