@@ -28,7 +28,7 @@ from reflexc.ir import Layer, Literal, Network, Pattern, Record, State, Tally, V
 from reflexc.learn.generalize import Generalization
 from reflexc.logs.jsonl import Quantizer, RawTransition
 from reflexc.pipeline import compile_records
-from reflexc.plan.executor import CycleGuard, Decision, Executor
+from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.plan.network import Knowledge
 from reflexc.robots.collect import TRAIN_STREAM, CollectStats, collect, problem_seed
 from reflexc.robots.registry import CheckedRobot, open_robot
@@ -474,12 +474,12 @@ class _Mover:
         loop = self.loop
         untried: list[str] = []
         layer: Layer | None = None
-        decided: Decision | None = None
+        decided: tuple[bool, str | None, str | None] | None = None  # Executor.choose's
         if loop.directed:
             if state is None:
                 state = self.executor.quantize(readings)
-            decided = self.executor.decide_state(state)
-            layer = self.by_name.get(decided.layer or "")
+            decided = self.executor.choose(state)
+            layer = self.by_name.get(decided[1] or "")
             if layer is not None and layer.tree is not None:
                 untried = self.counts.least_tried(layer, state, loop.spec.settings.explore_tries)
         if untried:
@@ -493,8 +493,8 @@ class _Mover:
             if state is None:
                 state = self.executor.quantize(readings)
             if decided is None:
-                decided = self.executor.decide_state(state)
-            chosen = self.guard.issue(state, decided.action)
+                decided = self.executor.choose(state)
+            chosen = self.guard.issue(state, decided[2])
         return (chosen if chosen is not None else loop.pick(readings, state)), chosen
 
     def tried(self, before: State, action: str) -> None:
@@ -537,7 +537,7 @@ def measure_contradictions(
         guard.reset()
         here = bad = 0
         for step in range(budget):
-            action: str | None = guard.issue(state, executor.decide_state(state).action)
+            action: str | None = guard.issue(state, executor.choose(state)[2])
             if action is None:
                 break
             result = sim.execute(action)
