@@ -53,6 +53,11 @@ HOSTILE = [
     "-1",
     "-100000000000000000000",
     "9223372036854775808",
+    "18446744073709551616",  # 2**64: a float to orjson, an int to the json module
+    "-9223372036854775809",
+    "123456789012345678901234567890",
+    "1" + "0" * 320,  # an int beyond any float
+    '"\\ud800"',  # a lone surrogate: the json module reads it, orjson refuses it
     "{}",
     '{"a": 1}',
     "true",

@@ -14,6 +14,7 @@ from reflexc.logs.jsonl import (
     ReadStats,
     header,
     load_records,
+    quantize_transition,
     read_log,
     transition_line,
 )
@@ -42,6 +43,35 @@ def test_reads_header_and_transitions_and_quantizes(tmp_path: Path) -> None:
     assert records[0].before == (0, 0, "+", "+")
     assert records[1].after == (0, 0, "0", "+")
     assert records[1].line == 4
+
+
+@pytest.mark.parametrize(
+    "reading",
+    [
+        "18446744073709551616",
+        "-123456789012345678901234567890",
+        "1" + "0" * 300,
+        "0.1000000000000000055511151231257827",
+    ],
+)
+def test_compact_lines_read_by_the_shortcut_give_what_the_full_reader_gives(
+    tmp_path: Path, reading: str
+) -> None:
+    """load_records decodes a compact line's readings with orjson, read_log with the json module;
+    an integer beyond 64 bits (a float to the one, an int to the other) quantizes alike."""
+    spec = toy_spec()
+    lines = [json.dumps(header(spec))]
+    last: dict[str, object] = dict(GOOD)
+    for step, angle in enumerate(("0.5", reading, "-0.25")):
+        movement = RawTransition(0, step, last, "TL", {**GOOD, "distance": 1.0 + step})  # type: ignore[arg-type]
+        text = transition_line(movement).replace('"angle":0.5', f'"angle":{angle}')
+        lines.append(text)
+        last = json.loads(text)["after"]
+    p = write(tmp_path, *lines)
+    records, _ = load_records([p], spec)
+    sensors = spec.sensors_ir()
+    assert records == [quantize_transition(sensors, t) for t in read_log(p, spec)]
+    assert records[1].before[2] == sensors[2].quantize(float(json.loads(reading)))
 
 
 @pytest.mark.parametrize(

@@ -263,7 +263,6 @@ def learn_counted_tree(
 
     `memo`: what the last tree grown with it counted, for rows that have only grown since, with
     the same features and settings (TreeMemo); the tree is the same as without it."""
-    overall, _ = _best_weighted(distinct, default_action, prior_tries)
     last = memo.paths if memo is not None else {}
     kept: dict[tuple[tuple[int, Value], ...], _Counted] = {}  # this tree's counts, per path
 
@@ -298,6 +297,8 @@ def learn_counted_tree(
         held = last.get(path)
         c, changed = _counted(held, subset)
         kept[path] = c
+        if not path:  # the root inherits the best action over all rows (_best_weighted's)
+            parent = _best_of(c.tries, c.made, default_action, prior_tries)[0]
         grown_for = (node_id, live, parent)
         if not changed and c.node is not None and c.node[0] == grown_for:
             for below_path in c.node[2]:
@@ -359,7 +360,7 @@ def learn_counted_tree(
         return Split(node_id, name, tuple(branches), default, size), tuple(paths)
 
     labelled = [(r, n, f"{r.action}:{int(r.success)}") for r, n in distinct]
-    root = grow(labelled, 0, "1", tuple(features), overall, ())
+    root = grow(labelled, 0, "1", tuple(features), default_action, ())
     if memo is not None:
         memo.paths = kept
     table, _ = tree_tables(root, {name: i for i, name in features})

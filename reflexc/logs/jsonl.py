@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, NoReturn, cast
 
+import orjson
+
 from reflexc.errors import LogError, Position
 from reflexc.ir import Record, SensorIR, State, Value, quantize_readings
 from reflexc.spec.model import Spec
@@ -246,8 +248,9 @@ def _parse_written(
     consecutive movements give them: those are not decoded again. None for any other line.
 
     The pattern fixes the line's structure; what it leaves open, each readings object, is
-    decoded as the whole line's decoding would decode it: a brace-free text that decodes
-    whole is the object the line holds there. So the record is _parse_plain's.
+    decoded alone: a brace-free text that decodes whole is the object the line holds there,
+    and _readings_state gives it the state the whole line's reading gives it. So the record is
+    _parse_plain's.
     """
     try:
         text = raw.decode("utf-8")
@@ -273,12 +276,18 @@ def _parse_written(
 
 
 def _readings_state(text: str, quantizer: Quantizer) -> State | None:
-    """The state of one readings object's text that _parse_plain would accept, else None."""
-    if _LONG_DIGITS.search(text) is not None:
-        return None
+    """The state of one readings object's text that _parse_plain would accept, else None.
+
+    Decoded by orjson, several times faster than the json module on a readings object: it
+    refuses what JSON refuses (NaN, Infinity, a number too large for a float), and a number
+    it accepts it reads as the json module does, bit for bit (a float correctly rounded), but
+    for an integer beyond 64 bits, which it reads as the nearest float, where the json module
+    keeps the integer. Quantizer.fast takes no integer for a continuous sensor, so _parse_plain
+    would give such a reading to quantize_readings, which quantizes the same nearest float:
+    the state is the same either way (no raw reading is kept on this path)."""
     try:
-        readings = _DECODER.decode(text)
-    except (ValueError, RecursionError):
+        readings = orjson.loads(text)
+    except orjson.JSONDecodeError:
         return None
     return quantizer.fast(readings, finite=True)
 
