@@ -121,6 +121,32 @@ def test_an_unknown_executor_or_a_stray_address_says_what_is_right() -> None:
         make_executor("local", 2, "auto")
 
 
+def test_a_ray_address_where_nothing_answers_is_refused_at_once() -> None:
+    """ray.init waits minutes on an address where nothing listens; the probe says so in seconds."""
+    import socket
+    import time
+
+    from reflexc.errors import ReflexcError
+    from reflexc.robots.executors import check_ray_address
+
+    for address in (None, "auto", "local"):
+        check_ray_address(address)  # Ray's to resolve: no host to ask
+    for bad in ("6379", "head-node", "host:port", "host:99999", "ray://", ":6379"):
+        with pytest.raises(ReflexcError, match="is not a Ray address: give the head's host:port"):
+            check_ray_address(bad)
+    with socket.socket() as server:  # a port that answers
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        port = server.getsockname()[1]
+        check_ray_address(f"127.0.0.1:{port}")
+        check_ray_address(f"ray://127.0.0.1:{port}")
+    # the same port, closed now: nothing answers there
+    start = time.monotonic()
+    with pytest.raises(ReflexcError, match=f"nothing answers at 127.0.0.1:{port} within 1 s"):
+        check_ray_address(f"127.0.0.1:{port}", timeout=1.0)
+    assert time.monotonic() - start < 1.5
+
+
 def test_collection_on_an_executor_is_the_parallel_collection() -> None:
     from reflexc.robots.parallel import collect_on, collect_parallel
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import socket
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -82,6 +83,35 @@ class LocalPool:
             self._pool = None
 
 
+# How long the address of a Ray cluster has to answer: ray.init waits much longer on an address
+# where nothing listens, so a mistyped --address would look like a hang.
+REACH_SECONDS = 5.0
+
+
+def check_ray_address(address: str | None, timeout: float = REACH_SECONDS) -> None:
+    """Refuse a Ray address that names a host and port where nothing answers, in one line that
+    says what to give instead. None, "auto" and "local" name no host and are Ray's to resolve."""
+    if address is None or address in ("auto", "local"):
+        return
+    target = address.split("://", 1)[1] if "://" in address else address
+    host, colon, port = target.rstrip("/").rpartition(":")
+    host = host.strip("[]")  # an IPv6 host is written [::1]:6379
+    if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ReflexcError(
+            f"--address {address!r} is not a Ray address: give the head's host:port (port 6379 unless "
+            "it was started with another), ray://host:port for Ray Client (port 10001), or auto"
+        )
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise ReflexcError(
+            f"--address {address}: nothing answers at {host}:{port} within {timeout:g} s ({reason}); "
+            "start the cluster's head there (ray start --head) or give the address it prints"
+        ) from None
+
+
 class RayPool:
     """Jobs as Ray tasks: on a cluster at `address` ("auto": the one this machine belongs to), or
     on a Ray started here when `address` is None. Results come back in the order of the jobs."""
@@ -97,6 +127,7 @@ class RayPool:
             ) from None
         self._ray = ray
         if not ray.is_initialized():
+            check_ray_address(address)
             try:
                 ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
             except Exception as exc:  # noqa: BLE001 - Ray raises many kinds; each is one line here
