@@ -80,6 +80,7 @@ def run_compile(
     operators_from: Records | None = None,
     clock: _Clock | None = None,
     generalization: Generalization | None = None,
+    escape: bool = True,
 ) -> Compiled:
     """Generalize, chain back from the goal, learn one tree per learned layer, build the network.
 
@@ -90,6 +91,8 @@ def run_compile(
     `generalization`: what generalizing `operators_from` (or `records`) gives, when the
     caller has it already (the learning loop, whose random movements stop growing).
     The records may be given as their Tally; they are counted into one otherwise, once.
+    Without `escape`, the network has no escape tree (the learning loop grows it when a cycle
+    asks for it: reflexc.learn.escape.EscapeLater).
     """
     clock = clock or _Clock()
     records = tally_of(records)
@@ -108,7 +111,7 @@ def run_compile(
         layers, notes = chain_layers(spec, records, chain)
         clock.lap("trees", sum(layer.tree is not None for layer in layers), "trees")
     complete = None if policy is None else policy.visited_solved > 0
-    network = assemble_network(spec, records, chain, layers, complete)
+    network = assemble_network(spec, records, chain, layers, complete, escape)
     clock.lap("network", len(network.layers), "layers")
     knowledge = Knowledge(spec.name, spec.source_sha256, records.records, gen, chain, network, notes, policy)
     return Compiled(knowledge, tuple(clock.stages))
@@ -119,9 +122,10 @@ def compile_records(
     records: Records,
     operators_from: Records | None = None,
     generalization: Generalization | None = None,
+    escape: bool = True,
 ) -> Knowledge:
     """run_compile's knowledge alone."""
-    return run_compile(spec, records, operators_from, generalization=generalization).knowledge
+    return run_compile(spec, records, operators_from, generalization=generalization, escape=escape).knowledge
 
 
 def compile_raw(

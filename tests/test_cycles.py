@@ -7,7 +7,8 @@ import random
 import types
 
 from reflexc.emit import emit_python
-from reflexc.learn.escape import ESCAPE_PATTERN, escape_rows, progress_sensors
+from reflexc.ir import Tally
+from reflexc.learn.escape import ESCAPE_PATTERN, EscapeLater, escape_rows, learn_escape, progress_sensors
 from reflexc.learn.trees import Row
 from reflexc.pipeline import compile_records
 from reflexc.plan.executor import CycleGuard, Executor
@@ -79,6 +80,31 @@ def test_a_spec_that_names_no_escape_gets_the_escape_tree_learned_from_the_data(
     expected = mod._escape(noticed)
     assert expected in net.actions
     assert issued[6:8] == [expected, expected] and guard.cycles == controller.cycles == 1
+
+
+def test_the_escape_grown_later_is_the_escape_of_the_records_it_was_taken_from() -> None:
+    """reflexc learn compiles its rounds without the escape tree and grows it when a cycle
+    asks (EscapeLater): from the rows as they were at the compile, whatever was added since."""
+    spec = toy_spec()
+    records = toy_records(3000, seed=2)
+    tally = Tally(growing=True)
+    for record in records[:1000]:
+        tally.add(record)
+    later = EscapeLater(spec, tally)
+    for record in records[1000:]:
+        tally.add(record)  # the round goes on moving
+    assert later.exists
+    assert later.tree() == learn_escape(spec, records[:1000]) != learn_escape(spec, records)
+    assert later.tree() is later.tree()  # grown once
+    # The guard asks for it only when a cycle needs it, and walks what learn_escape would give.
+    net = dataclasses.replace(network(escape=""), escape=None)
+    whole = dataclasses.replace(net, escape=learn_escape(spec, toy_records(3000, seed=1)))
+    asked = EscapeLater(spec, toy_records(3000, seed=1))
+    loop = [readings(1, 0.5), readings(0, 0.5)]
+    lazy, eager = CycleGuard(Executor(net), asked), CycleGuard(Executor(whole))
+    assert asked._tree is None  # not grown before a cycle asks
+    assert [lazy(loop[i % 2]) for i in range(10)] == [eager(loop[i % 2]) for i in range(10)]
+    assert asked._tree is not None and lazy.cycles == eager.cycles == 1
 
 
 def test_the_emitted_escape_tree_walks_as_the_executor_does_in_every_state() -> None:

@@ -52,20 +52,40 @@ def escape_rows(spec: Spec, records: Records) -> list[tuple[Row, int]]:
 
 def learn_escape(spec: Spec, records: Records) -> Tree | None:
     """The escape tree over `records` (None: no movement escaped, or no records)."""
-    records = tally_of(records)
-    rows = escape_rows(spec, records)
-    if not any(row.success for row, _ in rows):
-        return None
-    features = [(i, s.name) for i, s in enumerate(spec.sensors) if not s.history]
-    settings = spec.settings
-    return learn_counted_tree(
-        ESCAPE_PATTERN,
-        features,
-        rows,
-        settings.tree_max_depth,
-        settings.tree_min_samples,
-        None,
-        settings.tree_min_gain,
-        settings.tree_prior_tries,
-        records.kept(spec, ("escape rows",), TreeMemo),
-    )
+    return EscapeLater(spec, records).tree()
+
+
+class EscapeLater:
+    """The escape tree of the records as they are now, grown when it is first asked for.
+
+    `reflexc learn` compiles every round, and its rounds rarely need the escape tree (only a
+    limit cycle asks for it): the rows are taken now (a count of each distinct movement, as
+    the tree would read them), and the tree is grown from them on the first `tree()`, the same
+    tree `learn_escape` grows now, however many records were added in between."""
+
+    def __init__(self, spec: Spec, records: Records):
+        self.spec = spec
+        tally = tally_of(records)
+        self._rows = escape_rows(spec, tally)
+        self._memo = tally.kept(spec, ("escape rows",), TreeMemo)
+        self.exists = any(row.success for row, _ in self._rows)  # whether there is a tree
+        self._tree: Tree | None = None
+
+    def tree(self) -> Tree | None:
+        """The tree (None: no movement escaped, or no records)."""
+        if not self.exists or self._tree is not None:
+            return self._tree
+        features = [(i, s.name) for i, s in enumerate(self.spec.sensors) if not s.history]
+        settings = self.spec.settings
+        self._tree = learn_counted_tree(
+            ESCAPE_PATTERN,
+            features,
+            self._rows,
+            settings.tree_max_depth,
+            settings.tree_min_samples,
+            None,
+            settings.tree_min_gain,
+            settings.tree_prior_tries,
+            self._memo,
+        )
+        return self._tree

@@ -10,6 +10,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 from reflexc.ir import Layer, Literal, Network, State, Tree, quantize_readings
+from reflexc.learn.escape import EscapeLater
 from reflexc.learn.trees import NodeRow, WalkRow, tree_tables
 from reflexc.runtime.cycles import _CycleGuard
 from reflexc.runtime.trees import _path, _walk
@@ -132,20 +133,26 @@ class CycleGuard(_CycleGuard):
     repeats: int
     cycles: int
 
-    def __init__(self, executor: Executor):
+    def __init__(self, executor: Executor, later: EscapeLater | None = None):
+        """`later`: the escape tree to grow when a cycle first asks for it, in place of the
+        network's (`reflexc learn`'s rounds compile networks without it)."""
         self.executor = executor
         meta = executor.network.metadata
         named = meta.get("cycle_escape") or None
         moves = int(meta.get("cycle_escape_moves", DEFAULTS.cycle_escape_moves))  # type: ignore[call-overload]
         repeats = int(meta.get("cycle_repeats", DEFAULTS.cycle_repeats))  # type: ignore[call-overload]
-        tree = executor.network.escape
         walk: Callable[[State], str | None] | None = None
-        if tree is not None:
-            # The escape tree walked as the controller's _escape walks it, on the whole state.
-            table, _ = tree_tables(tree.root, {name: i for i, name in enumerate(executor._names)})
+        if later.exists if later is not None else executor.network.escape is not None:
+            index = {name: i for i, name in enumerate(executor._names)}
+            tables: list[tuple[WalkRow, ...]] = []
 
             def walk(state: State) -> str | None:
-                action: str | None = _walk(table, state)[0]
+                """The escape tree walked as the controller's _escape walks it, on the whole state."""
+                if not tables:
+                    tree = later.tree() if later is not None else executor.network.escape
+                    assert tree is not None
+                    tables.append(tree_tables(tree.root, index)[0])
+                action: str | None = _walk(tables[0], state)[0]
                 return action
 
         if named is None:

@@ -158,12 +158,18 @@ def chain_layers(
 
 
 def assemble_network(
-    spec: Spec, records: Records, chain: Chain, layers: Sequence[Layer], complete: bool | None = None
+    spec: Spec,
+    records: Records,
+    chain: Chain,
+    layers: Sequence[Layer],
+    complete: bool | None = None,
+    escape: bool = True,
 ) -> Network:
     """The network of `layers` with what the emitted controller needs besides: the fallback,
     the outcome table it checks movements against, the limit-cycle escape learned from the
     data (the escape when the spec names none, the escape for a cycle noticed again at once
-    when it names one), and the metadata it carries."""
+    when it names one; without `escape`, none: the caller grows it when it needs it,
+    EscapeLater), and the metadata it carries."""
     settings = spec.settings
     fallback = settings.fallback or None
     records = tally_of(records)  # counted once for the table and the escape
@@ -191,5 +197,5 @@ def assemble_network(
         layers=tuple(layers),
         fallback=fallback,
         metadata=metadata,
-        escape=learn_escape(spec, records),
+        escape=learn_escape(spec, records) if escape else None,
     )

@@ -25,6 +25,7 @@ from dataclasses import dataclass, replace
 
 from reflexc.errors import stop_if_signalled
 from reflexc.ir import Layer, Literal, Network, Pattern, Record, State, Tally, Value, quantize_readings
+from reflexc.learn.escape import EscapeLater
 from reflexc.learn.generalize import Generalization
 from reflexc.logs.jsonl import Quantizer, RawTransition
 from reflexc.pipeline import compile_records
@@ -199,10 +200,10 @@ def learn(
             continue  # restarted: the data are gone, and random movements come next
         loop.knowledge = loop.compile() if loop.raw else None
         if loop.knowledge is not None and on_knowledge is not None:
-            on_knowledge(loop.spent, loop.knowledge)
+            on_knowledge(loop.spent, loop.whole(loop.knowledge))
         if on_round is not None:
             on_round(loop.rounds[-1])
-    knowledge = loop.knowledge if loop.knowledge is not None else loop.compile()
+    knowledge = loop.whole(loop.knowledge if loop.knowledge is not None else loop.compile())
     return loop.raw, calibrate(spec, knowledge, loop.sim, seed, loop.episode), loop.rounds
 
 
@@ -256,7 +257,8 @@ class _Loop:
         # With check_first_table: the table movements are checked against.
         self.reference: dict[str, list[object]] | None = None
         self.random_left = min(random_first, transitions)
-        self.knowledge: Knowledge | None = None
+        self.knowledge: Knowledge | None = None  # the last compile's, without its escape tree
+        self.later: EscapeLater | None = None  # that escape tree, grown when asked for
 
     def fault_now(self) -> str | None:
         if self.fault is not None and self.fault_at is not None and self.spent >= self.fault_at:
@@ -316,17 +318,27 @@ class _Loop:
         self.try_counts = None
 
     def compile(self) -> Knowledge:
+        """The knowledge of the data kept, without its escape tree: a round's movements rarely
+        need it, so `later` grows it when a limit cycle first asks (`whole` adds it)."""
+        self.later = EscapeLater(self.spec, self.records)
         if not self.directed:
-            return compile_records(self.spec, self.records)
+            return compile_records(self.spec, self.records, escape=False)
         known = self.operators
         knowledge = compile_records(
             self.spec,
             self.records,
             self.basis,
             known[1] if known is not None and known[0] == self.basis.records else None,
+            escape=False,
         )
         self.operators = (self.basis.records, knowledge.generalization)
         return knowledge
+
+    def whole(self, knowledge: Knowledge) -> Knowledge:
+        """The last compile's knowledge with its escape tree, as compile_records makes it."""
+        assert self.later is not None
+        network = replace(knowledge.network, escape=self.later.tree())
+        return replace(knowledge, network=network)
 
     def pick(self, readings: Mapping[str, float], state: State | None = None) -> str:
         """A random action; `state`: the readings quantized, when they are already."""
@@ -460,7 +472,7 @@ class _Mover:
     def __init__(self, loop: _Loop, knowledge: Knowledge):
         self.loop = loop
         self.executor = Executor(knowledge.network)
-        self.guard = CycleGuard(self.executor)
+        self.guard = CycleGuard(self.executor, loop.later)
         network = knowledge.network
         self.counts = loop.counts_for(network) if loop.directed else TryCounts(loop.spec, network)
         self.by_name = {layer.name: layer for layer in network.layers}
