@@ -305,6 +305,7 @@ def learn_rows(spec: Spec, sizes: Sequence[int]) -> list[Row]:
 
         return run
 
+    last: tuple[int, float] | None = None  # the last size and its time beyond the simulation
     for size in sizes:
         spent.update(execute=0.0, problems=0.0, compile=0.0)
         Sim.execute = timed(originals["execute"], "execute")  # type: ignore[method-assign]
@@ -322,9 +323,20 @@ def learn_rows(spec: Spec, sizes: Sequence[int]) -> list[Row]:
                 originals["reset"],
             )
             learn_module.compile_records = compile_
-        what = f"reflexc learn {size} (compile share {spent['compile'] / total:.0%})"
         simulation = spent["execute"] + spent["problems"]
-        extra = {"compile_share": round(spent["compile"] / total, 3)}
+        beyond = total - simulation
+        # How the time beyond the simulation grows with the transitions (1.0: linear).
+        growth = (
+            math.log(beyond / last[1]) / math.log(size / last[0]) if last and beyond > 0 < last[1] else None
+        )
+        last = (size, beyond)
+        shown = "-" if growth is None else f"{growth:.2f}"
+        what = f"reflexc learn {size} (compile share {spent['compile'] / total:.0%}; beyond the simulation, growth {shown})"
+        extra = {
+            "compile_share": round(spent["compile"] / total, 3),
+            "beyond_simulation_s": round(beyond, 3),
+            "growth": None if growth is None else round(growth, 2),
+        }
         target = 1.3 if size >= 6000 else None
         out.append(_row(what, total, "s", "its simulation alone", simulation, target) | extra)
         out.append(_row(what, total, "s", "its movements alone (execute)", spent["execute"], None) | extra)
