@@ -154,6 +154,21 @@ def test_a_cycle_that_leaks_a_few_percent_a_turn_is_still_a_cycle_with_no_way_ou
     assert {(0, 0), (1, 0)} <= model.unreached
     assert [trap.states for trap in model.traps] == [2]
     assert set(model.traps[0].members) == {(0, 0), (1, 0)}
+    # 25 + 25 drives were logged from its two states: the cycle rests on the data
+    assert model.traps[0].tries == 50
+    assert "the data made its actions in its states 50 times" in model.traps[0].text()
+
+
+def test_a_cycle_the_data_never_made_says_so() -> None:
+    # Drives were logged from 0 only; the model gives 1 the outcomes of 0's drives (it has no
+    # row of its own for 1), so 1 -> 1 is a cycle of the model's making.
+    length = 2
+    spec = _line_spec(length)
+    records = [Record((0, 0), "MF", (1, 0)) for _ in range(20)] + [Record((0, 0), "MF", (0, 0))]
+    model = verify(_driver(spec, length), records, spec).model
+    assert model is not None
+    assert [(trap.members, trap.tries) for trap in model.traps] == [(((1, 0),), 0)]
+    assert "the data never made its actions in its states" in model.traps[0].text()
 
 
 def test_a_history_sensor_keeps_its_value_through_an_action_that_does_not_set_it() -> None:

@@ -72,13 +72,23 @@ class Trap:
     # issues, how many times) leads where the goal is reached: the network circles, and the
     # controller gets out ("" when it does not, or when there is no model).
     escape: str = ""
+    # Under the model: how many logged movements made the network's action in one of its states
+    # (None: a cycle of the outcomes seen, which the data made). Few or none: the model's outcomes
+    # there are generalized from other states, and the cycle may be the model's alone.
+    tries: int | None = None
 
     def text(self) -> str:
         """The cycle, its layers and actions and one of its states, as the console and report.md say it."""
         state = ", ".join(f"{name}={value}" for name, value in self.example)
+        tried = ""
+        if self.tries == 0:
+            tried = "; the data never made its actions in its states (the model's outcomes there come from others)"
+        elif self.tries is not None:
+            tried = f"; the data made its actions in its states {self.tries} time{'s' * (self.tries != 1)}"
         return (
             f"a cycle of {self.states} state{'s' * (self.states != 1)} with no way to the goal: layers "
             f"{', '.join(self.layers)}, actions {', '.join(self.actions) or 'none'} (one of its states: {state})"
+            + tried
             + (f"; the cycle escape ({self.escape}) gets out of it under the model" if self.escape else "")
         )
 
@@ -467,7 +477,13 @@ def check_model(
     graph.add_nodes_from(entered)
     graph.add_edges_from((s, after) for s in entered for after, _ in moves.get(s, ()))
     non_goal = [s for s in nodes if s not in goal]
-    traps = _traps(graph, entered, reach, network, active, chosen)
+    tried: Counter[tuple[State, str]] = Counter()
+    for (before, action, _), n in records.moves.items():
+        tried[(before, action)] += n
+    traps = [
+        dataclasses.replace(trap, tries=sum(tried[(s, chosen[s])] for s in trap.members if s in chosen))
+        for trap in _traps(graph, entered, reach, network, active, chosen)
+    ]
     guard = CycleGuard(executor)
     if guard.escape is not None and guard.moves > 0:
         traps = [
