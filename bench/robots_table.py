@@ -45,11 +45,18 @@ def _cell(score: Score) -> dict[str, Any]:
 
 def _verified(spec: Spec, knowledge: Any, raw: Any) -> dict[str, Any]:
     """What verify finds under the learned outcome model: the states the robot can get into
-    from those the data visited, how many reach the goal, and the cycles with no way out."""
+    from those the data visited, how many reach the goal, and the cycles with no way out (and
+    how many of them the data never made)."""
     model = verify_raw(spec, knowledge, raw).model
     if model is None:
         return {}
-    return {"entered": model.entered, "entered_reach": model.entered_reach, "model_cycles": len(model.traps)}
+    return {
+        "entered": model.entered,
+        "entered_reach": model.entered_reach,
+        "model_cycles": len(model.traps),
+        # the cycles from none of whose states the data made the network's action: the model's
+        "model_cycles_never_made": sum(trap.tries == 0 for trap in model.traps),
+    }
 
 
 def with_parameters(spec: Spec, overrides: dict[str, str]) -> Spec:

@@ -607,8 +607,10 @@ def robot_targets(p: Page, entries: dict[str, dict[str, Any]]) -> None:
         f"most {TARGET_COMPILE} transitions and that of `learn` at the largest size of at most "
         f"{TARGET_LEARN} (target: the scripted share minus {TARGET_POINTS} point); the most the success fell from a smaller "
         f"random collection to a larger one (target: at most {TARGET_LOSS} points); and the cycles "
-        "`reflexc verify` found, over every network of the row (target: none). A cell that misses "
-        "its target is in bold."
+        "`reflexc verify` found, over every network of the row (target: none), with how many of them "
+        "the data never made (from none of their states did a logged movement make the network's "
+        "action: the model's generalization; [verify](reference/command-line.md#verify)). A cell "
+        "that misses its target is in bold."
     )
     body = []
     met = {"compile": 0, "learn": 0, "loss": 0, "cycles": 0}
@@ -637,8 +639,13 @@ def robot_targets(p: Page, entries: dict[str, dict[str, Any]]) -> None:
             text = f"{num(100 * drop)} points ({a} to {b})" if drop > 0 else "none"
             cells.append(text if ok else f"**{text}**")
             met["loss"] += ok
-            cycles = sum(c.get("model_cycles", 0) for kind in ("compile", "learn") for c in r[kind].values())
-            cells.append(str(cycles) if cycles == 0 else f"**{cycles}**")
+            networks = [c for kind in ("compile", "learn") for c in r[kind].values()]
+            cycles = sum(c.get("model_cycles", 0) for c in networks)
+            never = [c["model_cycles_never_made"] for c in networks if "model_cycles_never_made" in c]
+            text = str(cycles)
+            if cycles and len(never) == len(networks):  # measured for every network of the row
+                text += f" ({sum(never)} never made)"
+            cells.append(text if cycles == 0 else f"**{text}**")
             met["cycles"] += cycles == 0
             body.append(cells)
     head = [

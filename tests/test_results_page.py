@@ -67,3 +67,11 @@ def test_the_targets_table_marks_each_miss_and_counts_what_is_met() -> None:
     assert line.endswith("| **2** |")  # the cycles of every network of the row
     summary = " ".join(page.lines[page.lines.index(line) + 1 :])
     assert "Met on 0 of 1 (robot, seed) pairs compiled" in summary and "1 with `learn`" in summary
+    # Measured for every network of the row: how many of the cycles the data never made.
+    for kind in ("compile", "learn"):
+        for cell in row[kind].values():
+            cell["model_cycles_never_made"] = cell.get("model_cycles", 0) // 2
+    page = results.Page()
+    results.robot_targets(page, {"robot": {"rows": [row]}})
+    line = next(text for text in page.lines if text.startswith("| robot | 7 |"))
+    assert line.endswith("| **2 (1 never made)** |")
