@@ -142,7 +142,8 @@ class CycleGuard(_CycleGuard):
         moves = int(meta.get("cycle_escape_moves", DEFAULTS.cycle_escape_moves))  # type: ignore[call-overload]
         repeats = int(meta.get("cycle_repeats", DEFAULTS.cycle_repeats))  # type: ignore[call-overload]
         walk: Callable[[State], str | None] | None = None
-        if later.exists if later is not None else executor.network.escape is not None:
+        has_tree = later.exists if later is not None else executor.network.escape is not None
+        if has_tree:
             index = {name: i for i, name in enumerate(executor._names)}
             tables: list[tuple[WalkRow, ...]] = []
 
