@@ -304,7 +304,7 @@ def learn_counted_tree(
             for below_path in c.node[2]:
                 carry(below_path)
             return c.node[1]
-        node, paths = _grow(c, subset, depth, node_id, live, parent, path)
+        node, paths = _grow(c, subset, depth, path, grown_for)
         c.node = (grown_for, node, paths)
         return node
 
@@ -312,12 +312,12 @@ def learn_counted_tree(
         c: _Counted,
         subset: Sequence[Labelled],
         depth: int,
-        node_id: str,
-        live: tuple[tuple[int, str], ...],
-        parent: str | None,
         path: Path,
+        grown_for: tuple[str, tuple[tuple[int, str], ...], str | None],
     ) -> tuple[Node, tuple[Path, ...]]:
-        """grow's node, made from the counts `c` over `subset`, and the paths of the nodes it grew."""
+        """grow's node, made from the counts `c` over `subset`, and the paths of the nodes it grew;
+        `grown_for`: the node's id, live features and inherited action, as grow was given them."""
+        node_id, live, parent = grown_for
         action, wins = _best_of(c.tries, c.made, parent, prior_tries)
         if wins == 0:
             action = _moving_instead(c.tries, c.stayed, action) or action

@@ -282,8 +282,9 @@ def _readings_state(text: str, quantizer: Quantizer) -> State | None:
     refuses what JSON refuses (NaN, Infinity, a number too large for a float), and a number
     it accepts it reads as the json module does, bit for bit (a float correctly rounded), but
     for an integer beyond 64 bits, which it reads as the nearest float, where the json module
-    keeps the integer. Quantizer.fast takes no integer for a continuous sensor, so _parse_plain
-    would give such a reading to quantize_readings, which quantizes the same nearest float:
+    keeps the integer. Quantizer.fast takes no integer for a continuous sensor, so the full
+    reader (_parse_line) would give such a reading to quantize_readings, which quantizes the
+    same nearest float:
     the state is the same either way (no raw reading is kept on this path)."""
     try:
         readings = orjson.loads(text)

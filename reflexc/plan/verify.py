@@ -420,10 +420,12 @@ def check_model(
     history = [i for i, sensor in enumerate(network.sensors) if sensor.history]
     by_action: dict[str, Counter[tuple[Value, ...]]] = {}
     by_before: dict[tuple[str, tuple[Value, ...]], Counter[tuple[Value, ...]]] = {}
+    tried: Counter[tuple[State, str]] = Counter()  # the movements made per (state, action)
     for (before, action, end), n in records.moves.items():
         was, now = tuple(before[i] for i in history), tuple(end[i] for i in history)
         by_action.setdefault(action, Counter())[now] += n
         by_before.setdefault((action, was), Counter())[now] += n
+        tried[(before, action)] += n
 
     def likeliest(seen: Counter[tuple[Value, ...]]) -> tuple[Value, ...]:
         return min(seen.items(), key=lambda kv: (-kv[1], str(kv[0])))[0]
@@ -477,9 +479,6 @@ def check_model(
     graph.add_nodes_from(entered)
     graph.add_edges_from((s, after) for s in entered for after, _ in moves.get(s, ()))
     non_goal = [s for s in nodes if s not in goal]
-    tried: Counter[tuple[State, str]] = Counter()
-    for (before, action, _), n in records.moves.items():
-        tried[(before, action)] += n
     traps = [
         dataclasses.replace(trap, tries=sum(tried[(s, chosen[s])] for s in trap.members if s in chosen))
         for trap in _traps(graph, entered, reach, network, active, chosen)
