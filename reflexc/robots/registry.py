@@ -33,6 +33,7 @@ BUNDLED: Mapping[str, str] = {
     "gripper": "reflexc.robots.gripper:Gripper",
     "thermostat": "reflexc.robots.thermostat:Thermostat",
     "courier": "reflexc.robots.courier:Courier",
+    "doorkey": "reflexc.robots.doorkey:DoorKey",
 }
 DECLARED = ("NAME", "SENSORS", "ACTIONS", "SETTINGS")
 
