@@ -147,9 +147,8 @@ def test_the_key_opens_the_door_and_the_door_shuts_again(spec: Spec) -> None:
     assert readings["target_distance"] == 5.0  # the goal: through the doorway, east and north
     assert r.execute("toggle").after["door_open"] == 0  # what opens the door shuts it
     r.execute("toggle")
-    m = r.execute("forward")  # into the doorway: the cell ahead is no longer the door
-    assert (r.world.at, m.after["room"], m.after["front"]) == ((4, 3), 0, 0)  # type: ignore[union-attr]
-    assert r.execute("forward").after["room"] == 1
+    m = r.execute("forward")  # into the doorway, which is the second room's
+    assert (r.world.at, m.after["room"], m.after["front"]) == ((4, 3), 1, 0)  # type: ignore[union-attr]
     for _ in range(10):
         if r.solved:
             break

@@ -7,7 +7,20 @@ from dataclasses import dataclass, replace
 
 import networkx as nx
 
-from reflexc.ir import ANY, EQ, UNCHANGED, Literal, Move, Operator, Pattern, Records, Tally, Value, tally_of
+from reflexc.ir import (
+    ANY,
+    EQ,
+    NE,
+    UNCHANGED,
+    Literal,
+    Move,
+    Operator,
+    Pattern,
+    Records,
+    Tally,
+    Value,
+    tally_of,
+)
 from reflexc.learn.generalize import wilson_lower
 from reflexc.spec.model import Spec
 
@@ -252,6 +265,7 @@ def _discover(
             seen_missing.add(key)
             continue
         kept = []
+        held: set[Literal] = set()  # kept conditions the pursuit of an ancestor makes hold
         for c in op.pre.literals:
             if c.sensor == lit.sensor or c.op in (ANY, UNCHANGED):
                 continue
@@ -271,13 +285,40 @@ def _discover(
                     )
                     continue
                 problems.append(f"kept {c} for {op.name}: no operator restores it, and {shown}")
+                pursued = _pursued_with(spec, steps, lit, parent, c)
+                if pursued is not None:
+                    # No subgoal: this layer is pursued only while `pursued` does not hold
+                    # yet, and then `c` holds (the key is on the floor until it is taken).
+                    problems.append(f"{c} needs no layer: it holds while {pursued} is pursued")
+                    held.add(c)
             kept.append(c)
         if op.source == "learned" and records.records:
             kept = _drop_self_restored(spec, records, op, kept, problems)
         needs = Pattern(tuple(kept))
         steps[key] = ChainStep(lit, op, needs, depth, parent, len(steps))
-        queue.extend((c, key, depth + 1) for c in needs.literals)
+        queue.extend((c, key, depth + 1) for c in needs.literals if c not in held)
     return steps, missing
+
+
+def _pursued_with(
+    spec: Spec, steps: dict[str, ChainStep], lit: Literal, parent: str | None, c: Literal
+) -> Literal | None:
+    """The subgoal, `lit` or one of the subgoals that need it (up to the goal), whose pursuit
+    makes condition `c` hold: one on c's sensor, `s = v`, where c is `s != v` or, for a sensor
+    of two values, `s = u` with u the other value. While a subgoal is pursued it does not hold
+    yet, so c does. None: no such subgoal."""
+    domain = spec.sensor(c.sensor).to_ir().domain
+    at: Literal | None = lit
+    while at is not None:
+        if at.sensor == c.sensor and at.op == EQ and c.op in (EQ, NE):
+            other = c.values[0] != at.values[0] and c.op == EQ and len(domain) == 2
+            if other or (c.op == NE and c.values[0] == at.values[0]):
+                return at
+        if parent is None:
+            return None
+        step = steps[parent]
+        at, parent = step.literal, step.needed_by
+    return None
 
 
 def _order(spec: Spec, steps: dict[str, ChainStep], records: Tally, problems: list[str]) -> list[str]:

@@ -203,7 +203,7 @@ class DoorKey(StepRobot):
             "target_distance": float(length),
             "carrying": int(w.carrying),
             "door_open": int(w.door_open),
-            "room": int(w.at[0] > w.problem.wall),
+            "room": int(w.at[0] >= w.problem.wall),
             "at_goal": int(w.at == w.problem.goal),
             "last_move": w.last,
         }

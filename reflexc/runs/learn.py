@@ -24,7 +24,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 
 from reflexc.errors import stop_if_signalled
-from reflexc.ir import Layer, Literal, Network, Pattern, Record, State, Tally, Value, quantize_readings
+from reflexc.ir import EQ, Layer, Literal, Network, Pattern, Record, State, Tally, Value, quantize_readings
 from reflexc.learn.escape import EscapeLater
 from reflexc.learn.generalize import Generalization
 from reflexc.logs.jsonl import Quantizer, RawTransition
@@ -258,6 +258,9 @@ class _Loop:
         self.reference: dict[str, list[object]] | None = None
         self.random_left = min(random_first, transitions)
         self.knowledge: Knowledge | None = None  # the last compile's, without its escape tree
+        # While that knowledge's chain is incomplete (directed): the knowledge of reaching a
+        # stepping stone, a goal sensor's value to explore from (stepping_stone).
+        self.stone: Knowledge | None = None
         self.later: EscapeLater | None = None  # that escape tree, grown when asked for
 
     def fault_now(self) -> str | None:
@@ -316,6 +319,7 @@ class _Loop:
         self.operators = None
         self.tried = Counter()
         self.try_counts = None
+        self.stone = None
 
     def compile(self) -> Knowledge:
         """The knowledge of the data kept, without its escape tree: a round's movements rarely
@@ -332,7 +336,30 @@ class _Loop:
             escape=False,
         )
         self.operators = (self.basis.records, knowledge.generalization)
+        self.stone = None if knowledge.complete else self.stepping_stone()
         return knowledge
+
+    def stepping_stone(self) -> Knowledge | None:
+        """Where the chain to the goal is incomplete, the knowledge of reaching the goal
+        sensor's value (a sensor marked `goal`, not in the goal itself) that the movements so
+        far started from least often, among those a complete chain reaches: the robot drives
+        there and explores from it, where the later stages of a task are (a key taken, a door
+        opened), rather than at random from the start. None: no such value."""
+        in_goal = {lit.sensor for lit in self.spec.goal.literals}
+        visits: list[tuple[int, int, int, Value]] = []
+        for i, sensor in enumerate(self.sensors):
+            if not sensor.goal or sensor.history or sensor.name in in_goal:
+                continue
+            for j, value in enumerate(sensor.domain):
+                n = sum(c for (state, _), c in self.tried.items() if state[i] == value)
+                if n:
+                    visits.append((n, i, j, value))
+        for _, i, _, value in sorted(visits, key=lambda v: v[:3]):
+            goal = Pattern((Literal(self.sensors[i].name, EQ, (value,)),))
+            knowledge = compile_records(replace(self.spec, goal=goal), self.records, self.basis, escape=False)
+            if knowledge.complete:
+                return knowledge
+        return None
 
     def whole(self, knowledge: Knowledge) -> Knowledge:
         """The last compile's knowledge with its escape tree, as compile_records makes it."""
@@ -416,7 +443,7 @@ class _Loop:
                 t = RawTransition(
                     self.episode, step, result.before, action, result.after, result.ticks, result.solved
                 )
-                record = self.keep(t, False)
+                record = self.keep(t, mover.at_random)
                 state = record.after
                 mover.tried(record.before, action)
                 done += 1
@@ -476,6 +503,12 @@ class _Mover:
         network = knowledge.network
         self.counts = loop.counts_for(network) if loop.directed else TryCounts(loop.spec, network)
         self.by_name = {layer.name: layer for layer in network.layers}
+        self.stone = None if loop.stone is None else Executor(loop.stone.network)
+        # While the chain is incomplete, a movement picked at random where no layer is active
+        # is a random movement like those of the random phase, and the operators are
+        # generalized from it too: the random phase alone may never reach the later stages.
+        self.incomplete = not knowledge.complete
+        self.at_random = False  # whether the last movement chosen was such a one
 
     def choose(self, readings: Mapping[str, float], state: State | None = None) -> tuple[str, str | None]:
         """The action, and the knowledge's own choice when it is that (None: explored).
@@ -496,8 +529,16 @@ class _Mover:
                 untried = self.counts.least_tried(layer, state, loop.spec.settings.explore_tries)
         if untried:
             return loop.rng.choice(untried), None
+        self.at_random = False
         if loop.directed and layer is None:
-            return loop.pick(readings, state), None  # beyond what the (partial) chain knows
+            # Beyond what the (partial) chain knows: toward the stepping stone, if any, with a
+            # share `explore` at random; at random once there.
+            if self.stone is not None and state is not None and loop.rng.random() >= loop.explore:
+                toward = self.stone.choose(state)[2]
+                if toward is not None:
+                    return toward, None
+            self.at_random = self.incomplete
+            return loop.pick(readings, state), None
         # A known action's layer (a high-level action) is never explored.
         known = layer is not None and layer.tree is None
         chosen: str | None = None
