@@ -1,6 +1,6 @@
 """One table across robots: what reflexc learns on each bundled robot, beside its references.
 
-    .venv/bin/python bench/robots_table.py --robots rover gripper thermostat courier \\
+    .venv/bin/python bench/robots_table.py --robots rover gripper thermostat courier doorkey \\
         --compile 1000 3000 10000 --learn 600 1000 3000 --seeds 1 2 3 4 5 --problems 200 \\
         --jobs 2 --json docs/data/robots.json
 
@@ -106,7 +106,7 @@ def run_seed(
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--robots", nargs="+", default=["rover", "gripper", "thermostat", "courier"])
+    ap.add_argument("--robots", nargs="+", default=["rover", "gripper", "thermostat", "courier", "doorkey"])
     ap.add_argument("--compile", type=int, nargs="*", default=[1000, 3000, 10000], dest="sizes")
     ap.add_argument("--learn", type=int, nargs="*", default=[600, 1000, 3000], dest="learn_sizes")
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])

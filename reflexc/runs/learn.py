@@ -443,7 +443,7 @@ class _Loop:
                 t = RawTransition(
                     self.episode, step, result.before, action, result.after, result.ticks, result.solved
                 )
-                record = self.keep(t, mover.at_random)
+                record = self.keep(t, False)
                 state = record.after
                 mover.tried(record.before, action)
                 done += 1
@@ -504,11 +504,6 @@ class _Mover:
         self.counts = loop.counts_for(network) if loop.directed else TryCounts(loop.spec, network)
         self.by_name = {layer.name: layer for layer in network.layers}
         self.stone = None if loop.stone is None else Executor(loop.stone.network)
-        # While the chain is incomplete, a movement picked at random where no layer is active
-        # is a random movement like those of the random phase, and the operators are
-        # generalized from it too: the random phase alone may never reach the later stages.
-        self.incomplete = not knowledge.complete
-        self.at_random = False  # whether the last movement chosen was such a one
 
     def choose(self, readings: Mapping[str, float], state: State | None = None) -> tuple[str, str | None]:
         """The action, and the knowledge's own choice when it is that (None: explored).
@@ -529,7 +524,6 @@ class _Mover:
                 untried = self.counts.least_tried(layer, state, loop.spec.settings.explore_tries)
         if untried:
             return loop.rng.choice(untried), None
-        self.at_random = False
         if loop.directed and layer is None:
             # Beyond what the (partial) chain knows: toward the stepping stone, if any, with a
             # share `explore` at random; at random once there.
@@ -537,7 +531,6 @@ class _Mover:
                 toward = self.stone.choose(state)[2]
                 if toward is not None:
                     return toward, None
-            self.at_random = self.incomplete
             return loop.pick(readings, state), None
         # A known action's layer (a high-level action) is never explored.
         known = layer is not None and layer.tree is None

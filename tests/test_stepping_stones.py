@@ -1,0 +1,52 @@
+"""Learning a task whose later stages random movements never reach (the door-key grid,
+specs/doorkey.rfx): the chain's conditions that the pursuit of a subgoal makes hold, and the
+stepping stones `reflexc learn` explores from while its chain is incomplete."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from reflexc.ir import EQ, Literal, Pattern
+from reflexc.logs.jsonl import Quantizer
+from reflexc.pipeline import compile_records
+from reflexc.robots.collect import collect
+from reflexc.runs.learn import learn
+from reflexc.spec import load_spec
+from reflexc.spec.model import Spec
+
+SPEC_PATH = Path(__file__).resolve().parent.parent / "specs" / "doorkey.rfx"
+
+
+@pytest.fixture(scope="module")
+def spec() -> Spec:
+    return load_spec(SPEC_PATH)
+
+
+def test_a_condition_the_pursuit_of_a_subgoal_makes_hold_needs_no_layer(spec: Spec) -> None:
+    # Taking the key: the key is ahead only while it is not held, so "key ahead" needs
+    # carrying=0, which nothing restores (the key is never put down). While the chain pursues
+    # carrying=1, carrying=0 holds: it is a condition, not a subgoal, and the chain is complete.
+    quantize = Quantizer(spec.sensors_ir()).transition
+    records = [quantize(t) for t in collect(spec, 3000, 1)]
+    goal = Pattern((Literal("carrying", EQ, (1,)),))
+    knowledge = compile_records(dataclasses.replace(spec, goal=goal), records, escape=False)
+    chain = knowledge.chain
+    assert chain.complete and not chain.missing
+    assert "carrying=0" not in [str(step.literal) for step in chain.steps]
+    assert any("carrying=0 needs no layer: it holds while carrying=1 is pursued" in p for p in chain.problems)
+    key_ahead = next(step for step in chain.steps if str(step.literal) == "front=2")
+    assert "carrying=0" in str(key_ahead.condition)
+
+
+def test_learn_explores_from_a_stepping_stone_where_random_movements_never_reach(spec: Spec) -> None:
+    # 1,500 random movements open the door a few times and never reach the goal square; the
+    # loop drives to the least visited goal-sensor value it can reach and explores from there.
+    at_random = list(collect(spec, 1500, 1))
+    raw, knowledge, rounds = learn(spec, 1500, 1, random_first=400, round_size=100, strategy="directed")
+    assert not any(t.after["at_goal"] for t in at_random)
+    in_second_room = sum(t.after["room"] == 1 for t in raw)
+    assert in_second_room > 5 * max(1, sum(t.after["room"] == 1 for t in at_random))
+    assert knowledge.complete and any(r.solved for r in rounds)
