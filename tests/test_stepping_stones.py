@@ -42,10 +42,11 @@ def test_a_condition_the_pursuit_of_a_subgoal_makes_hold_needs_no_layer(spec: Sp
 
 
 def test_learn_explores_from_a_stepping_stone_where_random_movements_never_reach(spec: Spec) -> None:
-    # 1,500 random movements open the door a few times and never reach the goal square; the
-    # loop drives to the least visited goal-sensor value it can reach and explores from there.
-    at_random = list(collect(spec, 1500, 1))
-    raw, knowledge, rounds = learn(spec, 1500, 1, random_first=400, round_size=100, strategy="directed")
+    # 1,500 random movements never reach the goal square; the loop drives to the least
+    # visited goal-sensor value it can reach and explores from there. On this seed, without
+    # the stepping stones the chain is still incomplete at 3,000 transitions.
+    at_random = list(collect(spec, 1500, 2))
+    raw, knowledge, rounds = learn(spec, 1500, 2, random_first=400, round_size=100, strategy="directed")
     assert not any(t.after["at_goal"] for t in at_random)
     in_second_room = sum(t.after["room"] == 1 for t in raw)
     assert in_second_room > 5 * max(1, sum(t.after["room"] == 1 for t in at_random))
