@@ -51,3 +51,16 @@ def test_learn_explores_from_a_stepping_stone_where_random_movements_never_reach
     in_second_room = sum(t.after["room"] == 1 for t in raw)
     assert in_second_room > 5 * max(1, sum(t.after["room"] == 1 for t in at_random))
     assert knowledge.complete and any(r.solved for r in rounds)
+
+
+def test_exploring_beyond_a_partial_chain_does_not_count_toward_the_check(spec: Spec) -> None:
+    # Seed 4's chain is first complete at 1,400 transitions. Counted from the first movement,
+    # the outcome table froze at 1,500 on movements made exploring, and the knowledge at work
+    # contradicted it (the key ahead after a left turn, the goal square) on 32% of its checked
+    # movements: the healthy robot's data were discarded at 1,873. The exploring movements do
+    # not count toward check_from, so the table is learned from the robot at work.
+    raw, knowledge, rounds = learn(spec, 3000, 4, random_first=400, round_size=100, strategy="directed")
+    assert not [r.event for r in rounds if r.event]
+    assert len(raw) == 3000 and knowledge.complete
+    assert sum(r.checked for r in rounds) >= 100  # the check ran, on the table learned at work
+    assert sum(r.solved for r in rounds[-5:]) >= 10

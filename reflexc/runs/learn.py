@@ -261,6 +261,7 @@ class _Loop:
         # While that knowledge's chain is incomplete (directed): the knowledge of reaching a
         # stepping stone, a goal sensor's value to explore from (stepping_stone).
         self.stone: Knowledge | None = None
+        self.exploring = 0  # transitions kept from knowledge rounds whose chain was incomplete
         self.later: EscapeLater | None = None  # that escape tree, grown when asked for
 
     def fault_now(self) -> str | None:
@@ -320,6 +321,7 @@ class _Loop:
         self.tried = Counter()
         self.try_counts = None
         self.stone = None
+        self.exploring = 0
 
     def compile(self) -> Knowledge:
         """The knowledge of the data kept, without its escape tree: a round's movements rarely
@@ -420,7 +422,10 @@ class _Loop:
         mover = _Mover(self, knowledge)
         predictions = knowledge.network.metadata.get("predictions", {})
         assert isinstance(predictions, dict)
-        checking = knowledge.transitions >= self.spec.settings.check_from
+        # The table movements are checked against is learned from the robot at work: the
+        # movements made while the chain was incomplete (beyond it, toward a stepping stone)
+        # explore, as the random phase does, and do not count toward check_from.
+        checking = knowledge.transitions - self.exploring >= self.spec.settings.check_from
         if self.spec.settings.check_first_table and checking:
             # Check against the first table learned from check_from transitions: the later
             # ones are learned from the movements being checked, and take a fault in.
@@ -444,6 +449,7 @@ class _Loop:
                     self.episode, step, result.before, action, result.after, result.ticks, result.solved
                 )
                 record = self.keep(t, False)
+                self.exploring += not knowledge.complete
                 state = record.after
                 mover.tried(record.before, action)
                 done += 1
