@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import random
 from pathlib import Path
 from typing import Mapping
 
 from reflexc.ir import Literal, Pattern, Quantization
+from reflexc.robots.interface import Movement, Robot
 from reflexc.robots.rover import Obstacle, Problem, RoverSim
 from reflexc.spec.model import HIGH, LOW, Action, Event, KnownTransition, Sensor, SimulatorBinding, Spec
 
@@ -147,3 +149,15 @@ def run_designer(sim: RoverSim, budget: int = 300) -> tuple[bool, int]:
             return True, n
         sim.execute(action)
     return sim.solved, budget
+
+
+def random_run(r: Robot, seed: int, moves: int) -> list[Movement]:
+    """`moves` random movements from the problem of `seed`, a new problem after each solved one."""
+    rng = random.Random(seed)
+    r.reset(r.new_problem(seed))
+    out = []
+    for _ in range(moves):
+        if r.solved:
+            r.reset(r.new_problem(rng.getrandbits(32)))
+        out.append(r.execute(rng.choice(r.ACTIONS)))
+    return out

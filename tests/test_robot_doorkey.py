@@ -23,10 +23,11 @@ from reflexc.robots.doorkey import (
     DoorKey,
     Problem,
 )
-from reflexc.robots.interface import CHANGED, GOAL, TIME, Movement
+from reflexc.robots.interface import CHANGED, GOAL, TIME
 from reflexc.robots.registry import registered
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
+from tests.sim_helpers import random_run
 
 SPEC_PATH = Path(__file__).resolve().parent.parent / "specs" / "doorkey.rfx"
 
@@ -59,17 +60,6 @@ def at(r: DoorKey, **world: object) -> dict[str, float]:
     }
     fields.update(world)
     return r.reset(Problem(**fields))  # type: ignore[arg-type]
-
-
-def random_run(r: DoorKey, seed: int, moves: int) -> list[Movement]:
-    rng = random.Random(seed)
-    r.reset(r.new_problem(seed))
-    out = []
-    for _ in range(moves):
-        if r.solved:
-            r.reset(r.new_problem(rng.getrandbits(32)))
-        out.append(r.execute(rng.choice(r.ACTIONS)))
-    return out
 
 
 def test_the_spec_passes_check_and_matches_the_robot(spec: Spec) -> None:

@@ -17,6 +17,7 @@ from reflexc.robots.gripper import Gripper, Problem
 from reflexc.robots.interface import CHANGED, GOAL, TIME, Movement
 from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
+from tests.sim_helpers import random_run
 
 SPEC_PATH = Path(__file__).resolve().parent.parent / "specs" / "gripper.rfx"
 
@@ -46,17 +47,6 @@ def at(r: Gripper, **world: object) -> dict[str, float]:
     }
     fields.update(world)
     return r.reset(Problem(**fields))  # type: ignore[arg-type]
-
-
-def random_run(r: Gripper, seed: int, moves: int) -> list[Movement]:
-    rng = random.Random(seed)
-    r.reset(r.new_problem(seed))
-    out = []
-    for _ in range(moves):
-        if r.solved:
-            r.reset(r.new_problem(rng.getrandbits(32)))
-        out.append(r.execute(rng.choice(r.ACTIONS)))
-    return out
 
 
 def test_the_spec_passes_check_and_matches_the_robot(spec: Spec) -> None:

@@ -150,13 +150,7 @@ class DoorKey(StepRobot):
     MAX_TICKS: ClassVar[int] = 16  # the longest straight walk across the largest grid
 
     def __init__(self, spec: Spec, settings: Mapping[str, Any]):
-        unknown = sorted(set(settings) - set(self.SETTINGS))
-        if unknown:
-            raise SimulatorError(
-                f"robot doorkey has no setting {unknown[0]!r}; its settings: {', '.join(self.SETTINGS)}"
-            )
-        resolved = {name: s.default for name, s in self.SETTINGS.items()}
-        resolved.update(settings)
+        resolved = self.resolve_settings(settings)
         super().__init__(spec, resolved)
         self.width = int(resolved["width"])
         self.height = int(resolved["height"])

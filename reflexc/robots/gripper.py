@@ -102,13 +102,7 @@ class Gripper(StepRobot):
     MAX_TICKS = 24  # a rail of 20 columns crossed once, with room to spare
 
     def __init__(self, spec: Spec, settings: Mapping[str, Any]):
-        unknown = sorted(set(settings) - set(self.SETTINGS))
-        if unknown:
-            raise SimulatorError(
-                f"robot gripper has no setting {unknown[0]!r}; its settings: {', '.join(self.SETTINGS)}"
-            )
-        resolved = {name: s.default for name, s in self.SETTINGS.items()}
-        resolved.update(settings)
+        resolved = self.resolve_settings(settings)
         super().__init__(spec, resolved)
         for kind, names, known in (
             ("sensor", spec.sensor_names, self.SENSORS),

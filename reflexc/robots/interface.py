@@ -102,6 +102,18 @@ class Robot:
     def step_budget(self) -> int:
         return int(self.settings.get("step_budget", self.STEP_BUDGET))
 
+    @classmethod
+    def resolve_settings(cls, settings: Mapping[str, Any]) -> dict[str, Any]:
+        """SETTINGS' defaults, overridden by `settings`; a name it does not declare is an error."""
+        unknown = sorted(set(settings) - set(cls.SETTINGS))
+        if unknown:
+            raise SimulatorError(
+                f"robot {cls.NAME} has no setting {unknown[0]!r}; its settings: {', '.join(cls.SETTINGS)}"
+            )
+        resolved: dict[str, Any] = {name: s.default for name, s in cls.SETTINGS.items()}
+        resolved.update(settings)
+        return resolved
+
     def new_problem(self, seed: int) -> Any:
         """A problem drawn from `seed` alone: the same seed, the same problem."""
         raise NotImplementedError
