@@ -4,9 +4,9 @@
     .venv/bin/python bench/compile_identical.py --ref main --sizes 500 5000 --seeds 1 2 3
 
 For every bundled spec (the rover, the courier, the gripper with its policy planner, the
-thermostat) and every seed, collects the largest size once with this checkout's collector
-(`reflexc collect`), cuts it to each size (the header and the first N transitions), and runs
-`reflexc compile` on it with this checkout and with the other one (`--old`: a checkout;
+thermostat, the door-key grid) and every seed, collects the largest size once with this
+checkout's collector (`reflexc collect`), cuts it to each size (the header and the first N
+transitions), and runs `reflexc compile` on it with this checkout and with the other one (`--old`: a checkout;
 otherwise `git archive` of `--ref` into a temporary folder), each in its own process. The two
 knowledge.json, controller.py and report.md must be equal byte for byte. `--repeat-to N` adds
 the rover's log repeated to N transitions (episodes renumbered), as bench/all.py compiles it;
@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-SPECS = ("rover", "courier", "gripper", "thermostat")
+SPECS = ("rover", "courier", "gripper", "thermostat", "doorkey")
 COMPARED = ("knowledge.json", "controller.py", "report.md")
 RUN = "import sys; from reflexc.cli import main; sys.argv[0] = 'reflexc'; sys.exit(main())"
 

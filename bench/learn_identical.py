@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from compile_identical import checkout_of  # noqa: E402  (bench/compile_identical.py's other checkout)
 
-SPECS = ("rover", "courier", "gripper", "thermostat")
+SPECS = ("rover", "courier", "gripper", "thermostat", "doorkey")
 DIGESTS = ("controller", "knowledge", "transitions", "rounds")
 
 # Run in the checkout under test: only what every checkout of learn has.

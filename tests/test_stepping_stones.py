@@ -64,3 +64,15 @@ def test_exploring_beyond_a_partial_chain_does_not_count_toward_the_check(spec: 
     assert len(raw) == 3000 and knowledge.complete
     assert sum(r.checked for r in rounds) >= 100  # the check ran, on the table learned at work
     assert sum(r.solved for r in rounds[-5:]) >= 10
+
+
+def test_where_the_spec_marks_no_goal_sensor_every_sensor_offers_stepping_stones(spec: Spec) -> None:
+    # The same robot with no sensor marked `goal` but the goal's own: the stones are then the
+    # values of every sensor that is not a history sensor and not in the goal.
+    unmarked = dataclasses.replace(
+        spec,
+        sensors=tuple(dataclasses.replace(s, goal=s.name == "at_goal") for s in spec.sensors),
+    )
+    raw, knowledge, _ = learn(unmarked, 1000, 2, random_first=400, round_size=100, strategy="directed")
+    assert knowledge.complete
+    assert sum(t.after["room"] == 1 for t in raw) > 50

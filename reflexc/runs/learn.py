@@ -338,19 +338,23 @@ class _Loop:
             escape=False,
         )
         self.operators = (self.basis.records, knowledge.generalization)
-        self.stone = None if knowledge.complete else self.stepping_stone()
+        self.stone = None if knowledge.complete else self.stepping_stone(knowledge.generalization)
         return knowledge
 
-    def stepping_stone(self) -> Knowledge | None:
+    def stepping_stone(self, generalization: Generalization) -> Knowledge | None:
         """Where the chain to the goal is incomplete, the knowledge of reaching the goal
-        sensor's value (a sensor marked `goal`, not in the goal itself) that the movements so
-        far started from least often, among those a complete chain reaches: the robot drives
+        sensor's value (a sensor marked `goal`, not in the goal itself; where the spec marks
+        none, any sensor that is not a history sensor and not in the goal) that the movements
+        so far started from least often, among those a complete chain reaches: the robot drives
         there and explores from it, where the later stages of a task are (a key taken, a door
-        opened), rather than at random from the start. None: no such value."""
+        opened), rather than at random from the start. None: no such value. `generalization`:
+        the operators the knowledge was compiled with (they do not depend on the goal)."""
         in_goal = {lit.sensor for lit in self.spec.goal.literals}
+        free = [s for s in self.sensors if not s.history and s.name not in in_goal]
+        marked = {s.name for s in free if s.goal} or {s.name for s in free}
         visits: list[tuple[int, int, int, Value]] = []
         for i, sensor in enumerate(self.sensors):
-            if not sensor.goal or sensor.history or sensor.name in in_goal:
+            if sensor.name not in marked:
                 continue
             for j, value in enumerate(sensor.domain):
                 n = sum(c for (state, _), c in self.tried.items() if state[i] == value)
@@ -358,7 +362,9 @@ class _Loop:
                     visits.append((n, i, j, value))
         for _, i, _, value in sorted(visits, key=lambda v: v[:3]):
             goal = Pattern((Literal(self.sensors[i].name, EQ, (value,)),))
-            knowledge = compile_records(replace(self.spec, goal=goal), self.records, self.basis, escape=False)
+            knowledge = compile_records(
+                replace(self.spec, goal=goal), self.records, self.basis, generalization, escape=False
+            )
             if knowledge.complete:
                 return knowledge
         return None
