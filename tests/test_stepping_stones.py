@@ -51,6 +51,10 @@ def test_learn_explores_from_a_stepping_stone_where_random_movements_never_reach
     in_second_room = sum(t.after["room"] == 1 for t in raw)
     assert in_second_room > 5 * max(1, sum(t.after["room"] == 1 for t in at_random))
     assert knowledge.complete and any(r.solved for r in rounds)
+    # each round says the stone it explored from (the console's progress line shows it)
+    stones = [r.stone for r in rounds if r.stone]
+    assert stones and set(stones) <= {"carrying=1", "door_open=1", "room=1"}
+    assert not any(r.stone for r in rounds if r.complete)
 
 
 def test_exploring_beyond_a_partial_chain_does_not_count_toward_the_check(spec: Spec) -> None:

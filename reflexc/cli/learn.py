@@ -55,6 +55,8 @@ def learn_into(spec: Spec, args: argparse.Namespace, out_dir: Path) -> Knowledge
 
         def on_round(r: Round) -> None:
             how = "with a complete chain" if r.complete else "no complete chain yet"
+            if r.stone:
+                how += f" (exploring from {r.stone})"
             progress.update(task, completed=r.spent, info=f"last round {how}, {r.solved} solved")
             stage(
                 f"learning: {r.spent} of {args.transitions} transitions, last round {how}, {r.solved} solved"

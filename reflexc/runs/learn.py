@@ -57,6 +57,7 @@ class Round:
     checked: int = 0  # knowledge-chosen movements checked against the outcome table
     contradicted: int = 0  # ... and contradicted
     event: str = ""  # what happened: the fault applied, a restart and why
+    stone: str = ""  # the stepping stone the round explored from (a chain incomplete), if any
 
 
 def useful_actions(spec: Spec) -> Callable[..., list[str]]:
@@ -482,8 +483,9 @@ class _Loop:
             self.window = []
             self.random_left = min(self.random_first, self.transitions - self.spent)
             event = "; ".join(e for e in (event, restart) if e)
+        stone = "" if self.stone is None else str(self.stone.network.goal)
         self.rounds.append(
-            Round(len(self.raw), knowledge.complete, moves, solved, self.spent, checked, bad, event)
+            Round(len(self.raw), knowledge.complete, moves, solved, self.spent, checked, bad, event, stone)
         )
         if restart:
             self.knowledge = None
