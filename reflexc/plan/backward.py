@@ -307,18 +307,17 @@ def _pursued_with(
     makes condition `c` hold: one on c's sensor, `s = v`, where c is `s != v` or, for a sensor
     of two values, `s = u` with u the other value. While a subgoal is pursued it does not hold
     yet, so c does. None: no such subgoal."""
-    domain = spec.sensor(c.sensor).to_ir().domain
-    at: Literal | None = lit
-    while at is not None:
-        if at.sensor == c.sensor and at.op == EQ and c.op in (EQ, NE):
-            other = c.values[0] != at.values[0] and c.op == EQ and len(domain) == 2
-            if other or (c.op == NE and c.values[0] == at.values[0]):
+    two_valued = len(spec.sensor(c.sensor).domain) == 2
+    at = lit
+    while True:
+        if at.sensor == c.sensor and at.op == EQ:
+            if c.op == NE and c.values == at.values:
+                return at
+            if c.op == EQ and c.values != at.values and two_valued:
                 return at
         if parent is None:
             return None
-        step = steps[parent]
-        at, parent = step.literal, step.needed_by
-    return None
+        at, parent = steps[parent].literal, steps[parent].needed_by
 
 
 def _order(spec: Spec, steps: dict[str, ChainStep], records: Tally, problems: list[str]) -> list[str]:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import random
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from reflexc.errors import SimulatorError
@@ -41,6 +41,7 @@ STEPS = ((1, 0), (0, 1), (-1, 0), (0, -1))
 AHEAD, LEFT, RIGHT, BEHIND = 0, 1, 2, 3
 TURNS = {0: AHEAD, 3: LEFT, 1: RIGHT, 2: BEHIND}  # (step heading - heading) % 4 -> turn
 LAST_MOVE = {"left": 1, "right": 2, "forward": 3, "pickup": 4, "toggle": 5}
+FREE = (EMPTY, GOAL, OPEN_DOOR)  # what a step may enter
 
 Cell = tuple[int, int]
 
@@ -71,6 +72,9 @@ class World:
     carrying: bool = False
     door_open: bool = False
     last: int = 0
+    # Per (carrying, door_open): each cell's distance to the target then (`distances`); the walls,
+    # the key and the door are all that change, and only with those two.
+    _distances: dict[tuple[bool, bool], dict[Cell, int]] = field(default_factory=dict)
 
     def holds(self, cell: Cell) -> int:
         """What `cell` holds now."""
@@ -96,10 +100,12 @@ class World:
             return p.key
         return p.goal if self.door_open else (p.wall, p.door)
 
-    def way(self) -> tuple[int, int]:
-        """The turn to the first step of a shortest way to the target, and its length in cells
-        (the last step enters the target's cell, or faces it: the key and the closed door are
-        taken or opened from beside them). Ties go ahead first, then left, right, behind."""
+    def distances(self) -> dict[Cell, int]:
+        """Each free cell's number of steps to the target (the last step enters the target's
+        cell, or faces it: the key and the closed door are taken or opened from beside them)."""
+        held = self._distances.get((self.carrying, self.door_open))
+        if held is not None:
+            return held
         target = self.target()
         distance = {target: 0}
         queue = deque([target])
@@ -107,12 +113,19 @@ class World:
             cell = queue.popleft()
             for dx, dy in STEPS:
                 near = (cell[0] + dx, cell[1] + dy)
-                if near not in distance and self.holds(near) in (EMPTY, GOAL, OPEN_DOOR):
+                if near not in distance and self.holds(near) in FREE:
                     distance[near] = distance[cell] + 1
                     queue.append(near)
+        self._distances[(self.carrying, self.door_open)] = distance
+        return distance
+
+    def way(self) -> tuple[int, int]:
+        """The turn to the first step of a shortest way to the target, and its length in cells
+        (distances). Ties go ahead first, then left, right, behind."""
+        distance = self.distances()
         here = distance.get(self.at)
         if here is None:
-            raise SimulatorError(f"robot doorkey: no way from {self.at} to the target {target}")
+            raise SimulatorError(f"robot doorkey: no way from {self.at} to the target {self.target()}")
         if here == 0:  # on the goal square
             return AHEAD, 0
         for turn in (0, 3, 1, 2):
@@ -220,7 +233,7 @@ class DoorKey(StepRobot):
             w.heading = (w.heading + quarter) % 4
             self._changed = True
         elif action == "forward":
-            if w.holds(w.ahead()) in (EMPTY, GOAL, OPEN_DOOR):
+            if w.holds(w.ahead()) in FREE:
                 w.at = w.ahead()
                 self._changed = True
         elif action == "pickup":

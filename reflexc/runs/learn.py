@@ -355,15 +355,13 @@ class _Loop:
         in_goal = {lit.sensor for lit in self.spec.goal.literals}
         free = [s for s in self.sensors if not s.history and s.name not in in_goal]
         marked = {s.name for s in free if s.goal} or {s.name for s in free}
-        visits: list[tuple[int, int, int, Value]] = []
-        for i, sensor in enumerate(self.sensors):
-            if sensor.name not in marked:
-                continue
-            for j, value in enumerate(sensor.domain):
-                n = sum(c for (state, _), c in self.tried.items() if state[i] == value)
-                if n:
-                    visits.append((n, i, j, value))
-        for _, i, _, value in sorted(visits, key=lambda v: v[:3]):
+        at = [i for i, sensor in enumerate(self.sensors) if sensor.name in marked]
+        starts: Counter[tuple[int, Value]] = Counter()  # movements started from each value
+        for (state, _), n in self.tried.items():
+            for i in at:
+                starts[(i, state[i])] += n
+        ranked = sorted(starts, key=lambda iv: (starts[iv], iv[0], self.sensors[iv[0]].domain.index(iv[1])))
+        for i, value in ranked:
             goal = Pattern((Literal(self.sensors[i].name, EQ, (value,)),))
             knowledge = compile_records(
                 replace(self.spec, goal=goal), self.records, self.basis, generalization, escape=False
