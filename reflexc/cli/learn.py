@@ -56,7 +56,8 @@ def learn_into(spec: Spec, args: argparse.Namespace, out_dir: Path) -> Knowledge
         def on_round(r: Round) -> None:
             how = "with a complete chain" if r.complete else "no complete chain yet"
             if r.stone:
-                how += f" (exploring from {r.stone})"
+                toward = f", seeking {r.within} there" if r.within else ""
+                how += f" (exploring from {r.stone}{toward})"
             progress.update(task, completed=r.spent, info=f"last round {how}, {r.solved} solved")
             stage(
                 f"learning: {r.spent} of {args.transitions} transitions, last round {how}, {r.solved} solved"

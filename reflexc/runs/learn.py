@@ -58,6 +58,7 @@ class Round:
     contradicted: int = 0  # ... and contradicted
     event: str = ""  # what happened: the fault applied, a restart and why
     stone: str = ""  # the stepping stone the round explored from (a chain incomplete), if any
+    within: str = ""  # ... and the value it sought there (Round.stone held), if any
 
 
 def useful_actions(spec: Spec) -> Callable[..., list[str]]:
@@ -264,6 +265,13 @@ class _Loop:
         # While that knowledge's chain is incomplete (directed): the knowledge of reaching a
         # stepping stone, a goal sensor's value to explore from (stepping_stone).
         self.stone: Knowledge | None = None
+        # Once there: the knowledge of reaching, with the stone held, the value another sensor
+        # started from least often at the stone (stone_within), the value's (sensor index,
+        # value), and the movements spent seeking each value at each stone.
+        self.within: Knowledge | None = None
+        self.sought: tuple[int, Value] | None = None
+        self.seeking: Counter[tuple[Pattern, int, Value]] = Counter()
+        self.stone_sensors = self.stone_candidates()
         self.exploring = 0  # transitions kept from knowledge rounds whose chain was incomplete
         self.later: EscapeLater | None = None  # that escape tree, grown when asked for
 
@@ -323,7 +331,8 @@ class _Loop:
         self.operators = None
         self.tried = Counter()
         self.try_counts = None
-        self.stone = None
+        self.stone = self.within = self.sought = None
+        self.seeking = Counter()
         self.exploring = 0
 
     def compile(self) -> Knowledge:
@@ -342,6 +351,9 @@ class _Loop:
         )
         self.operators = (self.basis.records, knowledge.generalization)
         self.stone = None if knowledge.complete else self.stepping_stone(knowledge.generalization)
+        self.within, self.sought = (
+            (None, None) if self.stone is None else self.stone_within(self.stone, knowledge.generalization)
+        )
         return knowledge
 
     def stepping_stone(self, generalization: Generalization) -> Knowledge | None:
@@ -352,23 +364,66 @@ class _Loop:
         there and explores from it, where the later stages of a task are (a key taken, a door
         opened), rather than at random from the start. None: no such value. `generalization`:
         the operators the knowledge was compiled with (they do not depend on the goal)."""
-        in_goal = {lit.sensor for lit in self.spec.goal.literals}
-        free = [s for s in self.sensors if not s.history and s.name not in in_goal]
-        marked = {s.name for s in free if s.goal} or {s.name for s in free}
-        at = [i for i, sensor in enumerate(self.sensors) if sensor.name in marked]
+        at = self.stone_sensors
         starts: Counter[tuple[int, Value]] = Counter()  # movements started from each value
         for (state, _), n in self.tried.items():
             for i in at:
                 starts[(i, state[i])] += n
+        found = self.first_reached(starts, (), generalization)
+        return None if found is None else found[0]
+
+    def stone_within(
+        self, stone: Knowledge, generalization: Generalization
+    ) -> tuple[Knowledge | None, tuple[int, Value] | None]:
+        """Once at the stone: the knowledge of reaching, with the stone held, the value of
+        another sensor (not a history sensor, not in the goal) that the movements made where
+        the stone holds started from least often, counting the movements spent seeking it
+        there, among those a complete chain reaches; and that (sensor index, value). Random
+        movements at a stone spend most of their time where the stone's stage was reached
+        (beside the key just taken); a value sought there, and dropped once seeking it has
+        cost as many movements as another value has seen, leads across the stage (to the
+        door). (None, None): no such value."""
+        held = stone.network.goal
+        at = [self.spec.sensor_names.index(lit.sensor) for lit in held.literals]
+        taken = {lit.sensor for lit in self.spec.goal.literals} | {lit.sensor for lit in held.literals}
+        other = [i for i, s in enumerate(self.sensors) if not s.history and s.name not in taken]
+        # Every value counts, the ones never started from at the stone first.
+        starts = Counter({(i, value): 0 for i in other for value in self.sensors[i].domain})
+        for (state, _), n in self.tried.items():
+            if all(lit.holds(state[j]) for lit, j in zip(held.literals, at)):
+                for i in other:
+                    starts[(i, state[i])] += n
+        for i, value in starts:
+            starts[(i, value)] += self.seeking[(held, i, value)]
+        found = self.first_reached(starts, held.literals, generalization)
+        return (None, None) if found is None else found
+
+    def first_reached(
+        self,
+        starts: Counter[tuple[int, Value]],
+        held: tuple[Literal, ...],
+        generalization: Generalization,
+    ) -> tuple[Knowledge, tuple[int, Value]] | None:
+        """The knowledge of reaching `held` and the (sensor index, value) of `starts` counted
+        least (ties: in sensor and domain order) that a complete chain reaches, and that value."""
         ranked = sorted(starts, key=lambda iv: (starts[iv], iv[0], self.sensors[iv[0]].domain.index(iv[1])))
         for i, value in ranked:
-            goal = Pattern((Literal(self.sensors[i].name, EQ, (value,)),))
+            goal = Pattern(held + (Literal(self.sensors[i].name, EQ, (value,)),))
             knowledge = compile_records(
                 replace(self.spec, goal=goal), self.records, self.basis, generalization, escape=False
             )
             if knowledge.complete:
-                return knowledge
+                return knowledge, (i, value)
         return None
+
+    def stone_candidates(self) -> list[int]:
+        """The indices of the sensors whose values may be stepping stones: those marked `goal`
+        and not in the goal itself; where the spec marks none, every sensor that is not a
+        history sensor and not in the goal."""
+        in_goal = {lit.sensor for lit in self.spec.goal.literals}
+        free = [s for s in self.sensors if not s.history and s.name not in in_goal]
+        marked = {s.name for s in free if s.goal} or {s.name for s in free}
+        return [i for i, sensor in enumerate(self.sensors) if sensor.name in marked]
 
     def whole(self, knowledge: Knowledge) -> Knowledge:
         """The last compile's knowledge with its escape tree, as compile_records makes it."""
@@ -481,9 +536,21 @@ class _Loop:
             self.window = []
             self.random_left = min(self.random_first, self.transitions - self.spent)
             event = "; ".join(e for e in (event, restart) if e)
-        stone = "" if self.stone is None else str(self.stone.network.goal)
+        stone = "" if mover.stone is None else str(mover.stone.network.goal)
+        within = "" if mover.within is None else str(mover.within.network.goal.literals[-1])
         self.rounds.append(
-            Round(len(self.raw), knowledge.complete, moves, solved, self.spent, checked, bad, event, stone)
+            Round(
+                len(self.raw),
+                knowledge.complete,
+                moves,
+                solved,
+                self.spent,
+                checked,
+                bad,
+                event,
+                stone,
+                within,
+            )
         )
         if restart:
             self.knowledge = None
@@ -518,6 +585,11 @@ class _Mover:
         self.counts = loop.counts_for(network) if loop.directed else TryCounts(loop.spec, network)
         self.by_name = {layer.name: layer for layer in network.layers}
         self.stone = None if loop.stone is None else Executor(loop.stone.network)
+        self.within = None if loop.within is None else Executor(loop.within.network)
+        # What seeking the value within counts against (stone_within).
+        self.seeking = None
+        if loop.stone is not None and loop.sought is not None:
+            self.seeking = (loop.stone.network.goal, *loop.sought)
 
     def choose(self, readings: Mapping[str, float], state: State | None = None) -> tuple[str, str | None]:
         """The action, and the knowledge's own choice when it is that (None: explored).
@@ -539,10 +611,15 @@ class _Mover:
         if untried:
             return loop.rng.choice(untried), None
         if loop.directed and layer is None:
-            # Beyond what the (partial) chain knows: toward the stepping stone, if any, with a
-            # share `explore` at random; at random once there.
+            # Beyond what the (partial) chain knows: toward the stepping stone, if any, and
+            # once there toward the value sought within it, with a share `explore` at random;
+            # at random where neither leads.
             if self.stone is not None and state is not None and loop.rng.random() >= loop.explore:
                 toward = self.stone.choose(state)[2]
+                if toward is None and self.within is not None and self.seeking is not None:
+                    toward = self.within.choose(state)[2]
+                    if toward is not None:
+                        loop.seeking[self.seeking] += 1
                 if toward is not None:
                     return toward, None
             return loop.pick(readings, state), None
