@@ -12,7 +12,8 @@ known: random movements pick only among the actions that can do something (a hig
 action whose known precondition fails does nothing); the knowledge is used from the first
 compile on, complete chain or not (where no layer is active, it moves at random, or, while
 the chain is incomplete, toward a stepping stone: the least visited value of a goal sensor
-that a complete chain reaches, from which it explores); in a
+that a complete chain reaches, and once there toward the value of another sensor least
+visited at that stone); in a
 learned layer's context, an action tried fewer than `explore_tries` times from the current
 value of the layer's subgoal sensor is tried before the layer's tree is followed; and the
 operators are generalized from the random movements alone (docs/guides/learning.md).
