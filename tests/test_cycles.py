@@ -155,13 +155,25 @@ def test_a_cycle_of_period_eight_is_broken_as_soon_as_it_has_repeated() -> None:
     assert issued[24:26] == ["ESC", "ESC"]
 
 
-def test_a_cycle_noticed_again_at_once_gets_the_other_escape_in_turn() -> None:
-    guard = _CycleGuard(64, 3, "ESC", 1, again=lambda state: "AGAIN")
+def test_a_cycle_noticed_again_at_once_gets_an_escape_not_issued_yet() -> None:
+    guard = _CycleGuard(64, 3, "ESC", 1, again=lambda state: "AGAIN", others=("A", "ESC", "B", "C"))
     caught = [((1,), "A"), ((2,), "B")]  # the escape does not get the robot out: the same cycle
+    issued = [guard.issue(*caught[i % 2]) for i in range(37)]
+    assert guard.cycles == 6  # noticed after decisions 6, 12, 18, 24, 30 and 36
+    escapes = [issued[i] for i in (6, 12, 18, 24, 30, 36)]
+    # the named escape, the learned one, then the actions not issued yet in turn; all issued,
+    # the turn starts again
+    assert escapes == ["ESC", "AGAIN", "A", "B", "C", "ESC"]
+    assert all(issued[i] == caught[i % 2][1] for i in range(37) if i not in (6, 12, 18, 24, 30, 36))
+
+
+def test_with_no_named_escape_a_cycle_noticed_again_gets_the_trees_answer_again() -> None:
+    # The tree is the data's escape in the state noticed; repeating it is how a robot that must
+    # repeat a move gets out (the gripper hoisting a block off the table).
+    guard = _CycleGuard(64, 3, lambda state: "T", 1, others=("A", "T", "B"))
+    caught = [((1,), "A"), ((2,), "B")]
     issued = [guard.issue(*caught[i % 2]) for i in range(25)]
-    assert guard.cycles == 4  # noticed after decisions 6, 12, 18 and 24
-    assert [issued[6], issued[12], issued[18], issued[24]] == ["ESC", "AGAIN", "ESC", "AGAIN"]
-    assert all(issued[i] == caught[i % 2][1] for i in range(25) if i not in (6, 12, 18, 24))
+    assert [issued[i] for i in (6, 12, 18, 24)] == ["T", "T", "T", "T"]
 
 
 def test_a_cycle_that_shares_no_pair_with_the_last_one_gets_the_named_escape() -> None:
@@ -187,8 +199,10 @@ def test_a_named_escape_is_followed_by_the_learned_one_when_the_robot_stays_caug
     assert [controller.act(loop[i % 2]) for i in range(20)] == issued
     assert guard.cycles == controller.cycles == 3  # noticed after decisions 6, 12 and 18
     # The loop goes on as it was (the readings do not follow the escape): each cycle is the
-    # last one again, so the escapes take turns, the tree answering in the state noticed.
-    assert issued[6:8] == [named] * 2 and issued[12:14] == [tree_says] * 2 and issued[18:20] == [named] * 2
+    # last one again, so the named escape is followed by the tree's answer in the state noticed,
+    # then by the first action neither issued.
+    third = next(a for a in net.actions if a not in (named, tree_says))
+    assert issued[6:8] == [named] * 2 and issued[12:14] == [tree_says] * 2 and issued[18:20] == [third] * 2
 
 
 def test_the_guard_finds_the_shortest_cycle_a_brute_force_search_finds() -> None:

@@ -191,9 +191,10 @@ def _constants(program: Program) -> str:
         f"EPISODES_NEEDED = {_lit(program.episodes_needed)}",
         "# Controller.act: a limit cycle is the same (state, action) sequence of period at most",
         "# CYCLE_PERIOD repeated CYCLE_REPEATS times; CYCLE_ESCAPE (None: no escape) is then issued",
-        "# CYCLE_ESCAPE_MOVES times. CYCLE_ESCAPE_AGAIN (None: CYCLE_ESCAPE) answers a cycle noticed",
-        "# again at once (it shares a state and action with the one the last escape was for); the",
-        "# two take turns while the robot stays caught.",
+        "# CYCLE_ESCAPE_MOVES times. Where CYCLE_ESCAPE names an action, a cycle noticed again at once",
+        "# (it shares a state and action with the one the last escape was for) gets an escape not",
+        "# issued yet while the robot stays caught: CYCLE_ESCAPE, CYCLE_ESCAPE_AGAIN's answer, then",
+        "# each of ACTIONS in turn. Where CYCLE_ESCAPE is the escape tree, it answers every cycle.",
         f"CYCLE_PERIOD = {_lit(CYCLE_PERIOD)}",
         f"CYCLE_REPEATS = {_lit(program.cycle_repeats)}",
         *_escape_constants(program),
@@ -817,7 +818,7 @@ class Controller:
         self._decided = None  # the action step() decided in it
         self._held = None  # that state while step() may answer it at once, else None
         self._guard = _CycleGuard(
-            CYCLE_PERIOD, CYCLE_REPEATS, CYCLE_ESCAPE, CYCLE_ESCAPE_MOVES, CYCLE_ESCAPE_AGAIN
+            CYCLE_PERIOD, CYCLE_REPEATS, CYCLE_ESCAPE, CYCLE_ESCAPE_MOVES, CYCLE_ESCAPE_AGAIN, ACTIONS
         )  # act()
         self._record = None  # under act(), the step's trace record, sent once act() knows what it issues
 
@@ -847,7 +848,8 @@ class Controller:
         """step(readings, ended), but out of limit cycles: once the same (state, action) sequence of
         period at most CYCLE_PERIOD has repeated CYCLE_REPEATS times, CYCLE_ESCAPE is issued for
         the next CYCLE_ESCAPE_MOVES calls instead (and checked as the movement made); for a cycle
-        noticed again at once, CYCLE_ESCAPE_AGAIN, when there is one, in turn with it."""
+        noticed again at once after a named CYCLE_ESCAPE, an escape not issued yet while the robot
+        stays caught (CYCLE_ESCAPE, CYCLE_ESCAPE_AGAIN's answer, then each of ACTIONS in turn)."""
         record = None
         if self.trace is None:
             action = self.step(readings, ended)

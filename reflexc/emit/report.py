@@ -86,7 +86,7 @@ def report_markdown(k: Knowledge, verification: Verification | None = None) -> s
         lines.append(f"- the spec's `cycle_escape`: `{named}`")
         if net.escape is not None:
             lines.append(
-                f"- for a cycle noticed again at once (the escape did not get the robot out), in turn with it: "
+                f"- for a cycle noticed again at once (the escape did not get the robot out), next: "
                 f"a tree learned from the data, {tree_size(net.escape.root)} nodes over {net.escape.training_rows} "
                 "movements; in each state, the action that most often left such a state without changing a "
                 "goal sensor (`_escape` in controller.py)"
@@ -99,6 +99,11 @@ def report_markdown(k: Knowledge, verification: Verification | None = None) -> s
         )
     else:
         lines.append("- none: no movement in the data left a state without changing a goal sensor")
+    if named:
+        lines.append(
+            "- a cycle noticed again while the robot stays caught gets an escape not issued yet: "
+            "the above, then each action in the spec's order"
+        )
     if verification is not None:
         lines += ["", "## Verification", "", f"- {verification.summary()}"]
         lines += [f"- {trap.text()}" for trap in verification.traps]

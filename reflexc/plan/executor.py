@@ -123,8 +123,9 @@ CYCLE_PERIOD = 64  # the longest period a limit cycle is looked for with (any pe
 class CycleGuard(_CycleGuard):
     """Each cycle's decision, out of limit cycles: once the same (state, action) sequence of
     period at most CYCLE_PERIOD has repeated `repeats` times, `escape` is issued for the next
-    `moves` cycles instead; a cycle noticed again at once gets the escape tree's action in turn
-    with the spec's named escape. The emitted Controller.act runs the same guard
+    `moves` cycles instead; after a named escape, a cycle noticed again at once gets an escape
+    not issued yet while the robot stays caught (the named one, the escape tree's answer, then
+    each action in turn). The emitted Controller.act runs the same guard
     (docs/reference/semantics.md)."""
 
     escape: str | Callable[[State], str | None] | None  # the named action, or the escape tree's walk
@@ -157,9 +158,9 @@ class CycleGuard(_CycleGuard):
                 return action
 
         if named is None:
-            super().__init__(CYCLE_PERIOD, repeats, walk, moves)
+            super().__init__(CYCLE_PERIOD, repeats, walk, moves, None, executor.network.actions)
         else:
-            super().__init__(CYCLE_PERIOD, repeats, str(named), moves, walk)
+            super().__init__(CYCLE_PERIOD, repeats, str(named), moves, walk, executor.network.actions)
 
     def __call__(self, readings: Mapping[str, float]) -> str | None:
         state = self.executor.quantize(readings)
