@@ -39,9 +39,10 @@ EPISODE_MIN_CHECKS = 5
 EPISODES_NEEDED = 5
 # Controller.act: a limit cycle is the same (state, action) sequence of period at most
 # CYCLE_PERIOD repeated CYCLE_REPEATS times; CYCLE_ESCAPE (None: no escape) is then issued
-# CYCLE_ESCAPE_MOVES times. CYCLE_ESCAPE_AGAIN (None: CYCLE_ESCAPE) answers a cycle noticed
-# again at once (it shares a state and action with the one the last escape was for); the
-# two take turns while the robot stays caught.
+# CYCLE_ESCAPE_MOVES times. Where CYCLE_ESCAPE names an action, a cycle noticed again at once
+# (it shares a state and action with the one the last escape was for) gets an escape not
+# issued yet while the robot stays caught: CYCLE_ESCAPE, CYCLE_ESCAPE_AGAIN's answer, then
+# each of ACTIONS in turn. Where CYCLE_ESCAPE is the escape tree, it answers every cycle.
 CYCLE_PERIOD = 64
 CYCLE_REPEATS = 3
 CYCLE_ESCAPE = None
@@ -220,22 +221,26 @@ class _CycleGuard:
     for the next `moves` decisions. `escape` is the action (None: no escape), or a function of
     the state giving it (the escape tree learned from the data), asked once, in the state where
     the cycle is noticed (its None: the decided action). `again`, when given, is such a function
-    too, for a cycle noticed again at once: one sharing a (state, action) pair with the cycle the
-    last escape was for, so that escape did not get the robot out. `again` answers that cycle
-    (its None: `escape`), and the next one noticed again gets `escape` once more, so the two
-    take turns while the robot stays caught.
+    too. Where `escape` is an action (the spec's named escape), a cycle noticed again at once
+    (one sharing a (state, action) pair with the cycle the last escape was for, so that escape
+    did not get the robot out) gets an escape not issued yet while the robot stays caught:
+    `escape`, then `again`'s answer, then each of `others` (the robot's actions, in the spec's
+    order) in turn; once every one has been issued, the turn starts again with `escape`. A
+    named action that failed is not tried again while another has not been. Where `escape` is
+    the tree, its answer in the state noticed is issued every time: the data's escape there.
     `cycles` counts the cycles broken.
 
     A long period costs no more than a short one: a cycle of period p ends with the pair just
     decided also decided p decisions earlier, so only the distances back to the pair's own
     decisions within the last `period` are tested, not every period."""
 
-    def __init__(self, period, repeats, escape, moves, again=None):
+    def __init__(self, period, repeats, escape, moves, again=None, others=()):
         self.period = period
         self.repeats = repeats
         self.escape = escape
         self.moves = moves
         self.again = again
+        self.others = tuple(others)
         self.cycles = 0
         self.reset()
 
@@ -247,7 +252,7 @@ class _CycleGuard:
         self._left = 0  # escape moves still to issue
         self._escape = None  # the escape they issue
         self._last = frozenset()  # the pairs of the cycle the last escape was for
-        self._again = False  # whether that escape was `again`'s
+        self._tried = []  # the escapes issued since the robot was last caught afresh
 
     def issue(self, state, action):
         """The action to issue when `action` was decided in `state` (None: the goal holds)."""
@@ -280,20 +285,39 @@ class _CycleGuard:
             if all(history[-n + i] == history[-n + i % period] for i in range(n)):
                 self.cycles += 1
                 pairs = frozenset(history[-period:])
-                caught = self.again is not None and not self._again and not pairs.isdisjoint(self._last)
+                if pairs.isdisjoint(self._last):
+                    self._tried = []  # caught afresh
                 self._last = pairs
-                self._again = caught
                 self._history = []
                 self._seen = {}
                 self._count = 0
                 self._left = self.moves
-                escape = self.escape if isinstance(self.escape, str) else self.escape(state)
-                self._escape = (self.again(state) or escape) if caught else escape
+                self._escape = self._next_escape(state)
                 return issued
         before.append(now)
         while now - before[0] >= self.period:  # too far back to start a cycle the guard looks for
             del before[0]
         return issued
+
+    def _next_escape(self, state):
+        """A named escape: the first of it, `again`'s answer and `others` not issued since the
+        robot was caught afresh (all issued: the turn starts again). Otherwise the escape tree's
+        answer in `state`, each time. None: no action."""
+        if not isinstance(self.escape, str):
+            return self.escape(state)
+        turn = [self.escape]
+        if self.again is not None:
+            turn.append(self.again(state))
+        turn.extend(self.others)
+        turn = [a for a in turn if a is not None]
+        fresh = [a for a in turn if a not in self._tried]
+        if not fresh:
+            self._tried = []
+            fresh = turn
+        if not fresh:
+            return None
+        self._tried.append(fresh[0])
+        return fresh[0]
 # <<< reflexc/runtime/cycles.py
 
 
@@ -569,7 +593,7 @@ class Controller:
         self._decided = None  # the action step() decided in it
         self._held = None  # that state while step() may answer it at once, else None
         self._guard = _CycleGuard(
-            CYCLE_PERIOD, CYCLE_REPEATS, CYCLE_ESCAPE, CYCLE_ESCAPE_MOVES, CYCLE_ESCAPE_AGAIN
+            CYCLE_PERIOD, CYCLE_REPEATS, CYCLE_ESCAPE, CYCLE_ESCAPE_MOVES, CYCLE_ESCAPE_AGAIN, ACTIONS
         )  # act()
         self._record = None  # under act(), the step's trace record, sent once act() knows what it issues
 
@@ -599,7 +623,8 @@ class Controller:
         """step(readings, ended), but out of limit cycles: once the same (state, action) sequence of
         period at most CYCLE_PERIOD has repeated CYCLE_REPEATS times, CYCLE_ESCAPE is issued for
         the next CYCLE_ESCAPE_MOVES calls instead (and checked as the movement made); for a cycle
-        noticed again at once, CYCLE_ESCAPE_AGAIN, when there is one, in turn with it."""
+        noticed again at once after a named CYCLE_ESCAPE, an escape not issued yet while the robot
+        stays caught (CYCLE_ESCAPE, CYCLE_ESCAPE_AGAIN's answer, then each of ACTIONS in turn)."""
         record = None
         if self.trace is None:
             action = self.step(readings, ended)
