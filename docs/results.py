@@ -320,6 +320,18 @@ def intro(p: Page) -> None:
         "[the evaluation guide](guides/evaluation.md); what was tried and not kept, and the figures "
         "that decided it, is in [decisions.md](decisions.md)."
     )
+    p.para(
+        "**Measured before the latest escape change.** Since commit fbf088b, a cycle noticed again "
+        "after the spec's named escape (the rover's and the courier's `TL`) gets an escape not "
+        "issued yet ([decisions](decisions.md#a-cycle-noticed-again-gets-an-escape-not-issued-yet)). "
+        "The rover's and the courier's rows of [across robots](#across-robots) and its targets, and "
+        "the learned rows of [how close to 100%](#how-close-to-100-a-controller-can-get), are "
+        "measured with it. The other rover figures on this page (the random, loop, directed and "
+        "dropping sweeps, the learning curve, a changed robot, the fault checks) and the rover's "
+        "and the courier's baseline rows were measured on commit 1987be3, before it, and have not "
+        "been measured again. The gripper, thermostat and door-key grid name no escape; nothing "
+        "of theirs changed."
+    )
 
 
 def targets(p: Page) -> None:
