@@ -267,10 +267,10 @@ class _Loop:
         # stepping stone, a goal sensor's value to explore from (stepping_stone).
         self.stone: Knowledge | None = None
         # Once there: the knowledge of reaching, with the stone held, the value another sensor
-        # started from least often at the stone (stone_within), the value's (sensor index,
+        # started from least often at the stone (stone_within), that (stone, sensor index,
         # value), and the movements spent seeking each value at each stone.
         self.within: Knowledge | None = None
-        self.sought: tuple[int, Value] | None = None
+        self.sought: tuple[Pattern, int, Value] | None = None
         self.seeking: Counter[tuple[Pattern, int, Value]] = Counter()
         self.stone_sensors = self.stone_candidates()
         self.exploring = 0  # transitions kept from knowledge rounds whose chain was incomplete
@@ -375,29 +375,32 @@ class _Loop:
 
     def stone_within(
         self, stone: Knowledge, generalization: Generalization
-    ) -> tuple[Knowledge | None, tuple[int, Value] | None]:
+    ) -> tuple[Knowledge | None, tuple[Pattern, int, Value] | None]:
         """Once at the stone: the knowledge of reaching, with the stone held, the value of
         another sensor (not a history sensor, not in the goal) that the movements made where
         the stone holds started from least often, counting the movements spent seeking it
-        there, among those a complete chain reaches; and that (sensor index, value). Random
+        there, among those a complete chain reaches; and that (stone, sensor index, value). Random
         movements at a stone spend most of their time where the stone's stage was reached
         (beside the key just taken); a value sought there, and dropped once seeking it has
         cost as many movements as another value has seen, leads across the stage (to the
         door). (None, None): no such value."""
         held = stone.network.goal
-        at = [self.spec.sensor_names.index(lit.sensor) for lit in held.literals]
+        names = self.spec.sensor_names
         taken = {lit.sensor for lit in self.spec.goal.literals} | {lit.sensor for lit in held.literals}
         other = [i for i, s in enumerate(self.sensors) if not s.history and s.name not in taken]
         # Every value counts, the ones never started from at the stone first.
         starts = Counter({(i, value): 0 for i in other for value in self.sensors[i].domain})
         for (state, _), n in self.tried.items():
-            if all(lit.holds(state[j]) for lit, j in zip(held.literals, at)):
+            if held.holds(names, state):
                 for i in other:
                     starts[(i, state[i])] += n
         for i, value in starts:
             starts[(i, value)] += self.seeking[(held, i, value)]
         found = self.first_reached(starts, held.literals, generalization)
-        return (None, None) if found is None else found
+        if found is None:
+            return None, None
+        knowledge, (i, value) = found
+        return knowledge, (held, i, value)
 
     def first_reached(
         self,
@@ -587,10 +590,7 @@ class _Mover:
         self.by_name = {layer.name: layer for layer in network.layers}
         self.stone = None if loop.stone is None else Executor(loop.stone.network)
         self.within = None if loop.within is None else Executor(loop.within.network)
-        # What seeking the value within counts against (stone_within).
-        self.seeking = None
-        if loop.stone is not None and loop.sought is not None:
-            self.seeking = (loop.stone.network.goal, *loop.sought)
+        self.seeking = loop.sought  # what seeking the value within counts against (stone_within)
 
     def choose(self, readings: Mapping[str, float], state: State | None = None) -> tuple[str, str | None]:
         """The action, and the knowledge's own choice when it is that (None: explored).

@@ -302,22 +302,17 @@ class _CycleGuard:
     def _next_escape(self, state):
         """A named escape: the first of it, `again`'s answer and `others` not issued since the
         robot was caught afresh (all issued: the turn starts again). Otherwise the escape tree's
-        answer in `state`, each time. None: no action."""
+        answer in `state`, each time."""
         if not isinstance(self.escape, str):
             return self.escape(state)
-        turn = [self.escape]
-        if self.again is not None:
-            turn.append(self.again(state))
-        turn.extend(self.others)
-        turn = [a for a in turn if a is not None]
-        fresh = [a for a in turn if a not in self._tried]
-        if not fresh:
+        answer = self.again(state) if self.again is not None else None
+        turn = (self.escape, answer, *self.others)
+        fresh = next((a for a in turn if a is not None and a not in self._tried), None)
+        if fresh is None:
             self._tried = []
-            fresh = turn
-        if not fresh:
-            return None
-        self._tried.append(fresh[0])
-        return fresh[0]
+            fresh = self.escape
+        self._tried.append(fresh)
+        return fresh
 # <<< reflexc/runtime/cycles.py
 
 
