@@ -84,14 +84,22 @@ def test_where_the_spec_marks_no_goal_sensor_every_sensor_offers_stepping_stones
 
 def test_once_at_a_stone_the_robot_seeks_the_value_least_seen_there(spec: Spec) -> None:
     # Seed 4 takes the key in its first random problem; random movements from the key then
-    # wander beside it, and the chain was still incomplete at 1,000 transitions. Once at the
-    # stone the robot seeks, with the stone held, the value another sensor started from least
-    # often there (dropped once seeking it has cost more movements than another has seen):
-    # the door is opened, the second room entered, and the chain is complete by 1,000.
+    # wander beside it, and without the rule the door is never opened by 1,000 transitions (nor
+    # the chain complete). Once at the stone the robot seeks, with the stone held, the value
+    # another sensor started from least often there: the key ahead, whose knowledge follows
+    # the target, by then the door. The door is opened within a round of it.
     raw, knowledge, rounds = learn(spec, 1000, 4, random_first=400, round_size=100, strategy="directed")
     assert knowledge.complete
     sought = [r.within for r in rounds if r.within]
     assert sought and all(r.stone for r in rounds if r.within)
-    assert len(set(sought)) > 1  # a value that is not reached is given up for another
     opened = next(i for i, t in enumerate(raw) if t.after["door_open"] == 1)
     assert opened < 500
+
+
+def test_a_value_sought_at_a_stone_and_not_reached_gives_way_to_another(spec: Spec) -> None:
+    # Seed 7 holds the key for several rounds before the chain is complete: the movements spent
+    # seeking a value count as visits to it, so each round at the stone seeks another.
+    _, knowledge, rounds = learn(spec, 1000, 7, random_first=400, round_size=100, strategy="directed")
+    assert knowledge.complete
+    at_key = [r.within for r in rounds if r.stone == "carrying=1" and r.within]
+    assert len(at_key) > 1 and len(set(at_key)) == len(at_key)
