@@ -82,6 +82,22 @@ def test_a_spec_that_names_no_escape_gets_the_escape_tree_learned_from_the_data(
     assert issued[6:8] == [expected, expected] and guard.cycles == controller.cycles == 1
 
 
+def test_with_no_named_escape_the_executor_and_the_emitted_module_take_the_same_turn() -> None:
+    net = network(escape="")
+    mod = module(net)
+    loop = [readings(1, 0.5), readings(0, 0.5)]  # the escape never gets the robot out
+    guard, controller = CycleGuard(Executor(net)), mod.Controller()
+    issued = [guard(loop[i % 2]) for i in range(60)]
+    assert [controller.act(loop[i % 2]) for i in range(60)] == issued
+    noticed = Executor(net).quantize(loop[1])
+    assert guard.cycles == controller.cycles == 10  # noticed after decisions 6, 12, ..., 60
+    escapes = [issued[i] for i in range(6, 60, 6)]
+    # the tree's answer in the state noticed, then every other action in turn, then again
+    assert escapes[0] == mod._escape(noticed)
+    turn = len(net.actions)
+    assert sorted(escapes[:turn]) == sorted(net.actions) and escapes[turn] == escapes[0]
+
+
 def test_the_escape_grown_later_is_the_escape_of_the_records_it_was_taken_from() -> None:
     """reflexc learn compiles its rounds without the escape tree and grows it when a cycle
     asks (EscapeLater): from the rows as they were at the compile, whatever was added since."""
@@ -167,13 +183,27 @@ def test_a_cycle_noticed_again_at_once_gets_an_escape_not_issued_yet() -> None:
     assert all(issued[i] == caught[i % 2][1] for i in range(37) if i not in (6, 12, 18, 24, 30, 36))
 
 
-def test_with_no_named_escape_a_cycle_noticed_again_gets_the_trees_answer_again() -> None:
-    # The tree is the data's escape in the state noticed; repeating it is how a robot that must
-    # repeat a move gets out (the gripper hoisting a block off the table).
+def test_with_no_named_escape_a_cycle_noticed_again_gets_an_escape_not_issued_yet_in_its_state() -> None:
+    # The tree's answer is the data's escape in the state noticed. Where it did not get the
+    # robot out, the next cycle noticed in that state gets an action not issued there yet (the
+    # door-key grid shutting the door it has just opened to open it again, its escape a turn the
+    # network turns back from); all issued, the turn starts again with the tree's answer.
     guard = _CycleGuard(64, 3, lambda state: "T", 1, others=("A", "T", "B"))
     caught = [((1,), "A"), ((2,), "B")]
     issued = [guard.issue(*caught[i % 2]) for i in range(25)]
-    assert [issued[i] for i in (6, 12, 18, 24)] == ["T", "T", "T", "T"]
+    assert guard.cycles == 4  # all noticed in state (2,), after decisions 6, 12, 18 and 24
+    assert [issued[i] for i in (6, 12, 18, 24)] == ["T", "A", "B", "T"]
+
+
+def test_with_no_named_escape_each_state_noticed_gets_the_trees_answer_there_first() -> None:
+    answers = {(1,): "T", (2,): "U"}
+    guard = _CycleGuard(64, 3, answers.get, 1, others=("A", "T", "U", "B"))
+    caught = [((1,), "A"), ((2,), "B")]
+    # noticed in (2,) after decision 6; then, after one step out of phase, twice in (1,)
+    issued = [guard.issue(*caught[i % 2]) for i in range(6)]
+    issued += [guard.issue(*caught[(i + 1) % 2]) for i in range(13)]
+    assert guard.cycles == 3
+    assert [issued[i] for i in (6, 12, 18)] == ["U", "T", "A"]
 
 
 def test_a_cycle_that_shares_no_pair_with_the_last_one_gets_the_named_escape() -> None:

@@ -191,10 +191,11 @@ def _constants(program: Program) -> str:
         f"EPISODES_NEEDED = {_lit(program.episodes_needed)}",
         "# Controller.act: a limit cycle is the same (state, action) sequence of period at most",
         "# CYCLE_PERIOD repeated CYCLE_REPEATS times; CYCLE_ESCAPE (None: no escape) is then issued",
-        "# CYCLE_ESCAPE_MOVES times. Where CYCLE_ESCAPE names an action, a cycle noticed again at once",
-        "# (it shares a state and action with the one the last escape was for) gets an escape not",
-        "# issued yet while the robot stays caught: CYCLE_ESCAPE, CYCLE_ESCAPE_AGAIN's answer, then",
-        "# each of ACTIONS in turn. Where CYCLE_ESCAPE is the escape tree, it answers every cycle.",
+        "# CYCLE_ESCAPE_MOVES times. A cycle noticed again at once (it shares a state and action with",
+        "# the one the last escape was for) gets an escape not issued yet while the robot stays",
+        "# caught. Where CYCLE_ESCAPE names an action: CYCLE_ESCAPE, CYCLE_ESCAPE_AGAIN's answer,",
+        "# then each of ACTIONS in turn. Where it is the escape tree, in each state noticed: the",
+        "# tree's answer there, then each of ACTIONS in turn.",
         f"CYCLE_PERIOD = {_lit(CYCLE_PERIOD)}",
         f"CYCLE_REPEATS = {_lit(program.cycle_repeats)}",
         *_escape_constants(program),
@@ -848,8 +849,9 @@ class Controller:
         """step(readings, ended), but out of limit cycles: once the same (state, action) sequence of
         period at most CYCLE_PERIOD has repeated CYCLE_REPEATS times, CYCLE_ESCAPE is issued for
         the next CYCLE_ESCAPE_MOVES calls instead (and checked as the movement made); for a cycle
-        noticed again at once after a named CYCLE_ESCAPE, an escape not issued yet while the robot
-        stays caught (CYCLE_ESCAPE, CYCLE_ESCAPE_AGAIN's answer, then each of ACTIONS in turn)."""
+        noticed again at once, an escape not issued yet while the robot stays caught (a named
+        CYCLE_ESCAPE, CYCLE_ESCAPE_AGAIN's answer, then each of ACTIONS in turn; the escape
+        tree's answer in the state noticed, then each of ACTIONS, counted in that state)."""
         record = None
         if self.trace is None:
             action = self.step(readings, ended)

@@ -104,6 +104,11 @@ def report_markdown(k: Knowledge, verification: Verification | None = None) -> s
             "- a cycle noticed again while the robot stays caught gets an escape not issued yet: "
             "the above, then each action in the spec's order"
         )
+    elif net.escape is not None:
+        lines.append(
+            "- a cycle noticed again while the robot stays caught gets an escape not issued yet in "
+            "the state noticed: the tree's answer there, then each action in the spec's order"
+        )
     if verification is not None:
         lines += ["", "## Verification", "", f"- {verification.summary()}"]
         lines += [f"- {trap.text()}" for trap in verification.traps]

@@ -123,10 +123,10 @@ CYCLE_PERIOD = 64  # the longest period a limit cycle is looked for with (any pe
 class CycleGuard(_CycleGuard):
     """Each cycle's decision, out of limit cycles: once the same (state, action) sequence of
     period at most CYCLE_PERIOD has repeated `repeats` times, `escape` is issued for the next
-    `moves` cycles instead; after a named escape, a cycle noticed again at once gets an escape
-    not issued yet while the robot stays caught (the named one, the escape tree's answer, then
-    each action in turn). The emitted Controller.act runs the same guard
-    (docs/reference/semantics.md)."""
+    `moves` cycles instead; a cycle noticed again at once gets an escape not issued yet while
+    the robot stays caught (the named one, the escape tree's answer, then each action in turn;
+    with no named escape, in each state noticed, the tree's answer there, then each action).
+    The emitted Controller.act runs the same guard (docs/reference/semantics.md)."""
 
     escape: str | Callable[[State], str | None] | None  # the named action, or the escape tree's walk
     again: Callable[[State], str | None] | None  # the escape tree's walk, when an action is named

@@ -11,14 +11,15 @@ class _CycleGuard:
     for the next `moves` decisions. `escape` is the action (None: no escape), or a function of
     the state giving it (the escape tree learned from the data), asked once, in the state where
     the cycle is noticed (its None: the decided action). `again`, when given, is such a function
-    too. Where `escape` is an action (the spec's named escape), a cycle noticed again at once
-    (one sharing a (state, action) pair with the cycle the last escape was for, so that escape
-    did not get the robot out) gets an escape not issued yet while the robot stays caught:
-    `escape`, then `again`'s answer, then each of `others` (the robot's actions, in the spec's
-    order) in turn; once every one has been issued, the turn starts again with `escape`. A
-    named action that failed is not tried again while another has not been. Where `escape` is
-    the tree, its answer in the state noticed is issued every time: the data's escape there.
-    `cycles` counts the cycles broken.
+    too. A cycle noticed again at once (one sharing a (state, action) pair with the cycle the
+    last escape was for, so that escape did not get the robot out) gets an escape not issued
+    yet while the robot stays caught. Where `escape` is an action (the spec's named escape), the
+    turn is `escape`, then `again`'s answer, then each of `others` (the robot's actions, in the
+    spec's order), wherever the robot is caught: a named action that failed is not tried again
+    while another has not been. Where `escape` is the tree, its answer differs from state to
+    state, and so does the turn: in each state noticed, the tree's answer there, then each of
+    `others`. Once every one has been issued, the turn starts again. `cycles` counts the
+    cycles broken.
 
     A long period costs no more than a short one: a cycle of period p ends with the pair just
     decided also decided p decisions earlier, so only the distances back to the pair's own
@@ -42,7 +43,8 @@ class _CycleGuard:
         self._left = 0  # escape moves still to issue
         self._escape = None  # the escape they issue
         self._last = frozenset()  # the pairs of the cycle the last escape was for
-        self._tried = []  # the escapes issued since the robot was last caught afresh
+        self._tried = []  # the escapes issued since the robot was last caught afresh (named)
+        self._tried_in = {}  # ... and in each state noticed (the escape tree)
 
     def issue(self, state, action):
         """The action to issue when `action` was decided in `state` (None: the goal holds)."""
@@ -77,6 +79,7 @@ class _CycleGuard:
                 pairs = frozenset(history[-period:])
                 if pairs.isdisjoint(self._last):
                     self._tried = []  # caught afresh
+                    self._tried_in = {}
                 self._last = pairs
                 self._history = []
                 self._seen = {}
@@ -90,16 +93,20 @@ class _CycleGuard:
         return issued
 
     def _next_escape(self, state):
-        """A named escape: the first of it, `again`'s answer and `others` not issued since the
-        robot was caught afresh (all issued: the turn starts again). Otherwise the escape tree's
-        answer in `state`, each time."""
-        if not isinstance(self.escape, str):
-            return self.escape(state)
-        answer = self.again(state) if self.again is not None else None
-        turn = (self.escape, answer, *self.others)
-        fresh = next((a for a in turn if a is not None and a not in self._tried), None)
+        """The first of the turn not issued since the robot was caught afresh (all issued: the
+        turn starts again). A named escape's turn is it, `again`'s answer in `state` and
+        `others`, counted wherever the robot was caught; the escape tree's is its answer in
+        `state` and `others`, counted in `state` (an answer of None: the decided action)."""
+        if isinstance(self.escape, str):
+            answer = self.again(state) if self.again is not None else None
+            turn = (self.escape, answer, *self.others)
+            tried = self._tried
+        else:
+            turn = (self.escape(state), *self.others)
+            tried = self._tried_in.setdefault(state, [])
+        fresh = next((a for a in turn if a is not None and a not in tried), None)
         if fresh is None:
-            self._tried = []
-            fresh = self.escape
-        self._tried.append(fresh)
+            tried.clear()
+            fresh = turn[0]
+        tried.append(fresh)
         return fresh

@@ -39,10 +39,11 @@ EPISODE_MIN_CHECKS = 5
 EPISODES_NEEDED = 5
 # Controller.act: a limit cycle is the same (state, action) sequence of period at most
 # CYCLE_PERIOD repeated CYCLE_REPEATS times; CYCLE_ESCAPE (None: no escape) is then issued
-# CYCLE_ESCAPE_MOVES times. Where CYCLE_ESCAPE names an action, a cycle noticed again at once
-# (it shares a state and action with the one the last escape was for) gets an escape not
-# issued yet while the robot stays caught: CYCLE_ESCAPE, CYCLE_ESCAPE_AGAIN's answer, then
-# each of ACTIONS in turn. Where CYCLE_ESCAPE is the escape tree, it answers every cycle.
+# CYCLE_ESCAPE_MOVES times. A cycle noticed again at once (it shares a state and action with
+# the one the last escape was for) gets an escape not issued yet while the robot stays
+# caught. Where CYCLE_ESCAPE names an action: CYCLE_ESCAPE, CYCLE_ESCAPE_AGAIN's answer,
+# then each of ACTIONS in turn. Where it is the escape tree, in each state noticed: the
+# tree's answer there, then each of ACTIONS in turn.
 CYCLE_PERIOD = 64
 CYCLE_REPEATS = 3
 CYCLE_ESCAPE = None
@@ -221,14 +222,15 @@ class _CycleGuard:
     for the next `moves` decisions. `escape` is the action (None: no escape), or a function of
     the state giving it (the escape tree learned from the data), asked once, in the state where
     the cycle is noticed (its None: the decided action). `again`, when given, is such a function
-    too. Where `escape` is an action (the spec's named escape), a cycle noticed again at once
-    (one sharing a (state, action) pair with the cycle the last escape was for, so that escape
-    did not get the robot out) gets an escape not issued yet while the robot stays caught:
-    `escape`, then `again`'s answer, then each of `others` (the robot's actions, in the spec's
-    order) in turn; once every one has been issued, the turn starts again with `escape`. A
-    named action that failed is not tried again while another has not been. Where `escape` is
-    the tree, its answer in the state noticed is issued every time: the data's escape there.
-    `cycles` counts the cycles broken.
+    too. A cycle noticed again at once (one sharing a (state, action) pair with the cycle the
+    last escape was for, so that escape did not get the robot out) gets an escape not issued
+    yet while the robot stays caught. Where `escape` is an action (the spec's named escape), the
+    turn is `escape`, then `again`'s answer, then each of `others` (the robot's actions, in the
+    spec's order), wherever the robot is caught: a named action that failed is not tried again
+    while another has not been. Where `escape` is the tree, its answer differs from state to
+    state, and so does the turn: in each state noticed, the tree's answer there, then each of
+    `others`. Once every one has been issued, the turn starts again. `cycles` counts the
+    cycles broken.
 
     A long period costs no more than a short one: a cycle of period p ends with the pair just
     decided also decided p decisions earlier, so only the distances back to the pair's own
@@ -252,7 +254,8 @@ class _CycleGuard:
         self._left = 0  # escape moves still to issue
         self._escape = None  # the escape they issue
         self._last = frozenset()  # the pairs of the cycle the last escape was for
-        self._tried = []  # the escapes issued since the robot was last caught afresh
+        self._tried = []  # the escapes issued since the robot was last caught afresh (named)
+        self._tried_in = {}  # ... and in each state noticed (the escape tree)
 
     def issue(self, state, action):
         """The action to issue when `action` was decided in `state` (None: the goal holds)."""
@@ -287,6 +290,7 @@ class _CycleGuard:
                 pairs = frozenset(history[-period:])
                 if pairs.isdisjoint(self._last):
                     self._tried = []  # caught afresh
+                    self._tried_in = {}
                 self._last = pairs
                 self._history = []
                 self._seen = {}
@@ -300,18 +304,22 @@ class _CycleGuard:
         return issued
 
     def _next_escape(self, state):
-        """A named escape: the first of it, `again`'s answer and `others` not issued since the
-        robot was caught afresh (all issued: the turn starts again). Otherwise the escape tree's
-        answer in `state`, each time."""
-        if not isinstance(self.escape, str):
-            return self.escape(state)
-        answer = self.again(state) if self.again is not None else None
-        turn = (self.escape, answer, *self.others)
-        fresh = next((a for a in turn if a is not None and a not in self._tried), None)
+        """The first of the turn not issued since the robot was caught afresh (all issued: the
+        turn starts again). A named escape's turn is it, `again`'s answer in `state` and
+        `others`, counted wherever the robot was caught; the escape tree's is its answer in
+        `state` and `others`, counted in `state` (an answer of None: the decided action)."""
+        if isinstance(self.escape, str):
+            answer = self.again(state) if self.again is not None else None
+            turn = (self.escape, answer, *self.others)
+            tried = self._tried
+        else:
+            turn = (self.escape(state), *self.others)
+            tried = self._tried_in.setdefault(state, [])
+        fresh = next((a for a in turn if a is not None and a not in tried), None)
         if fresh is None:
-            self._tried = []
-            fresh = self.escape
-        self._tried.append(fresh)
+            tried.clear()
+            fresh = turn[0]
+        tried.append(fresh)
         return fresh
 # <<< reflexc/runtime/cycles.py
 
@@ -618,8 +626,9 @@ class Controller:
         """step(readings, ended), but out of limit cycles: once the same (state, action) sequence of
         period at most CYCLE_PERIOD has repeated CYCLE_REPEATS times, CYCLE_ESCAPE is issued for
         the next CYCLE_ESCAPE_MOVES calls instead (and checked as the movement made); for a cycle
-        noticed again at once after a named CYCLE_ESCAPE, an escape not issued yet while the robot
-        stays caught (CYCLE_ESCAPE, CYCLE_ESCAPE_AGAIN's answer, then each of ACTIONS in turn)."""
+        noticed again at once, an escape not issued yet while the robot stays caught (a named
+        CYCLE_ESCAPE, CYCLE_ESCAPE_AGAIN's answer, then each of ACTIONS in turn; the escape
+        tree's answer in the state noticed, then each of ACTIONS, counted in that state)."""
         record = None
         if self.trace is None:
             action = self.step(readings, ended)
