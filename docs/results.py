@@ -329,8 +329,13 @@ def intro(p: Page) -> None:
         "measured with it. The other rover figures on this page (the random, loop, directed and "
         "dropping sweeps, the learning curve, a changed robot, the fault checks) and the rover's "
         "and the courier's baseline rows were measured on commit 1987be3, before it, and have not "
-        "been measured again. The gripper, thermostat and door-key grid name no escape; nothing "
-        "of theirs changed."
+        "been measured again. The gripper, thermostat and door-key grid name no escape: since "
+        "commit 4ae8678, a cycle noticed again in a state gets an escape not issued yet there "
+        "([decisions](decisions.md#a-cycle-noticed-again-gets-an-escape-not-issued-yet)), and "
+        "their rows, baselines included, are measured with it (the door-key grid's with its last "
+        "step given in the target's sensors: "
+        "[decisions](decisions.md#the-last-step-in-the-sensors-that-follow-the-target)); it "
+        "changes nothing of the rover's and the courier's."
     )
 
 
