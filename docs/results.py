@@ -333,7 +333,7 @@ def intro(p: Page) -> None:
         "commit 4ae8678, a cycle noticed again in a state gets an escape not issued yet there "
         "([decisions](decisions.md#a-cycle-noticed-again-gets-an-escape-not-issued-yet)), and "
         "their rows, baselines included, are measured with it (the door-key grid's with its last "
-        "step given in the target's sensors: "
+        "step given in the target's sensors and `room` left out of its spec: "
         "[decisions](decisions.md#the-last-step-in-the-sensors-that-follow-the-target)); it "
         "changes nothing of the rover's and the courier's."
     )

@@ -37,6 +37,17 @@ def spec() -> Spec:
     return load_spec(SPEC_PATH)
 
 
+@pytest.fixture(scope="module")
+def every(tmp_path_factory: pytest.TempPathFactory) -> Spec:
+    """The spec with every sensor the robot reads: `room` too, which specs/doorkey.rfx leaves out."""
+    text = SPEC_PATH.read_text(encoding="utf-8").replace(
+        "goal sensor at_goal", 'goal sensor room: discrete {0 = first, 1 = second} "the room"\ngoal sensor at_goal'
+    )
+    path = tmp_path_factory.mktemp("doorkey") / "doorkey.rfx"
+    path.write_text(text, encoding="utf-8")
+    return load_spec(path)
+
+
 def robot(spec: Spec, fault: str | None = None, **settings: object) -> DoorKey:
     assert spec.simulator is not None
     r = DoorKey(spec, {**spec.simulator.settings, **settings})
@@ -62,16 +73,17 @@ def at(r: DoorKey, **world: object) -> dict[str, float]:
     return r.reset(Problem(**fields))  # type: ignore[arg-type]
 
 
-def test_the_spec_passes_check_and_matches_the_robot(spec: Spec) -> None:
+def test_the_spec_passes_check_and_matches_the_robot(spec: Spec, every: Spec) -> None:
     assert main(["check", str(SPEC_PATH)]) == 0
     assert registered()["doorkey"] == "reflexc.robots.doorkey:DoorKey"
-    assert spec.sensor_names == DoorKey.SENSORS and len(DoorKey.SENSORS) == 8
+    assert every.sensor_names == DoorKey.SENSORS and len(DoorKey.SENSORS) == 8
+    assert spec.sensor_names == tuple(s for s in DoorKey.SENSORS if s != "room")
     assert spec.action_names == DoorKey.ACTIONS
     assert spec.simulator is not None and spec.simulator.name == DoorKey.NAME
 
 
-def test_a_problem_is_drawn_from_the_seed_alone_and_never_starts_near_done(spec: Spec) -> None:
-    a, b = robot(spec), robot(spec)
+def test_a_problem_is_drawn_from_the_seed_alone_and_never_starts_near_done(every: Spec) -> None:
+    a, b = robot(every), robot(every)
     seeds = [problem_seed(EVAL_STREAM, 1, i) for i in range(200)]
     problems = [a.new_problem(s) for s in seeds]
     assert problems == [b.new_problem(s) for s in seeds]
@@ -90,14 +102,16 @@ def test_a_problem_is_drawn_from_the_seed_alone_and_never_starts_near_done(spec:
     assert random_run(a, 7, 300) != random_run(a, 8, 300)
 
 
-def test_every_reading_is_a_number_the_spec_quantizes(spec: Spec) -> None:
-    r = robot(spec)
+def test_every_reading_is_a_number_the_spec_quantizes(spec: Spec, every: Spec) -> None:
+    r = robot(every)
     for m in random_run(r, 3, 400):
         for readings in (m.before, m.after):
             assert set(readings) == set(DoorKey.SENSORS)
             assert not any(isinstance(v, bool) for v in readings.values())
             assert isinstance(readings["target_distance"], float)
-            quantize_readings(spec.sensors_ir(), readings)
+            quantize_readings(every.sensors_ir(), readings)
+    # a spec that names fewer sensors gets those alone
+    assert all(set(m.after) == set(spec.sensor_names) for m in random_run(robot(spec), 3, 50))
 
 
 def test_the_way_to_the_target_turns_and_counts_as_the_robot_would_walk(spec: Spec) -> None:
@@ -116,8 +130,8 @@ def test_the_way_to_the_target_turns_and_counts_as_the_robot_would_walk(spec: Sp
     assert (m.ended, m.ticks) == (TIME, 1) and m.after == {**m.before, "last_move": 3}
 
 
-def test_the_key_opens_the_door_and_the_door_shuts_again(spec: Spec) -> None:
-    r = robot(spec)
+def test_the_key_opens_the_door_and_the_door_shuts_again(every: Spec) -> None:
+    r = robot(every)
     at(r, start=(3, 3), heading=0, key=(1, 1))  # the closed door is ahead, the key far behind
     m = r.execute("toggle")  # without the key the door stays shut
     assert (m.ended, m.after["front"], m.after["door_open"]) == (TIME, CLOSED_DOOR, 0)

@@ -44,16 +44,16 @@ def test_a_condition_the_pursuit_of_a_subgoal_makes_hold_needs_no_layer(spec: Sp
 def test_learn_explores_from_a_stepping_stone_where_random_movements_never_reach(spec: Spec) -> None:
     # 1,500 random movements never reach the goal square; the loop drives to the least
     # visited goal-sensor value it can reach and explores from there. On this seed, without
-    # the stepping stones the chain is still incomplete at 3,000 transitions.
+    # the stepping stones the chain is still incomplete at 1,500 transitions.
     at_random = list(collect(spec, 1500, 2))
     raw, knowledge, rounds = learn(spec, 1500, 2, random_first=400, round_size=100, strategy="directed")
     assert not any(t.after["at_goal"] for t in at_random)
-    in_second_room = sum(t.after["room"] == 1 for t in raw)
-    assert in_second_room > 5 * max(1, sum(t.after["room"] == 1 for t in at_random))
+    door_open = sum(t.after["door_open"] == 1 for t in raw)
+    assert door_open > 5 * max(1, sum(t.after["door_open"] == 1 for t in at_random))
     assert knowledge.complete and any(r.solved for r in rounds)
     # each round says the stone it explored from (the console's progress line shows it)
     stones = [r.stone for r in rounds if r.stone]
-    assert stones and set(stones) <= {"carrying=1", "door_open=1", "room=1"}
+    assert stones and set(stones) <= {"carrying=1", "door_open=1"}
     assert not any(r.stone for r in rounds if r.complete)
 
 
@@ -79,7 +79,7 @@ def test_where_the_spec_marks_no_goal_sensor_every_sensor_offers_stepping_stones
     )
     raw, knowledge, _ = learn(unmarked, 1000, 2, random_first=400, round_size=100, strategy="directed")
     assert knowledge.complete
-    assert sum(t.after["room"] == 1 for t in raw) > 50
+    assert sum(t.after["door_open"] == 1 for t in raw) > 50
 
 
 def test_once_at_a_stone_the_robot_seeks_the_value_least_seen_there(spec: Spec) -> None:
