@@ -41,7 +41,8 @@ def spec() -> Spec:
 def every(tmp_path_factory: pytest.TempPathFactory) -> Spec:
     """The spec with every sensor the robot reads: `room` too, which specs/doorkey.rfx leaves out."""
     text = SPEC_PATH.read_text(encoding="utf-8").replace(
-        "goal sensor at_goal", 'goal sensor room: discrete {0 = first, 1 = second} "the room"\ngoal sensor at_goal'
+        "goal sensor at_goal",
+        'goal sensor room: discrete {0 = first, 1 = second} "the room"\ngoal sensor at_goal',
     )
     path = tmp_path_factory.mktemp("doorkey") / "doorkey.rfx"
     path.write_text(text, encoding="utf-8")
