@@ -221,7 +221,7 @@ class _CycleGuard:
     `period` has repeated `repeats` times, the escape is issued instead of the decided action
     for the next `moves` decisions. `escape` is the action (None: no escape), or a function of
     the state giving it (the escape tree learned from the data), asked once, in the state where
-    the cycle is noticed (its None: the decided action). `again`, when given, is such a function
+    the cycle is noticed (its None: no answer there). `again`, when given, is such a function
     too. A cycle noticed again at once (one sharing a (state, action) pair with the cycle the
     last escape was for, so that escape did not get the robot out) gets an escape not issued
     yet while the robot stays caught. Where `escape` is an action (the spec's named escape), the
@@ -307,7 +307,8 @@ class _CycleGuard:
         """The first of the turn not issued since the robot was caught afresh (all issued: the
         turn starts again). A named escape's turn is it, `again`'s answer in `state` and
         `others`, counted wherever the robot was caught; the escape tree's is its answer in
-        `state` and `others`, counted in `state` (an answer of None: the decided action)."""
+        `state` and `others`, counted in `state` (an answer of None is passed over, as `again`'s
+        is, and stands for the decided action when the turn starts again)."""
         if isinstance(self.escape, str):
             answer = self.again(state) if self.again is not None else None
             turn = (self.escape, answer, *self.others)
