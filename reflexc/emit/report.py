@@ -91,24 +91,22 @@ def report_markdown(k: Knowledge, verification: Verification | None = None) -> s
                 "movements; in each state, the action that most often left such a state without changing a "
                 "goal sensor (`_escape` in controller.py)"
             )
-    elif net.escape is not None:
-        lines.append(
-            f"- learned from the data (the spec names none): a tree of {tree_size(net.escape.root)} nodes "
-            f"over {net.escape.training_rows} movements; in each state, the action that most often left "
-            "such a state without changing a goal sensor (`_escape` in controller.py)"
-        )
-    else:
-        lines.append("- none: no movement in the data left a state without changing a goal sensor")
-    if named:
         lines.append(
             "- a cycle noticed again while the robot stays caught gets an escape not issued yet: "
             "the above, then each action in the spec's order"
         )
     elif net.escape is not None:
         lines.append(
+            f"- learned from the data (the spec names none): a tree of {tree_size(net.escape.root)} nodes "
+            f"over {net.escape.training_rows} movements; in each state, the action that most often left "
+            "such a state without changing a goal sensor (`_escape` in controller.py)"
+        )
+        lines.append(
             "- a cycle noticed again while the robot stays caught gets an escape not issued yet in "
             "the state noticed: the tree's answer there, then each action in the spec's order"
         )
+    else:
+        lines.append("- none: no movement in the data left a state without changing a goal sensor")
     if verification is not None:
         lines += ["", "## Verification", "", f"- {verification.summary()}"]
         lines += [f"- {trap.text()}" for trap in verification.traps]

@@ -254,8 +254,9 @@ class _CycleGuard:
         self._left = 0  # escape moves still to issue
         self._escape = None  # the escape they issue
         self._last = frozenset()  # the pairs of the cycle the last escape was for
-        self._tried = []  # the escapes issued since the robot was last caught afresh (named)
-        self._tried_in = {}  # ... and in each state noticed (the escape tree)
+        # The escapes issued since the robot was last caught afresh: in each state noticed (the
+        # escape tree), or under None wherever it was caught (a named escape).
+        self._tried = {}
 
     def issue(self, state, action):
         """The action to issue when `action` was decided in `state` (None: the goal holds)."""
@@ -289,8 +290,7 @@ class _CycleGuard:
                 self.cycles += 1
                 pairs = frozenset(history[-period:])
                 if pairs.isdisjoint(self._last):
-                    self._tried = []  # caught afresh
-                    self._tried_in = {}
+                    self._tried = {}  # caught afresh
                 self._last = pairs
                 self._history = []
                 self._seen = {}
@@ -311,11 +311,10 @@ class _CycleGuard:
         is, and stands for the decided action when the turn starts again)."""
         if isinstance(self.escape, str):
             answer = self.again(state) if self.again is not None else None
-            turn = (self.escape, answer, *self.others)
-            tried = self._tried
+            turn, where = (self.escape, answer, *self.others), None
         else:
-            turn = (self.escape(state), *self.others)
-            tried = self._tried_in.setdefault(state, [])
+            turn, where = (self.escape(state), *self.others), state
+        tried = self._tried.setdefault(where, [])
         fresh = next((a for a in turn if a is not None and a not in tried), None)
         if fresh is None:
             tried.clear()
