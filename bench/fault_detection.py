@@ -16,14 +16,24 @@ problem, so each problem is one episode. The last column averages per problem: e
 problem's own share (problems with at least 5 checks), the largest mean over 10 problems in
 a row. Contradictions come in bursts within a problem (one obstacle, one limit cycle); a
 fault shows in every problem.
+
+`--json FILE` merges the run's figures into FILE (docs/data/fault_detection_*.json), in the
+form of its mode: with `--healthy-first`, one row per seed (flagged after the fault, and
+whether it was flagged before); with `--strategy directed`, one row per (transitions,
+seed); else one row per fault. A row of the same run is replaced; the rest are kept.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from dataclasses import dataclass
+from pathlib import Path
 from types import ModuleType
+from typing import Any
 
+from reflexc.files import write_text_atomic
 from reflexc.pipeline import compile_raw
 from reflexc.robots.collect import TRAIN_STREAM, collect, problem_seed
 from reflexc.robots.rover import FAULTS, RoverSim
@@ -33,6 +43,19 @@ from reflexc.spec import load_spec
 from reflexc.spec.model import Spec
 
 PROBLEM_MIN_CHECKS = 5
+
+
+@dataclass(frozen=True)
+class Run:
+    """One fault's drive: the module's own counts and when it first asked to re-learn."""
+
+    fault: str  # "none": the healthy rover
+    movements: int
+    checked: int
+    contradicted: int
+    flagged: int | None  # movements (after the fault, with --healthy-first) until needs_relearning held
+    early: bool  # it held before the fault was applied (--healthy-first)
+    share_10: float  # the largest mean share per problem over 10 problems in a row
 
 
 def rolling_max(values: list[float], n: int) -> float:
@@ -52,6 +75,7 @@ def main() -> int:
     )
     ap.add_argument("--problems", type=int, default=8)
     ap.add_argument("--steps", type=int, default=150, help="commands per problem at most")
+    ap.add_argument("--json", metavar="FILE", help="merge the figures into FILE (see above)")
     ap.add_argument(
         "--healthy-first",
         type=int,
@@ -68,11 +92,61 @@ def main() -> int:
             spec, args.transitions, args.seed, random_first=400, round_size=100, strategy="directed"
         )
     with emitted_controller(knowledge.network) as module:
-        drive(args, spec, module)
+        runs = drive(args, spec, module)
+        relearn = module.RELEARN_FRACTION  # None: knowledge from compile, no calibration
+    if args.json:
+        merge(Path(args.json), args, runs, relearn)
     return 0
 
 
-def drive(args: argparse.Namespace, spec: Spec, module: ModuleType) -> None:
+def merge(path: Path, args: argparse.Namespace, runs: list[Run], relearn: float | None) -> None:
+    """The run's row (or rows) into the file at `path`, replacing those of the same run."""
+    doc: dict[str, Any] = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {"rows": []}
+    rows: list[dict[str, Any]]
+    same: tuple[str, ...]
+    if args.healthy_first:
+        doc.update(transitions=args.transitions, healthy_first=args.healthy_first)
+        faulty = [r for r in runs if r.fault != "none"]
+        rows = [
+            {
+                "seed": args.seed,
+                "alarm_before_fault": any(r.early for r in runs),
+                "flagged_after_fault": {r.fault: None if r.early else r.flagged for r in faulty},
+            }
+        ]
+        same = ("seed",)
+    elif args.strategy == "directed":
+        row: dict[str, Any] = {
+            "transitions": args.transitions,
+            "seed": args.seed,
+            "relearn_fraction": relearn,
+            "flagged_after": {("healthy" if r.fault == "none" else r.fault): r.flagged for r in runs},
+        }
+        missed = {r.fault: round(r.share_10, 3) for r in runs if r.fault != "none" and r.flagged is None}
+        if missed:
+            row["missed_episode_share"] = missed
+        rows = [row]
+        same = ("transitions", "seed")
+    else:
+        rows = [
+            {
+                "fault": r.fault,
+                "movements": r.movements,
+                "checked": r.checked,
+                "contradicted": r.contradicted,
+                "needs_relearning_after": r.flagged,
+                "episode_share_10": round(r.share_10, 3),
+            }
+            for r in runs
+        ]
+        same = ("fault",)
+    keys = {tuple(row[k] for k in same) for row in rows}
+    kept = [row for row in doc["rows"] if tuple(row.get(k) for k in same) not in keys]
+    doc["rows"] = kept + rows
+    write_text_atomic(path, json.dumps(doc, indent=1) + "\n")
+
+
+def drive(args: argparse.Namespace, spec: Spec, module: ModuleType) -> list[Run]:
     """The module's own Controller on the rover, healthy and with each fault; a row each."""
     print(
         f"RESTART_FRACTION {module.RESTART_FRACTION} of all checks, RELEARN_FRACTION {module.RELEARN_FRACTION}"
@@ -82,11 +156,14 @@ def drive(args: argparse.Namespace, spec: Spec, module: ModuleType) -> None:
         f"{'fault':<14} {'movements':>9} {'checked':>8} {'contradicted':>13} {'share':>6} {'flagged after':>14}"
         f" {'per problem, 10 in a row':>25}"
     )
+    runs = []
     for fault in (None, *sorted(FAULTS)):
         sim = RoverSim(spec)
         controller = module.Controller()
         movements = 0
         flagged: str | None = None
+        flagged_at: int | None = None
+        early = False
         since = 0  # movements when the fault was applied
         shares: list[float] = []  # per problem with at least PROBLEM_MIN_CHECKS checks
         for problem in range(args.problems):
@@ -104,6 +181,7 @@ def drive(args: argparse.Namespace, spec: Spec, module: ModuleType) -> None:
                 movements += action in ("TL", "TR", "MF", "MB")
                 if flagged is None and controller.needs_relearning:
                     early = problem < args.healthy_first  # before the fault: a false alarm
+                    flagged_at = movements if early else movements - since
                     flagged = f"{movements} healthy!" if early else str(movements - since)
                 if sim.solved:
                     break
@@ -117,6 +195,8 @@ def drive(args: argparse.Namespace, spec: Spec, module: ModuleType) -> None:
             f" {flagged or '-':>14} {rolling_max(shares, 10):>25.1%}",
             flush=True,
         )
+        runs.append(Run(fault or "none", movements, checked, bad, flagged_at, early, rolling_max(shares, 10)))
+    return runs
 
 
 if __name__ == "__main__":
