@@ -51,6 +51,8 @@ def learn_with_fault(
                 "solved": s.solved,
                 "problems": s.problems,
                 "mean_movements": round(s.mean_movements, 2),
+                # Fewer than `transitions` after a restart: the data the check discarded are gone.
+                "learned_from": knowledge.transitions,
             }
         )
 

@@ -323,20 +323,14 @@ def intro(p: Page) -> None:
     p.para(
         "**Measured before the latest escape change.** Since commit fbf088b, a cycle noticed again "
         "after the spec's named escape (the rover's and the courier's `TL`) gets an escape not "
-        "issued yet ([decisions](decisions.md#a-cycle-noticed-again-gets-an-escape-not-issued-yet)). "
-        "The rover's and the courier's rows of [across robots](#across-robots) and its targets, the "
-        "rover's baseline rows and the courier's with the policy planner, and the learned rows of "
-        "[how close to 100%](#how-close-to-100-a-controller-can-get), are measured with it. The "
-        "other rover figures on this page (the random, loop, directed and dropping sweeps, the "
-        "learning curve, a changed robot, the fault checks) and the courier's chain + dropping "
-        "rows were measured on commit 1987be3, before it, and have not been measured again. The "
-        "gripper, thermostat and door-key grid name no escape: since "
-        "commit 4ae8678, a cycle noticed again in a state gets an escape not issued yet there "
-        "([decisions](decisions.md#a-cycle-noticed-again-gets-an-escape-not-issued-yet)), and "
-        "their rows, baselines included, are measured with it (the door-key grid's with its last "
-        "step given in the target's sensors and `room` left out of its spec: "
-        "[decisions](decisions.md#the-last-step-in-the-sensors-that-follow-the-target)); it "
-        "changes nothing of the rover's and the courier's."
+        "issued yet ([decisions](decisions.md#a-cycle-noticed-again-gets-an-escape-not-issued-yet)); "
+        "since commit 4ae8678, where the spec names none, a cycle noticed again in a state gets an "
+        "escape not issued yet there. Every figure on this page is measured with both, but for "
+        "the adaptation runs of [a changed robot](#a-changed-robot) (the fault at 2000 "
+        "transitions), the courier's chain + dropping rows and the `make demo` table: those were "
+        "measured on commit 1987be3 and have not been measured again. The door-key grid's rows are "
+        "measured with its last step given in the target's sensors and `room` left out of its spec "
+        "([decisions](decisions.md#the-last-step-in-the-sensors-that-follow-the-target))."
     )
 
 
@@ -1229,11 +1223,20 @@ def fault_ceiling(p: Page) -> None:
         "l" + "l" * len(seeds),
         body,
     )
-    if shifted:
+    # A run that restarted (the loop's check took the fault, present from the start, for a change
+    # and discarded what it had learned) is scored on the data since, at its first compile past a
+    # checkpoint.
+    fresh = [r for r in rows if r.get("learned_from", r["transitions"]) < r["transitions"]]
+    restarted = fresh + [r for r in shifted if r not in fresh]
+    if restarted:
         p.para(
             "A run that restarted (its check discarded the data) is scored at its first compile past the "
-            "checkpoint: "
-            + ", ".join(f"`{r['fault']}` seed {r['seed']} at {r['transitions']}" for r in shifted)
+            "checkpoint, on the data since the restart: "
+            + ", ".join(
+                f"`{r['fault']}` seed {r['seed']} at {r['transitions']}"
+                + (f" (from {r['learned_from']} transitions)" if "learned_from" in r else "")
+                for r in restarted
+            )
             + "."
         )
     dead = [solved_share(r) for r in rows if r["fault"] == "dead_touch"]
@@ -1241,7 +1244,9 @@ def fault_ceiling(p: Page) -> None:
     swap = [solved_share(r) for r in rows if r["fault"] == "swap_turns"]
     worst_seed = min(seeds, key=lambda s: min(g[n, s] for n in sizes))
     kept = [runs[f]["success_after"] for f in ("slow_motors", "big_obstacles")]
-    scratch = [solved_share(r) for r in rows if r["fault"] in ("slow_motors", "big_obstacles")]
+    scratch = [
+        solved_share(r) for r in rows if r["fault"] in ("slow_motors", "big_obstacles") and r not in fresh
+    ]
     healthy = [g[n, worst_seed] for n in sizes]
     reached = sum(1 for b in best if b >= 0.95)
     healthy_runs = (
@@ -1252,15 +1257,20 @@ def fault_ceiling(p: Page) -> None:
     p.bullets(
         [
             f"**With a dead front-left touch sensor the rover learns to {pspan(dead)}, at best {pspan(best)} a "
-            f"seed**: {reached} of {len(seeds)} seeds reach 95% at some size from scratch. The failures traced "
-            "on seed 3 at 2000 transitions are the drive to the target taking away the room to turn, the layer "
-            "that gets room to turn backing up, and the drive again (an obstacle the rover cannot feel in front "
-            "of it; the escape does not break it).",
+            f"seed**: {reached} of {len(seeds)} seeds reach 95% at some size from scratch.",
             f"**Re-learning from scratch is itself uneven**: {pspan(swap)} with swapped turns, a fault that only "
             f"renames two actions. {healthy_runs} The slower motors and the larger obstacles, learned from "
-            f"scratch ({pspan(scratch)}), do worse than the healthy knowledge kept ({pspan(kept)} right after the "
+            f"scratch ({pspan(scratch)}"
+            + (", runs scored after a restart aside" if fresh else "")
+            + f"), do worse than the healthy knowledge kept ({pspan(kept)} right after the "
             "fault above): discarding data is right only when the knowledge no longer works, as the loop's check "
-            "decides.",
+            "decides"
+            + (
+                "; and the check itself discards good data: a run learned on the faulty robot from the start "
+                "has nothing healthy to tell the fault from."
+                if fresh
+                else "."
+            ),
         ]
     )
 
