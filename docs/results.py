@@ -285,6 +285,13 @@ def first_held(run: dict[str, Any], share: float = 1.0) -> int | None:
     return first
 
 
+def held_text(run: dict[str, Any]) -> str:
+    """'100% from 1600 on', or, when a run never holds 100% to its end, the share it holds
+    from where it holds it ('97.5% from 1000 on')."""
+    level = 1.0 if first_held(run) is not None else run["checkpoints"][-1]["success"]
+    return ("" if level == 1.0 else "at least ") + f"{pct(level)} from {first_held(run, level)} on"
+
+
 def gap(run: dict[str, Any]) -> int:
     """The usual number of transitions between two checkpoints of a run."""
     spent = [c["spent"] for c in run["checkpoints"]]
@@ -326,9 +333,8 @@ def intro(p: Page) -> None:
         "issued yet ([decisions](decisions.md#a-cycle-noticed-again-gets-an-escape-not-issued-yet)); "
         "since commit 4ae8678, where the spec names none, a cycle noticed again in a state gets an "
         "escape not issued yet there. Every figure on this page is measured with both, but for "
-        "the adaptation runs of [a changed robot](#a-changed-robot) (the fault at 2000 "
-        "transitions), the courier's chain + dropping rows and the `make demo` table: those were "
-        "measured on commit 1987be3 and have not been measured again. The door-key grid's rows are "
+        "the courier's chain + dropping rows: those were measured on commit 1987be3 and have not "
+        "been measured again. The door-key grid's rows are "
         "measured with its last step given in the target's sensors and `room` left out of its spec "
         "([decisions](decisions.md#the-last-step-in-the-sensors-that-follow-the-target))."
     )
@@ -358,7 +364,7 @@ def targets(p: Page) -> None:
     rows.append(
         [
             "Reproduce: 100% of 40 problems; at how many transitions (paper: about 1250)",
-            f"directed strategy: 100% from {first_held(healthy)} on (seed 1, measured to "
+            f"directed strategy: {held_text(healthy)} (seed 1, measured to "
             f"{healthy['checkpoints'][-1]['spent']}); 100% at {first_d} on {seeds_text(d_full[first_d])}. "
             f"Random movements only: 100% {', '.join(r_parts)}, {pspan(r_rest)} on the others from 3000 on",
             f"reached on every seed at {every[0]}"
@@ -1031,11 +1037,15 @@ def adaptation(p: Page) -> None:
     dead_rest = [c["success"] for c in dead["checkpoints"] if c["spent"] >= dead_back["spent"]]
     p.bullets(
         [
-            f"**Healthy, the controller solves 100% of the 40 problems from {first_held(healthy)} transitions "
-            f"on**, to {healthy['checkpoints'][-1]['spent']}, "
+            f"**Healthy, the controller solves {held_text(healthy).replace(' from ', ' of the 40 problems from ', 1)}"
+            f"**, measured every {gap(healthy)} transitions to {healthy['checkpoints'][-1]['spent']}, "
             + ("with no false alarm" if not restarts(healthy) else "with false alarms")
-            + f': the paper\'s "every problem solved above about 1250 records", reproduced at '
-            f"{first_held(healthy)}.",
+            + (
+                f': the paper\'s "every problem solved above about 1250 records", reproduced at {first_held(healthy)}.'
+                if first_held(healthy) is not None
+                else ': the paper\'s "every problem solved above about 1250 records" is not reproduced on this '
+                "seed."
+            ),
             f"**{words(len(quiet)).capitalize()} of the four faults need no re-learning.** The healthy knowledge "
             "still solves "
             + " and ".join(f"{pct(runs[f]['success_after'])} with {FAULT_SHORT[f]}" for f in quiet)
@@ -1123,7 +1133,7 @@ def adaptation(p: Page) -> None:
 def series_text(cps: Sequence[dict[str, Any]]) -> str:
     """'0, 2.5, 32.5, 30% at 2000-2300' (or '90% at 2000-2700' when they are all the same)."""
     values = [c["success"] for c in cps]
-    where = f"{cps[0]['spent']}-{cps[-1]['spent']}"
+    where = f"{cps[0]['spent']}" + (f"-{cps[-1]['spent']}" if len(cps) > 1 else "")
     if len(set(values)) == 1:
         return f"{pct(values[0])} at {where}"
     return f"{pcts(values)} at {where}"
@@ -1282,17 +1292,31 @@ def loop_adaptation(p: Page) -> None:
     p.command("adaptation.json")
     p.para("![success against transitions with each fault, the paper's loop](img/adaptation.svg)")
     adaptation_table(p, runs, None)
-    swap, healthy, slow = runs["swap_turns"], runs["none"], runs["slow_motors"]
-    slow_r = restarts(slow)[0]
-    slow_then = [c for c in slow["checkpoints"] if c["spent"] <= slow_r][-1]
-    p.para(
+    swap = runs["swap_turns"]
+    # Data discarded where nothing is wrong (the healthy run) or nothing needs re-learning.
+    needless = [
+        (label, at, [c for c in runs[fault]["checkpoints"] if c["spent"] <= at][-1])
+        for fault, label in (("none", "the healthy run"), ("slow_motors", "the half-speed run"))
+        for at in restarts(runs[fault])
+    ]
+    text = (
         f"The loop flags swapped turns after {swap['detected_after']} transitions, but re-learning from scratch "
         "takes 1000 random movements and the first knowledge-oriented round, so it is back above 95% after "
-        f"{swap['recovered_after']}. It also discards data where nothing is wrong or nothing needs re-learning: "
-        f"the healthy run at {restarts(healthy)[0]}, and the half-speed run at {slow_r} (its success was "
-        f"{pct(slow_then['success'])} then). The window of 50 checked movements against a threshold of 30% is "
-        "noisy ([decisions.md](decisions.md#discarding-the-data-when-the-robot-changed))."
+        f"{swap['recovered_after']}."
     )
+    if needless:
+        text += (
+            " It also discards data where nothing is wrong or nothing needs re-learning: "
+            + ", ".join(
+                f"{label} at {at} (its success was {pct(then['success'])} then)"
+                for label, at, then in needless
+            )
+            + ". The window of 50 checked movements against a threshold of 30% is noisy "
+            "([decisions.md](decisions.md#discarding-the-data-when-the-robot-changed))."
+        )
+    else:
+        text += " No other run discarded its data."
+    p.para(text)
 
 
 def fault_detection(p: Page) -> None:
