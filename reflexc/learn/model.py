@@ -6,7 +6,10 @@ own value included: "turn left reaches ahead from to-the-left" is a split on the
 itself. A tree generalizes to states the data never visited, which a table of seen outcomes
 cannot. The designer's knowledge is laid over what was learned: a high-level action acts
 only where its known `pre` holds and sets what its `post` names; a given "achieves" is the
-only way its action makes its effect; a given invariant holds after every movement.
+only way its action makes its effect; a given invariant holds after every movement (one that
+sets a value, `s = v`, is made to hold; one that rules values out, `s != v` or `s in {...}`,
+leaves out the guessed outcomes that break it). A state that breaks an invariant is no state
+the robot can be in (`possible`).
 
 History sensors are left out unless asked for: they record the last movement and never
 decide one in a policy.
@@ -141,6 +144,7 @@ class OutcomeModel:
     _known: dict[str, KnownTransition] = field(init=False, repr=False, compare=False)
     _achieves: dict[str, tuple[Given, ...]] = field(init=False, repr=False, compare=False)
     _invariant_rules: tuple[Given, ...] = field(init=False, repr=False, compare=False)
+    _exclusions: tuple[Given, ...] = field(init=False, repr=False, compare=False)
     _cache: dict[tuple[str, ModelState], tuple[tuple[ModelState, float], ...]] = field(
         init=False, repr=False, compare=False
     )
@@ -175,6 +179,16 @@ class OutcomeModel:
         object.__setattr__(self, "_known", known)
         object.__setattr__(self, "_achieves", achieves)
         object.__setattr__(self, "_invariant_rules", invariants)
+        # An invariant that rules values out (`s != v`, `s in {...}`) says which outcomes cannot be.
+        exclusions = tuple(
+            g
+            for g in self.spec.givens
+            if g.kind == "invariant"
+            and g.effect is not None
+            and g.effect.op != EQ
+            and g.effect.sensor in names
+        )
+        object.__setattr__(self, "_exclusions", exclusions)
         object.__setattr__(self, "_cache", {})
         object.__setattr__(self, "_held", {})
         object.__setattr__(self, "_texts", {})
@@ -263,7 +277,11 @@ class OutcomeModel:
             for i, v in zip(where, values):
                 out[i] = v
             after = self._invariants(tuple(out))
+            if self._breaks(self._exclusions, after):
+                continue
             merged[after] = merged.get(after, 0.0) + p
+        if not merged:  # every guess ruled out: the trees know nothing of this state
+            return ((state, 1.0),)
         total = sum(merged.values())
         return tuple((after, p / total) for after, p in self._ranked(merged))
 
@@ -315,6 +333,20 @@ class OutcomeModel:
             if given.effect.sensor == name and given.effect.holds(after):
                 return self.holds(given.condition, state)
         return True
+
+    def possible(self, state: ModelState) -> bool:
+        """Whether the state breaks no designer-given invariant: one that does is no state the
+        robot can be in (the planner and the verification leave it out)."""
+        return not self._breaks(self._invariant_rules, state) and not self._breaks(self._exclusions, state)
+
+    def _breaks(self, givens: Sequence[Given], state: ModelState) -> bool:
+        """Whether the condition of one of these invariants holds in the state and its effect does not."""
+        index = self._index
+        return any(
+            self.holds(g.condition, state) and not g.effect.holds(state[index[g.effect.sensor]])
+            for g in givens
+            if g.effect is not None
+        )
 
     def _invariants(self, state: ModelState) -> ModelState:
         if not self._invariant_rules:

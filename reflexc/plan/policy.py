@@ -67,7 +67,7 @@ def _enumerate(model: OutcomeModel) -> list[ModelState]:
             f"planner 'policy': {size} quantized states is more than {MAX_STATES}; "
             f'use planner = "chain" or coarser sensors'
         )
-    return [tuple(s) for s in itertools.product(*model.domains)]
+    return [state for state in map(tuple, itertools.product(*model.domains)) if model.possible(state)]
 
 
 def _values(

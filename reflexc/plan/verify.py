@@ -465,7 +465,9 @@ def check_model(
         return tuple((full(action, was, after), p) for after, p in these)
 
     executor = Executor(network)
-    goal, active, chosen, dead = _decided(executor, itertools.product(*domains))
+    # A state that breaks a designer-given invariant is none the robot can be in.
+    possible = (s for s in itertools.product(*domains) if model.possible(model.project(s)))
+    goal, active, chosen, dead = _decided(executor, possible)
     moves = {state: outcomes(state, action) for state, action in chosen.items()}
     chance = _chances(moves, goal)
     reach = goal | {s for s, c in chance.items() if c >= REACH_CHANCE}
