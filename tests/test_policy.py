@@ -208,7 +208,9 @@ def test_an_invariant_that_rules_a_value_out_leaves_out_the_guesses_that_break_i
 def test_a_state_an_invariant_rules_out_is_planned_over_and_checked_by_no_one() -> None:
     spec, records = _ruled_out("policy")
     model = learn_model(spec, records)  # type: ignore[arg-type]
-    assert not model.possible((1, "+", "+")) and model.possible((1, "-", "+")) and model.possible((0, "+", "+"))
+    assert (
+        not model.possible((1, "+", "+")) and model.possible((1, "-", "+")) and model.possible((0, "+", "+"))
+    )
     knowledge = compile_records(spec, records)  # type: ignore[arg-type]
     assert knowledge.policy is not None
     assert knowledge.policy.states == 2 * 3 * 2 - 2  # bump 1 with the angle "+": two distances
