@@ -327,17 +327,6 @@ def intro(p: Page) -> None:
         "[the evaluation guide](guides/evaluation.md); what was tried and not kept, and the figures "
         "that decided it, is in [decisions.md](decisions.md)."
     )
-    p.para(
-        "**Measured before the latest escape change.** Since commit fbf088b, a cycle noticed again "
-        "after the spec's named escape (the rover's and the courier's `TL`) gets an escape not "
-        "issued yet ([decisions](decisions.md#a-cycle-noticed-again-gets-an-escape-not-issued-yet)); "
-        "since commit 4ae8678, where the spec names none, a cycle noticed again in a state gets an "
-        "escape not issued yet there. Every figure on this page is measured with both, but for "
-        "the courier's chain + dropping rows: those were measured on commit 1987be3 and have not "
-        "been measured again. The door-key grid's rows are "
-        "measured with its last step given in the target's sensors and `room` left out of its spec "
-        "([decisions](decisions.md#the-last-step-in-the-sensors-that-follow-the-target))."
-    )
 
 
 def targets(p: Page) -> None:
