@@ -161,8 +161,7 @@ def drive(args: argparse.Namespace, spec: Spec, module: ModuleType) -> list[Run]
         sim = RoverSim(spec)
         controller = module.Controller()
         movements = 0
-        flagged: str | None = None
-        flagged_at: int | None = None
+        flagged: int | None = None  # movements (after the fault) until needs_relearning first held
         early = False
         since = 0  # movements when the fault was applied
         shares: list[float] = []  # per problem with at least PROBLEM_MIN_CHECKS checks
@@ -181,8 +180,7 @@ def drive(args: argparse.Namespace, spec: Spec, module: ModuleType) -> list[Run]
                 movements += action in ("TL", "TR", "MF", "MB")
                 if flagged is None and controller.needs_relearning:
                     early = problem < args.healthy_first  # before the fault: a false alarm
-                    flagged_at = movements if early else movements - since
-                    flagged = f"{movements} healthy!" if early else str(movements - since)
+                    flagged = movements if early else movements - since
                 if sim.solved:
                     break
             controller.step(readings)  # the problem's last movement ends
@@ -192,10 +190,11 @@ def drive(args: argparse.Namespace, spec: Spec, module: ModuleType) -> list[Run]
         checked, bad = controller.checks, controller.discrepancies
         print(
             f"{fault or 'none':<14} {movements:>9} {checked:>8} {bad:>13} {bad / max(checked, 1):>6.1%}"
-            f" {flagged or '-':>14} {rolling_max(shares, 10):>25.1%}",
+            f" {'-' if flagged is None else f'{flagged} healthy!' if early else flagged:>14}"
+            f" {rolling_max(shares, 10):>25.1%}",
             flush=True,
         )
-        runs.append(Run(fault or "none", movements, checked, bad, flagged_at, early, rolling_max(shares, 10)))
+        runs.append(Run(fault or "none", movements, checked, bad, flagged, early, rolling_max(shares, 10)))
     return runs
 
 

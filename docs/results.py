@@ -285,11 +285,13 @@ def first_held(run: dict[str, Any], share: float = 1.0) -> int | None:
     return first
 
 
-def held_text(run: dict[str, Any]) -> str:
-    """'100% from 1600 on', or, when a run never holds 100% to its end, the share it holds
-    from where it holds it ('97.5% from 1000 on')."""
-    level = 1.0 if first_held(run) is not None else run["checkpoints"][-1]["success"]
-    return ("" if level == 1.0 else "at least ") + f"{pct(level)} from {first_held(run, level)} on"
+def held(run: dict[str, Any]) -> tuple[str, int | None]:
+    """The share a run holds to its end and from where: ('100%', 1600), or, when it never holds
+    100% to its end, ('at least 97.5%', the first checkpoint from which it holds its last share)."""
+    if first_held(run) is not None:
+        return "100%", first_held(run)
+    level = run["checkpoints"][-1]["success"]
+    return f"at least {pct(level)}", first_held(run, level)
 
 
 def gap(run: dict[str, Any]) -> int:
@@ -350,10 +352,11 @@ def targets(p: Page) -> None:
     r_parts = [f"at {n} on {seeds_text(s)}" for n, s in r_full.items() if s]
     r_rest = [v for (n, s), v in grid(rnd).items() if v < 1.0 and n >= 3000]
     every = [n for sweep in (d_full, r_full) for n, s in sweep.items() if len(s) == len(sizes_seeds(rnd)[1])]
+    share, since = held(healthy)
     rows.append(
         [
             "Reproduce: 100% of 40 problems; at how many transitions (paper: about 1250)",
-            f"directed strategy: {held_text(healthy)} (seed 1, measured to "
+            f"directed strategy: {share} from {since} on (seed 1, measured to "
             f"{healthy['checkpoints'][-1]['spent']}); 100% at {first_d} on {seeds_text(d_full[first_d])}. "
             f"Random movements only: 100% {', '.join(r_parts)}, {pspan(r_rest)} on the others from 3000 on",
             f"reached on every seed at {every[0]}"
@@ -1024,14 +1027,15 @@ def adaptation(p: Page) -> None:
     rest = [c["success"] for c in after_restart if c["spent"] > back["spent"]]
     dead_back = at(dead, dead["fault_at"] + dead["recovered_after"])
     dead_rest = [c["success"] for c in dead["checkpoints"] if c["spent"] >= dead_back["spent"]]
+    share, since = held(healthy)
     p.bullets(
         [
-            f"**Healthy, the controller solves {held_text(healthy).replace(' from ', ' of the 40 problems from ', 1)}"
-            f"**, measured every {gap(healthy)} transitions to {healthy['checkpoints'][-1]['spent']}, "
+            f"**Healthy, the controller solves {share} of the 40 problems from {since} on**"
+            + f", measured every {gap(healthy)} transitions to {healthy['checkpoints'][-1]['spent']}, "
             + ("with no false alarm" if not restarts(healthy) else "with false alarms")
             + (
-                f': the paper\'s "every problem solved above about 1250 records", reproduced at {first_held(healthy)}.'
-                if first_held(healthy) is not None
+                f': the paper\'s "every problem solved above about 1250 records", reproduced at {since}.'
+                if share == "100%"
                 else ': the paper\'s "every problem solved above about 1250 records" is not reproduced on this '
                 "seed."
             ),

@@ -13,7 +13,7 @@ from reflexc.ir import EQ, NE, Literal, Pattern, Record
 from reflexc.learn.model import learn_model
 from reflexc.pipeline import compile_records, verify_knowledge
 from reflexc.plan.executor import Executor
-from reflexc.spec.model import HIGH, Action, Given, KnownTransition
+from reflexc.spec.model import HIGH, Action, Given, KnownTransition, Spec
 from tests.toy import step, toy_records, toy_spec
 
 
@@ -184,7 +184,7 @@ def test_movements_that_end_on_the_robots_time_limit_are_checked_too() -> None:
 # ---- Invariants the designer gives: outcomes and states they rule out ----
 
 
-def _ruled_out(planner: str = "chain") -> tuple[object, list[Record]]:
+def _ruled_out(planner: str = "chain") -> tuple[Spec, list[Record]]:
     """The toy robot whose designer says it never bumps while the target is to the "+" side
     (untrue of the toy, so the data alone would show it), and its records without MF from an
     unbumped robot facing "+": what MF does there is the trees' guess."""
@@ -200,21 +200,21 @@ def test_an_invariant_that_rules_a_value_out_leaves_out_the_guesses_that_break_i
     spec, records = _ruled_out()
     guessed = dict(learn_model(toy_spec(), records).outcomes("MF", (0, "+", "+")))
     assert guessed.get((1, "+", "+"), 0.0) > 0.1  # without the given, the trees guess a bump
-    ruled = dict(learn_model(spec, records).outcomes("MF", (0, "+", "+")))  # type: ignore[arg-type]
+    ruled = dict(learn_model(spec, records).outcomes("MF", (0, "+", "+")))
     assert ruled and all(after[0] == 0 for after in ruled)
     assert sum(ruled.values()) == pytest.approx(1.0)
 
 
 def test_a_state_an_invariant_rules_out_is_planned_over_and_checked_by_no_one() -> None:
     spec, records = _ruled_out("policy")
-    model = learn_model(spec, records)  # type: ignore[arg-type]
+    model = learn_model(spec, records)
     assert (
         not model.possible((1, "+", "+")) and model.possible((1, "-", "+")) and model.possible((0, "+", "+"))
     )
-    knowledge = compile_records(spec, records)  # type: ignore[arg-type]
+    knowledge = compile_records(spec, records)
     assert knowledge.policy is not None
     assert knowledge.policy.states == 2 * 3 * 2 - 2  # bump 1 with the angle "+": two distances
-    checked = verify_knowledge(spec, knowledge, records)  # type: ignore[arg-type]
+    checked = verify_knowledge(spec, knowledge, records)
     assert checked.model is not None
     everything = verify_knowledge(toy_spec(planner="policy"), knowledge, records).model
     # bump 1, the angle "+", the distance "+" (the goal's aside), with each of prev's five values

@@ -166,28 +166,20 @@ class OutcomeModel:
             )
             for a in self.spec.actions
         }
-        invariants = tuple(
+        # The invariants on modelled sensors: one that sets a value (`s = v`) is made to hold; one
+        # that rules values out (`s != v`, `s in {...}`) says which outcomes cannot be.
+        given = [
             g
             for g in self.spec.givens
-            if g.kind == "invariant"
-            and g.effect is not None
-            and g.effect.op == EQ
-            and g.effect.sensor in names
-        )
+            if g.kind == "invariant" and g.effect is not None and g.effect.sensor in names
+        ]
+        invariants = tuple(g for g in given if g.effect is not None and g.effect.op == EQ)
+        exclusions = tuple(g for g in given if g.effect is not None and g.effect.op != EQ)
         object.__setattr__(self, "names", names)
         object.__setattr__(self, "_index", {name: i for i, name in enumerate(names)})
         object.__setattr__(self, "_known", known)
         object.__setattr__(self, "_achieves", achieves)
         object.__setattr__(self, "_invariant_rules", invariants)
-        # An invariant that rules values out (`s != v`, `s in {...}`) says which outcomes cannot be.
-        exclusions = tuple(
-            g
-            for g in self.spec.givens
-            if g.kind == "invariant"
-            and g.effect is not None
-            and g.effect.op != EQ
-            and g.effect.sensor in names
-        )
         object.__setattr__(self, "_exclusions", exclusions)
         object.__setattr__(self, "_cache", {})
         object.__setattr__(self, "_held", {})
