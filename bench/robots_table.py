@@ -12,6 +12,11 @@ tabular Q-learning trained on as many transitions as the largest `--learn`. Each
 solved problems and movements per solved problem. `--json` merges the rows into the file
 (robot by robot, so robots can be run apart); `make results` renders them in
 docs/results.md.
+
+`--verify-only` measures again what `reflexc verify` says of each cell's knowledge and
+nothing else: the same collections and `learn` runs (so the same knowledge, checked by the
+chains found), no evaluation; it updates the verify figures of the rows already in `--json`.
+It is for a change to verify alone (a controller it does not change keeps its scores).
 """
 
 from __future__ import annotations
@@ -104,6 +109,43 @@ def run_seed(
     return row
 
 
+def verify_seed(
+    spec_path: str,
+    seed: int,
+    sizes: list[int],
+    learn_sizes: list[int],
+    overrides: dict[str, str] | None = None,
+) -> dict[str, Any]:
+    """run_seed's knowledge of one robot and one seed, and what verify says of it alone."""
+    spec = with_parameters(load_spec(spec_path), overrides or {})
+    row: dict[str, Any] = {"seed": seed, "compile": {}, "learn": {}, "complete": {}}
+    start = time.perf_counter()
+    raw = list(collect(spec, max(sizes), seed)) if sizes else []
+    for n in sizes:
+        knowledge = compile_raw(spec, raw[:n])
+        row["compile"][str(n)] = _verified(spec, knowledge, raw[:n])
+        row["complete"][f"compile {n}"] = knowledge.complete
+    for n in learn_sizes:
+        raw_n, knowledge, _ = learn(spec, n, seed, random_first=400, round_size=100, strategy="directed")
+        row["learn"][str(n)] = _verified(spec, knowledge, raw_n)
+        row["complete"][f"learn {n}"] = knowledge.complete
+    row["seconds"] = round(time.perf_counter() - start, 1)
+    return row
+
+
+def reverified(old: dict[str, Any], new: dict[str, Any], where: str) -> dict[str, Any]:
+    """The row `old` with verify's figures of `new` (the same cells, the same chains found)."""
+    if old["complete"] != {k: v for k, v in new["complete"].items() if k in old["complete"]}:
+        raise SystemExit(f"{where}: the chains found differ from the row's: not the knowledge it scored")
+    out = json.loads(json.dumps(old))
+    for kind in ("compile", "learn"):
+        for n, figures in new[kind].items():
+            if n not in out[kind]:
+                raise SystemExit(f"{where}: the row has no {kind} {n} to update; measure it whole first")
+            out[kind][n].update(figures)
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--robots", nargs="+", default=["rover", "gripper", "thermostat", "courier", "doorkey"])
@@ -123,20 +165,31 @@ def main() -> int:
         choices=["contrast", "dropping"],
         help="override the specs' generalizer ('dropping': the paper's rule, the faithful baseline)",
     )
+    ap.add_argument(
+        "--verify-only",
+        action="store_true",
+        help="measure verify's figures again and update them in --json's rows (no evaluation)",
+    )
     args = ap.parse_args()
+    if args.verify_only and not (args.json and Path(args.json).exists()):
+        ap.error("--verify-only updates the rows of an existing --json file")
     overrides = {k: v for k, v in (("planner", args.planner), ("generalizer", args.generalizer)) if v}
     tasks = [(robot, seed) for robot in args.robots for seed in args.seeds]
     results: dict[str, list[dict[str, Any]]] = {robot: [] for robot in args.robots}
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futures = {
-            pool.submit(
-                run_seed,
-                f"specs/{robot}.rfx",
-                seed,
-                args.sizes,
-                args.learn_sizes,
-                args.problems,
-                overrides,
+            (
+                pool.submit(verify_seed, f"specs/{robot}.rfx", seed, args.sizes, args.learn_sizes, overrides)
+                if args.verify_only
+                else pool.submit(
+                    run_seed,
+                    f"specs/{robot}.rfx",
+                    seed,
+                    args.sizes,
+                    args.learn_sizes,
+                    args.problems,
+                    overrides,
+                )
             ): (
                 robot,
                 seed,
@@ -146,6 +199,14 @@ def main() -> int:
         for future, (robot, seed) in futures.items():
             row = future.result()
             results[robot].append(row)
+            if args.verify_only:
+                cells = " ".join(
+                    f"{kind} {k}:{v.get('model_cycles')} cycles"
+                    for kind in ("compile", "learn")
+                    for k, v in row[kind].items()
+                )
+                print(f"{robot} seed {seed}: {cells} ({row['seconds']} s)", flush=True)
+                continue
             cells = " ".join(
                 [f"compile {k}:{v['solved']}" for k, v in row["compile"].items()]
                 + [f"learn {k}:{v['solved']}" for k, v in row["learn"].items()]
@@ -158,7 +219,6 @@ def main() -> int:
     if args.json:
         path = Path(args.json)
         doc = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {"robots": {}}
-        doc["problems"] = args.problems
         # One line per distinct run: robots (and planners) run apart each add theirs.
         command = " ".join([".venv/bin/python bench/robots_table.py", *sys.argv[1:]])
         lines = [line for line in str(doc.get("command", "")).split("\n") if line]
@@ -166,6 +226,19 @@ def main() -> int:
         for robot, rows in results.items():
             named = ", ".join(f"{k} {v}" for k, v in overrides.items())
             key = f"{robot} ({named})" if named else robot
+            if args.verify_only:
+                if key not in doc["robots"]:
+                    raise SystemExit(f"{path}: no rows of {key} to update; measure it whole first")
+                stored = {r["seed"]: r for r in doc["robots"][key]["rows"]}
+                for row in rows:
+                    if row["seed"] not in stored:
+                        raise SystemExit(
+                            f"{path}: {key} has no row of seed {row['seed']}; measure it whole first"
+                        )
+                    stored[row["seed"]] = reverified(stored[row["seed"]], row, f"{key} seed {row['seed']}")
+                doc["robots"][key]["rows"] = [stored[seed] for seed in sorted(stored)]
+                continue
+            doc["problems"] = args.problems
             doc["robots"][key] = {
                 "compile": args.sizes,
                 "learn": args.learn_sizes,

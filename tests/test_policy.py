@@ -13,7 +13,18 @@ from reflexc.ir import EQ, NE, Literal, Pattern, Record
 from reflexc.learn.model import learn_model
 from reflexc.pipeline import compile_records, verify_knowledge
 from reflexc.plan.executor import Executor
-from reflexc.spec.model import HIGH, Action, Given, KnownTransition, Spec
+from reflexc.spec.model import (
+    BOOL,
+    DISCRETE,
+    HIGH,
+    LOW,
+    Action,
+    Given,
+    KnownTransition,
+    Parameters,
+    Sensor,
+    Spec,
+)
 from tests.toy import step, toy_records, toy_spec
 
 
@@ -35,6 +46,35 @@ def test_a_state_outside_what_a_leaf_saw_is_predicted_by_the_broader_node() -> N
     bumped_off = dict(model.outcomes("MF", (1, "+", "+")))
     assert bumped_off.get((1, "+", "0"), 0.0) == 0.0  # seen: a bumped robot does not move
     assert bumped_aligned.get((1, "0", "0"), 0.0) > 0.0  # never seen: the broader node speaks
+
+
+def _dial_spec() -> Spec:
+    """A dial of four settings that STEP advances, and a lamp nothing changes."""
+    return Spec(
+        name="dial",
+        description="advance a dial",
+        sensors=(
+            Sensor("dial", DISCRETE, (0, 1, 2, 3), index=0, goal=True),
+            Sensor("lamp", BOOL, (0, 1), index=1),
+        ),
+        actions=(Action("STEP", LOW),),
+        events=(),
+        goal=Pattern((Literal("dial", EQ, (3,)),)),
+        parameters=Parameters({}),
+    )
+
+
+def test_a_value_few_or_no_movements_started_from_is_predicted_from_its_own_rows() -> None:
+    # STEP advances the dial from 0 and from 1 (20 times each), and from 2 it was seen twice,
+    # staying both times: fewer rows than a branch needs (model_min_rows, 3). Rows that
+    # started from 0 or 1 are no evidence of what STEP does from 2 or from 3 (never tried):
+    # the model once answered both from the node of every row, "advances", half the time.
+    records = [Record((v, lamp), "STEP", (v + 1, lamp)) for v in (0, 1) for lamp in (0, 1) for _ in range(10)]
+    records += [Record((2, 0), "STEP", (2, 0)), Record((2, 1), "STEP", (2, 1))]
+    model = learn_model(_dial_spec(), records)
+    assert dict(model.outcomes("STEP", (0, 0)))[(1, 0)] > 0.9
+    assert dict(model.outcomes("STEP", (2, 0))) == {(2, 0): 1.0}
+    assert dict(model.outcomes("STEP", (3, 1))) == {(3, 1): 1.0}
 
 
 def test_the_network_issues_the_policy_in_every_state_and_reaches_the_goal() -> None:

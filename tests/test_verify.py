@@ -117,11 +117,32 @@ def _driver(spec: Spec, length: int) -> Network:
 
 
 def test_kept_outcomes_share_the_whole_chance_and_rare_ones_are_left_out() -> None:
+    before = (9,)
     a, b, c, d = ((i,) for i in range(4))
-    kept = _kept([(a, 0.6), (b, 0.3), (c, 0.06), (d, 0.04)])
+    kept = _kept(before, [(a, 0.6), (b, 0.3), (c, 0.06), (d, 0.04)])
     assert [s for s, _ in kept] == [a, b] and [p for _, p in kept] == pytest.approx([2 / 3, 1 / 3])
-    spread = _kept([((i,), 0.05) for i in range(20)])  # nothing likely: all of it is kept
+    spread = _kept(before, [((i,), 0.05) for i in range(20)])  # nothing likely: all of it is kept
     assert len(spread) == 20 and [p for _, p in spread] == pytest.approx([0.05] * 20)
+
+
+def test_a_likely_change_spread_over_another_sensors_values_is_kept() -> None:
+    # (distance, bearing): a step brings the distance from 2 to 1 in 34% of the prediction, the
+    # bearing turning with it (each such outcome under MIN_EDGE). Cut by joint chance, only the
+    # outcomes where the distance stays were left. Left out: the distance changing alone (9%),
+    # to 3 (2%), and the bearing to 3 (9%).
+    outcomes = [
+        ((2, 0), 0.41),
+        ((2, 2), 0.20),
+        ((2, 1), 0.03),
+        ((1, 1), 0.09),
+        ((1, 2), 0.09),
+        ((1, 0), 0.09),
+        ((1, 3), 0.07),
+        ((3, 3), 0.02),
+    ]
+    kept = dict(_kept((2, 0), outcomes))
+    assert set(kept) == {(2, 0), (2, 2), (2, 1), (1, 1), (1, 2)}
+    assert kept[(1, 1)] == pytest.approx(0.09 / 0.82) and sum(kept.values()) == pytest.approx(1.0)
 
 
 def test_a_task_many_movements_deep_reaches_the_goal_though_every_movement_leaks_a_little() -> None:

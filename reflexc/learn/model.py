@@ -65,11 +65,17 @@ _Node = Union[_Leaf, _Split]
 
 
 def _grow(
-    rows: Sequence[tuple[tuple[ModelState, Value], int]], used: frozenset[int], min_rows: int, min_gain: float
+    rows: Sequence[tuple[tuple[ModelState, Value], int]],
+    used: frozenset[int],
+    min_rows: int,
+    min_gain: float,
+    own: int,
 ) -> _Node:
     """ID3 over (state, value after), each distinct row once with how many times it occurs (in
     the order each first occurs): multiway splits by information gain; a value seen in fewer
-    than `min_rows` rows has no branch of its own (it takes the node's own counts)."""
+    than `min_rows` rows has no branch of its own (it takes the node's own counts), but in a
+    split on the predicted sensor's own value (`own`) every value seen has its branch: a change
+    is from one value, and rows that started from another are no evidence of it."""
     counts: Counter[Value] = Counter()
     for (_, after), n in rows:
         counts[after] += n
@@ -103,9 +109,9 @@ def _grow(
     for row in rows:
         parts.setdefault(row[0][0][position], []).append(row)
     branches = {
-        value: _grow(part, used | {position}, min_rows, min_gain)
+        value: _grow(part, used | {position}, min_rows, min_gain, own)
         for value, part in sorted(parts.items(), key=lambda kv: str(kv[0]))
-        if sum(n for _, n in part) >= min_rows
+        if position == own or sum(n for _, n in part) >= min_rows
     }
     if not branches:
         return leaf
@@ -117,11 +123,12 @@ def _counts(node: _Node, state: ModelState, own: int) -> tuple[tuple[Value, int]
     state: below it, the rows all differ from the state somewhere, so what they show of their
     own corner says nothing of this state's (the broader node speaks for it, as in back-off).
     A split on the predicted sensor's own value (`own`) is always followed: a change is from
-    one value, and rows that started from another are no evidence of it."""
+    one value, and rows that started from another are no evidence of it (from a value no row
+    started from, there is no evidence: no counts)."""
     while isinstance(node, _Split):
         child = node.branches.get(state[node.position])
         if child is None:
-            return node.default.counts
+            return () if node.position == own else node.default.counts
         if node.position != own and not all(map(frozenset.__contains__, child.support, state)):
             return node.default.counts
         node = child
@@ -381,7 +388,7 @@ def learn_model(spec: Spec, records: Records, history: bool = False) -> OutcomeM
             for s, (before, after, n) in zip(states, rows):
                 row = (s, UNCHANGED if after[p] == before[p] else after[p])
                 data[row] = data.get(row, 0) + n
-            trees[(action, i)] = _grow(list(data.items()), frozenset(), min_rows, settings.tree_min_gain)
+            trees[(action, i)] = _grow(list(data.items()), frozenset(), min_rows, settings.tree_min_gain, i)
     tries = {a: sum(n for _, _, n in rs) for a, rs in sorted(by_action.items())}
     seen: dict[tuple[ModelState, str], dict[ModelState, int]] = {}
     for (before, action, after), n in moves.items():

@@ -20,7 +20,7 @@ data show, generalized, with the designer's known transitions and givens over it
 sees the designer-given movements the data never showed: the share of all states from
 which the goal can be reached; cycles with no way out among the states the robot can get
 into from those the data visited (each saying whether the controller's cycle escape gets out
-of it); layers never active anywhere. Outcomes the model gives less than MIN_EDGE are left
+of it); layers never active anywhere. Changes the model gives less than MIN_EDGE are left
 out of both sides there (_kept). And it lists the chain's opposite or self-defeating
 subgoals, which the report used to be alone to mention.
 
@@ -43,7 +43,7 @@ from reflexc.learn.model import OutcomeModel, learn_model
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.spec.model import Spec
 
-# An outcome the model gives less than this chance is left out of a prediction, and the outcomes
+# A change the model gives less than this chance is left out of a prediction, and the outcomes
 # kept share the whole chance (_kept): the trees' guess leaks a little chance everywhere, so a
 # cycle that leaks out by a few percent a turn is still a cycle the robot circles; and the leak
 # is no more a failure than a success, or every movement would discount the chance it passes on
@@ -287,9 +287,15 @@ def _traps(
     return traps
 
 
-def _kept(outcomes: Sequence[tuple[State, float]]) -> tuple[tuple[State, float], ...]:
-    """A prediction without its outcomes rarer than MIN_EDGE, the rest scaled to share the whole
-    chance (all of it when none is that likely: the model is sure of nothing there).
+def _kept(before: State, outcomes: Sequence[tuple[State, float]]) -> tuple[tuple[State, float], ...]:
+    """A prediction from `before` without its rare changes, the rest scaled to share the whole
+    chance (all of it when nothing is that likely: the model is sure of nothing there).
+
+    An outcome is rare when the sensors it changes change together in less than MIN_EDGE of the
+    prediction, or one of them takes a value it takes in less than MIN_EDGE. Its joint chance is
+    not what decides: the trees predict each sensor apart, so a change the robot surely makes,
+    spread over the values another sensor takes with it, is many joint outcomes each under
+    MIN_EDGE, and cutting those leaves only the outcomes where it does not happen.
 
     Counting the outcomes left out as failures (as verify did) discounts every movement by
     their share, and the discount compounds: a path of n movements that each leak a share e
@@ -300,7 +306,20 @@ def _kept(outcomes: Sequence[tuple[State, float]]) -> tuple[tuple[State, float],
     sides, a leak neither passes chance on nor loses it: a cycle that leaks a few percent a
     turn is still closed, and a state whose likely outcomes lead away from the goal still
     does not reach it."""
-    kept = [(after, p) for after, p in outcomes if p >= MIN_EDGE] or list(outcomes)
+    changes = [
+        tuple(i for i, (was, now) in enumerate(zip(before, after)) if was != now) for after, _ in outcomes
+    ]
+    together: dict[tuple[int, ...], float] = {}  # per set of sensors changed: its chance
+    taken: dict[tuple[int, Value], float] = {}  # per (sensor, value changed to): its chance
+    for changed, (after, p) in zip(changes, outcomes):
+        together[changed] = together.get(changed, 0.0) + p
+        for i in changed:
+            taken[(i, after[i])] = taken.get((i, after[i]), 0.0) + p
+    kept = [
+        (after, p)
+        for changed, (after, p) in zip(changes, outcomes)
+        if together[changed] >= MIN_EDGE and all(taken[(i, after[i])] >= MIN_EDGE for i in changed)
+    ] or list(outcomes)
     total = sum(p for _, p in kept)
     return tuple((after, p / total) for after, p in kept)
 
@@ -460,7 +479,7 @@ def check_model(
         projected = model.project(state)
         these = kept.get((action, projected))
         if these is None:
-            these = kept[(action, projected)] = _kept(model.outcomes(action, projected))
+            these = kept[(action, projected)] = _kept(projected, model.outcomes(action, projected))
         was = tuple(state[i] for i in history)
         return tuple((full(action, was, after), p) for after, p in these)
 
