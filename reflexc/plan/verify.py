@@ -471,8 +471,9 @@ def check_model(
         return state
 
     # Many states project to one model state (they differ in history sensors alone): each
-    # projected state's kept outcomes once. _kept looks at the chances alone, so keeping before
-    # the history is put back gives what keeping after does.
+    # projected state's kept outcomes once. The history put back takes one value in every
+    # outcome of a prediction (it changes in all of them or in none), so keeping before it is
+    # put back gives what keeping after does.
     kept: dict[tuple[str, tuple[Value, ...]], tuple[tuple[tuple[Value, ...], float], ...]] = {}
 
     def outcomes(state: State, action: str) -> tuple[tuple[State, float], ...]:
