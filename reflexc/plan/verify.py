@@ -306,9 +306,8 @@ def _kept(before: State, outcomes: Sequence[tuple[State, float]]) -> tuple[tuple
     sides, a leak neither passes chance on nor loses it: a cycle that leaks a few percent a
     turn is still closed, and a state whose likely outcomes lead away from the goal still
     does not reach it."""
-    changes = [
-        tuple(i for i, (was, now) in enumerate(zip(before, after)) if was != now) for after, _ in outcomes
-    ]
+    places = range(len(before))
+    changes = [tuple(itertools.compress(places, map(operator.ne, before, after))) for after, _ in outcomes]
     together: dict[tuple[int, ...], float] = {}  # per set of sensors changed: its chance
     taken: dict[tuple[int, Value], float] = {}  # per (sensor, value changed to): its chance
     for changed, (after, p) in zip(changes, outcomes):
