@@ -82,7 +82,10 @@ class Trap:
         state = ", ".join(f"{name}={value}" for name, value in self.example)
         tried = ""
         if self.tries == 0:
-            tried = "; the data never made its actions in its states (the model's outcomes there come from others)"
+            tried = (
+                "; the data never made its actions in its states (the model guesses there: from other states, "
+                "and no change from a value no movement of the action started from)"
+            )
         elif self.tries is not None:
             tried = f"; the data made its actions in its states {self.tries} time{'s' * (self.tries != 1)}"
         return (
