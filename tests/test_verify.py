@@ -177,6 +177,7 @@ def test_a_cycle_that_leaks_a_few_percent_a_turn_is_still_a_cycle_with_no_way_ou
     assert set(model.traps[0].members) == {(0, 0), (1, 0)}
     # 25 + 25 drives were logged from its two states: the cycle rests on the data
     assert model.traps[0].tries == 50
+    assert "never made" not in model.summary()
     assert "the data made its actions in its states 50 times" in model.traps[0].text()
 
 
@@ -190,6 +191,7 @@ def test_a_cycle_the_data_never_made_says_so() -> None:
     assert model is not None
     assert [(trap.members, trap.tries) for trap in model.traps] == [(((1, 0),), 0)]
     assert "the data never made its actions in its states" in model.traps[0].text()
+    assert "1 cycle with no way out (the data never made it)" in model.summary()
 
 
 def test_a_history_sensor_keeps_its_value_through_an_action_that_does_not_set_it() -> None:

@@ -147,6 +147,15 @@ class ModelCheck:
                 else f", {escaped} of them"
             )
             parts[0] += f"{which} left by the cycle escape under the model"
+        never = sum(trap.tries == 0 for trap in self.traps)  # the model's guess alone
+        if never:
+            parts[0] += (
+                " (the data never made it)"
+                if len(self.traps) == 1
+                else " (the data made none of them)"
+                if never == len(self.traps)
+                else f" (the data never made {never} of them)"
+            )
         return text + ("; " + "; ".join(parts) if parts else "")
 
 
