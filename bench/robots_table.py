@@ -79,56 +79,29 @@ def run_seed(
     learn_sizes: list[int],
     problems: int,
     overrides: dict[str, str] | None = None,
+    evaluate: bool = True,
 ) -> dict[str, Any]:
-    """Every row of one robot and one seed."""
+    """Every row of one robot and one seed; without `evaluate`, each cell's verify figures and
+    chain alone (no problem is run)."""
     spec = with_parameters(load_spec(spec_path), overrides or {})
     seeds = eval_seeds(seed, problems)
     row: dict[str, Any] = {"seed": seed, "compile": {}, "learn": {}, "complete": {}}
     start = time.perf_counter()
     raw = list(collect(spec, max(sizes), seed)) if sizes else []
-    for n in sizes:
-        knowledge = compile_raw(spec, raw[:n])
-        row["compile"][str(n)] = {
-            **_cell(learned_score(spec, knowledge, seeds)),
-            **_verified(spec, knowledge, raw[:n]),
-        }
-        row["complete"][f"compile {n}"] = knowledge.complete
+    cells = [("compile", n, raw[:n], compile_raw(spec, raw[:n])) for n in sizes]
     for n in learn_sizes:
         raw_n, knowledge, _ = learn(spec, n, seed, random_first=400, round_size=100, strategy="directed")
-        row["learn"][str(n)] = {
-            **_cell(learned_score(spec, knowledge, seeds)),
-            **_verified(spec, knowledge, raw_n),
-        }
-        row["complete"][f"learn {n}"] = knowledge.complete
-    random_score, scripted = reference_scores(spec, seed, problems)
-    row["random"] = _cell(random_score)
-    row["scripted"] = _cell(scripted)
-    q_size = max(learn_sizes) if learn_sizes else max(sizes)
-    row["qlearning"] = {**_cell(qlearning_score(spec, q_size, seed, seeds)), "transitions": q_size}
-    row["seconds"] = round(time.perf_counter() - start, 1)
-    return row
-
-
-def verify_seed(
-    spec_path: str,
-    seed: int,
-    sizes: list[int],
-    learn_sizes: list[int],
-    overrides: dict[str, str] | None = None,
-) -> dict[str, Any]:
-    """run_seed's knowledge of one robot and one seed, and what verify says of it alone."""
-    spec = with_parameters(load_spec(spec_path), overrides or {})
-    row: dict[str, Any] = {"seed": seed, "compile": {}, "learn": {}, "complete": {}}
-    start = time.perf_counter()
-    raw = list(collect(spec, max(sizes), seed)) if sizes else []
-    for n in sizes:
-        knowledge = compile_raw(spec, raw[:n])
-        row["compile"][str(n)] = _verified(spec, knowledge, raw[:n])
-        row["complete"][f"compile {n}"] = knowledge.complete
-    for n in learn_sizes:
-        raw_n, knowledge, _ = learn(spec, n, seed, random_first=400, round_size=100, strategy="directed")
-        row["learn"][str(n)] = _verified(spec, knowledge, raw_n)
-        row["complete"][f"learn {n}"] = knowledge.complete
+        cells.append(("learn", n, raw_n, knowledge))
+    for kind, n, data, knowledge in cells:
+        scored = _cell(learned_score(spec, knowledge, seeds)) if evaluate else {}
+        row[kind][str(n)] = {**scored, **_verified(spec, knowledge, data)}
+        row["complete"][f"{kind} {n}"] = knowledge.complete
+    if evaluate:
+        random_score, scripted = reference_scores(spec, seed, problems)
+        row["random"] = _cell(random_score)
+        row["scripted"] = _cell(scripted)
+        q_size = max(learn_sizes) if learn_sizes else max(sizes)
+        row["qlearning"] = {**_cell(qlearning_score(spec, q_size, seed, seeds)), "transitions": q_size}
     row["seconds"] = round(time.perf_counter() - start, 1)
     return row
 
@@ -178,18 +151,15 @@ def main() -> int:
     results: dict[str, list[dict[str, Any]]] = {robot: [] for robot in args.robots}
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futures = {
-            (
-                pool.submit(verify_seed, f"specs/{robot}.rfx", seed, args.sizes, args.learn_sizes, overrides)
-                if args.verify_only
-                else pool.submit(
-                    run_seed,
-                    f"specs/{robot}.rfx",
-                    seed,
-                    args.sizes,
-                    args.learn_sizes,
-                    args.problems,
-                    overrides,
-                )
+            pool.submit(
+                run_seed,
+                f"specs/{robot}.rfx",
+                seed,
+                args.sizes,
+                args.learn_sizes,
+                args.problems,
+                overrides,
+                not args.verify_only,
             ): (
                 robot,
                 seed,
