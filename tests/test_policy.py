@@ -77,6 +77,37 @@ def test_a_value_few_or_no_movements_started_from_is_predicted_from_its_own_rows
     assert dict(model.outcomes("STEP", (3, 1))) == {(3, 1): 1.0}
 
 
+def _long_dial() -> tuple[Spec, list[Record]]:
+    """A dial of 16 settings that STEP advances one at a time, and JUMP, tried 25 times from
+    0, that reached the last setting twice (8%) and otherwise did nothing."""
+    spec = dataclasses.replace(
+        _dial_spec(),
+        sensors=(
+            Sensor("dial", DISCRETE, tuple(range(16)), index=0, goal=True),
+            Sensor("lamp", BOOL, (0, 1), index=1),
+        ),
+        actions=(Action("STEP", LOW), Action("JUMP", LOW)),
+        goal=Pattern((Literal("dial", EQ, (15,)),)),
+        parameters=Parameters({"planner": "policy"}),
+    )
+    records = [Record((v, 0), "STEP", (v + 1, 0)) for v in range(15) for _ in range(10)]
+    records += [Record((0, 0), "JUMP", (15 if i < 2 else 0, 0)) for i in range(25)]
+    return spec, records
+
+
+def test_an_action_that_likely_does_nothing_is_not_planned() -> None:
+    # From 0, JUMP's expected cost (about 13 tries for its 8%) is below STEP's 15 movements,
+    # but its likely outcome is "nothing changes": planned, it is a cycle verify reports.
+    spec, records = _long_dial()
+    model = learn_model(spec, records)
+    assert dict(model.outcomes("JUMP", (0, 0)))[(15, 0)] > 0.05
+    knowledge = compile_records(spec, records)
+    assert knowledge.complete
+    assert Executor(knowledge.network).decide_state((0, 0)).action == "STEP"
+    checked = verify_knowledge(spec, knowledge, records).model
+    assert checked is not None and checked.traps == ()
+
+
 def test_the_network_issues_the_policy_in_every_state_and_reaches_the_goal() -> None:
     spec = toy_spec(planner="policy")
     records = toy_records(3000, seed=1)

@@ -9,8 +9,9 @@ from pathlib import Path
 import pytest
 
 from reflexc.ir import EQ, Layer, Literal, Network, Pattern, Record
+from reflexc.learn.model import likely
 from reflexc.pipeline import compile_records
-from reflexc.plan.verify import _kept, verify
+from reflexc.plan.verify import verify
 from reflexc.spec.model import BOOL, DISCRETE, LOW, Action, Parameters, Sensor, Spec
 from tests.toy import toy_records, toy_spec
 
@@ -119,9 +120,9 @@ def _driver(spec: Spec, length: int) -> Network:
 def test_kept_outcomes_share_the_whole_chance_and_rare_ones_are_left_out() -> None:
     before = (9,)
     a, b, c, d = ((i,) for i in range(4))
-    kept = _kept(before, [(a, 0.6), (b, 0.3), (c, 0.06), (d, 0.04)])
+    kept = likely(before, [(a, 0.6), (b, 0.3), (c, 0.06), (d, 0.04)])
     assert [s for s, _ in kept] == [a, b] and [p for _, p in kept] == pytest.approx([2 / 3, 1 / 3])
-    spread = _kept(before, [((i,), 0.05) for i in range(20)])  # nothing likely: all of it is kept
+    spread = likely(before, [((i,), 0.05) for i in range(20)])  # nothing likely: all of it is kept
     assert len(spread) == 20 and [p for _, p in spread] == pytest.approx([0.05] * 20)
 
 
@@ -140,7 +141,7 @@ def test_a_likely_change_spread_over_another_sensors_values_is_kept() -> None:
         ((1, 3), 0.07),
         ((3, 3), 0.02),
     ]
-    kept = dict(_kept((2, 0), outcomes))
+    kept = dict(likely((2, 0), outcomes))
     assert set(kept) == {(2, 0), (2, 2), (2, 1), (1, 1), (1, 2)}
     assert kept[(1, 1)] == pytest.approx(0.09 / 0.82) and sum(kept.values()) == pytest.approx(1.0)
 

@@ -17,6 +17,8 @@ decide one in a policy.
 
 from __future__ import annotations
 
+import itertools
+import operator
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -42,6 +44,15 @@ MAX_OUTCOMES = 32
 # more: the trees take sensors as independent, which a grasp that also switches the target
 # is not, and they speak alone only for what the data never tried.
 TREE_WEIGHT = 2.0
+
+# A change the model gives less than this chance is left out of a prediction (`likely`), and the
+# outcomes kept share the whole chance: the trees' guess leaks a little chance everywhere, so a
+# cycle that leaks out by a few percent a turn is still a cycle the robot circles (verify), and
+# an action whose likely outcomes all leave the state as it was is no way to the goal (the
+# policy planner). The leak is no more a failure than a success, or every movement would
+# discount the chance it passes on and a task many movements deep would look out of reach from
+# all but its last steps.
+MIN_EDGE = 0.1
 
 
 @dataclass(frozen=True)
@@ -359,6 +370,42 @@ class OutcomeModel:
                     out[self._index[given.effect.sensor]] = given.effect.values[0]
             held = self._held[state] = tuple(out)
         return held
+
+
+def likely(before: State, outcomes: Sequence[tuple[State, float]]) -> tuple[tuple[State, float], ...]:
+    """A prediction from `before` without its rare changes, the rest scaled to share the whole
+    chance (all of it when nothing is that likely: the model is sure of nothing there).
+
+    An outcome is rare when the sensors it changes change together in less than MIN_EDGE of the
+    prediction, or one of them takes a value it takes in less than MIN_EDGE. Its joint chance is
+    not what decides: the trees predict each sensor apart, so a change the robot surely makes,
+    spread over the values another sensor takes with it, is many joint outcomes each under
+    MIN_EDGE, and cutting those leaves only the outcomes where it does not happen.
+
+    Counting the outcomes left out as failures (as verify did) discounts every movement by
+    their share, and the discount compounds: a path of n movements that each leak a share e
+    keeps (1 - e)^n of its chance, so on the rover, whose problems take about 30 movements
+    and whose model leaks 5-20% at every contact state, every state but the last few steps
+    read "does not reach the goal" and each contact state a cycle with no way out, on
+    networks that solve 97-100% of real problems (bench/verify_vs_runs.py). Left out of both
+    sides, a leak neither passes chance on nor loses it: a cycle that leaks a few percent a
+    turn is still closed, and a state whose likely outcomes lead away from the goal still
+    does not reach it."""
+    places = range(len(before))
+    changes = [tuple(itertools.compress(places, map(operator.ne, before, after))) for after, _ in outcomes]
+    together: dict[tuple[int, ...], float] = {}  # per set of sensors changed: its chance
+    taken: dict[tuple[int, Value], float] = {}  # per (sensor, value changed to): its chance
+    for changed, (after, p) in zip(changes, outcomes):
+        together[changed] = together.get(changed, 0.0) + p
+        for i in changed:
+            taken[(i, after[i])] = taken.get((i, after[i]), 0.0) + p
+    kept = [
+        (after, p)
+        for changed, (after, p) in zip(changes, outcomes)
+        if together[changed] >= MIN_EDGE and all(taken[(i, after[i])] >= MIN_EDGE for i in changed)
+    ] or list(outcomes)
+    total = sum(p for _, p in kept)
+    return tuple((after, p / total) for after, p in kept)
 
 
 def learn_model(spec: Spec, records: Records, history: bool = False) -> OutcomeModel:

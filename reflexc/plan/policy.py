@@ -12,6 +12,13 @@ nearest the goal first; its condition is what all its states share, and its tree
 exactly to the policy, issues the action in the layer's own states and steps aside
 (a "no action" leaf) in the others. So the emitted module keeps its form, speed and
 explanations, and reproduces the policy on every state.
+
+An action whose likely outcomes (reflexc.learn.model.likely: each change the model gives at
+least MIN_EDGE) all leave the state as it was is not planned there, however near the goal its
+rare outcomes lead: expecting 1/p tries of a change the model gives under 10%, most often a
+guess from other states, is a cycle to verify, and on the door-key grid it was one (facing the
+shut door without the key, toggle, for a 5% chance the model gave it to open;
+docs/decisions.md#the-policy-plans-no-action-that-likely-does-nothing).
 """
 
 from __future__ import annotations
@@ -23,7 +30,7 @@ from dataclasses import dataclass, field
 
 from reflexc.errors import ReflexcError
 from reflexc.ir import EQ, Layer, Leaf, Literal, Node, Pattern, Records, Split, Tree, Value, tally_of
-from reflexc.learn.model import ModelState, OutcomeModel, learn_model
+from reflexc.learn.model import ModelState, OutcomeModel, learn_model, likely
 from reflexc.learn.trees import entropy
 from reflexc.spec.model import Spec
 
@@ -86,9 +93,12 @@ def _values(
                     continue
                 if not model.applicable(action, s):
                     continue
+                outcomes = model.outcomes(action, s)
+                if all(after == s for after, _ in likely(s, outcomes)):
+                    continue  # it likely does nothing here: no way to the goal (see the module)
                 stay = 0.0
                 changes: list[tuple[int, float]] = []
-                for after, p in model.outcomes(action, s):
+                for after, p in outcomes:
                     if after == s:
                         stay += p
                     else:

@@ -21,7 +21,7 @@ sees the designer-given movements the data never showed: the share of all states
 which the goal can be reached; cycles with no way out among the states the robot can get
 into from those the data visited (each saying whether the controller's cycle escape gets out
 of it); layers never active anywhere. Changes the model gives less than MIN_EDGE are left
-out of both sides there (_kept). And it lists the chain's opposite or self-defeating
+out of both sides there (reflexc.learn.model.likely). And it lists the chain's opposite or self-defeating
 subgoals, which the report used to be alone to mention.
 
 How true it is, against the emitted controller on fresh problems: bench/verify_vs_runs.py.
@@ -39,16 +39,10 @@ from dataclasses import dataclass, field
 import networkx as nx
 
 from reflexc.ir import Network, Records, State, Value, tally_of
-from reflexc.learn.model import OutcomeModel, learn_model
+from reflexc.learn.model import OutcomeModel, learn_model, likely
 from reflexc.plan.executor import CycleGuard, Executor
 from reflexc.spec.model import Spec
 
-# A change the model gives less than this chance is left out of a prediction, and the outcomes
-# kept share the whole chance (_kept): the trees' guess leaks a little chance everywhere, so a
-# cycle that leaks out by a few percent a turn is still a cycle the robot circles; and the leak
-# is no more a failure than a success, or every movement would discount the chance it passes on
-# and a task many movements deep would look out of reach from all but its last steps.
-MIN_EDGE = 0.1
 # A state reaches the goal when following the network gets there with at least this chance
 # within HORIZON movements under the model (a cycle it is likely to circle is a trap).
 REACH_CHANCE = 0.5
@@ -299,42 +293,6 @@ def _traps(
     return traps
 
 
-def _kept(before: State, outcomes: Sequence[tuple[State, float]]) -> tuple[tuple[State, float], ...]:
-    """A prediction from `before` without its rare changes, the rest scaled to share the whole
-    chance (all of it when nothing is that likely: the model is sure of nothing there).
-
-    An outcome is rare when the sensors it changes change together in less than MIN_EDGE of the
-    prediction, or one of them takes a value it takes in less than MIN_EDGE. Its joint chance is
-    not what decides: the trees predict each sensor apart, so a change the robot surely makes,
-    spread over the values another sensor takes with it, is many joint outcomes each under
-    MIN_EDGE, and cutting those leaves only the outcomes where it does not happen.
-
-    Counting the outcomes left out as failures (as verify did) discounts every movement by
-    their share, and the discount compounds: a path of n movements that each leak a share e
-    keeps (1 - e)^n of its chance, so on the rover, whose problems take about 30 movements
-    and whose model leaks 5-20% at every contact state, every state but the last few steps
-    read "does not reach the goal" and each contact state a cycle with no way out, on
-    networks that solve 97-100% of real problems (bench/verify_vs_runs.py). Left out of both
-    sides, a leak neither passes chance on nor loses it: a cycle that leaks a few percent a
-    turn is still closed, and a state whose likely outcomes lead away from the goal still
-    does not reach it."""
-    places = range(len(before))
-    changes = [tuple(itertools.compress(places, map(operator.ne, before, after))) for after, _ in outcomes]
-    together: dict[tuple[int, ...], float] = {}  # per set of sensors changed: its chance
-    taken: dict[tuple[int, Value], float] = {}  # per (sensor, value changed to): its chance
-    for changed, (after, p) in zip(changes, outcomes):
-        together[changed] = together.get(changed, 0.0) + p
-        for i in changed:
-            taken[(i, after[i])] = taken.get((i, after[i]), 0.0) + p
-    kept = [
-        (after, p)
-        for changed, (after, p) in zip(changes, outcomes)
-        if together[changed] >= MIN_EDGE and all(taken[(i, after[i])] >= MIN_EDGE for i in changed)
-    ] or list(outcomes)
-    total = sum(p for _, p in kept)
-    return tuple((after, p / total) for after, p in kept)
-
-
 def _chances(moves: Mapping[State, tuple[tuple[State, float], ...]], goal: set[State]) -> dict[State, float]:
     """Per state, the chance that following the network reaches the goal within HORIZON
     movements under the model's kept outcomes, `moves` (the goal's states: 1)."""
@@ -491,7 +449,7 @@ def check_model(
         projected = model.project(state)
         these = kept.get((action, projected))
         if these is None:
-            these = kept[(action, projected)] = _kept(projected, model.outcomes(action, projected))
+            these = kept[(action, projected)] = likely(projected, model.outcomes(action, projected))
         was = tuple(state[i] for i in history)
         return tuple((full(action, was, after), p) for after, p in these)
 
