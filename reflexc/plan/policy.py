@@ -17,8 +17,8 @@ An action whose likely outcomes (reflexc.learn.model.likely: each change the mod
 least MIN_EDGE) all leave the state as it was is not planned there, however near the goal its
 rare outcomes lead: expecting 1/p tries of a change the model gives under 10%, most often a
 guess from other states, is a cycle to verify, and on the door-key grid it was one (facing the
-shut door without the key, toggle, for a 5% chance the model gave it to open;
-docs/decisions.md#the-policy-plans-no-action-that-likely-does-nothing).
+shut door without the key, toggle: the model gave the door 17% to open, spread over outcomes
+each under 10%; docs/decisions.md#the-policy-plans-no-action-that-likely-does-nothing).
 """
 
 from __future__ import annotations
