@@ -21,8 +21,8 @@ sees the designer-given movements the data never showed: the share of all states
 which the goal can be reached; cycles with no way out among the states the robot can get
 into from those the data visited (each saying whether the controller's cycle escape gets out
 of it); layers never active anywhere. Changes the model gives less than MIN_EDGE are left
-out of both sides there (reflexc.learn.model.likely). And it lists the chain's opposite or self-defeating
-subgoals, which the report used to be alone to mention.
+out of both sides there (reflexc.learn.model.likely). And it lists the chain's opposite or
+self-defeating subgoals, which the report used to be alone to mention.
 
 How true it is, against the emitted controller on fresh problems: bench/verify_vs_runs.py.
 """
