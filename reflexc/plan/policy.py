@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 from reflexc.errors import ReflexcError
 from reflexc.ir import EQ, Layer, Leaf, Literal, Node, Pattern, Records, Split, Tree, Value, tally_of
-from reflexc.learn.model import MIN_EDGE, ModelState, OutcomeModel, learn_model, likely
+from reflexc.learn.model import ModelState, OutcomeModel, learn_model, likely
 from reflexc.learn.trees import entropy
 from reflexc.spec.model import Spec
 
@@ -94,10 +94,7 @@ def _values(
                 if not model.applicable(action, s):
                     continue
                 outcomes = model.outcomes(action, s)
-                # (An outcome with a change and at least MIN_EDGE is always kept.)
-                if not any(p >= MIN_EDGE and after != s for after, p in outcomes) and all(
-                    after == s for after, _ in likely(s, outcomes)
-                ):
+                if all(after == s for after, _ in likely(s, outcomes)):
                     continue  # it likely does nothing here: no way to the goal (see the module)
                 stay = 0.0
                 changes: list[tuple[int, float]] = []
